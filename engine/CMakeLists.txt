@@ -1,0 +1,21 @@
+add_library(plateau_engine
+  src/mesh.cpp
+  src/curve.cpp
+  src/model.cpp
+  src/energy/ecvt_stencil.cpp
+  src/energy/objective.cpp
+  src/remesh/flips.cpp
+  src/optim/lbfgs.cpp
+  src/solver.cpp
+  src/io.cpp
+  src/quality.cpp
+  src/initial/delaunay2d.cpp
+  src/initial/sampling.cpp
+  src/initial/initial.cpp
+)
+add_library(plateau::engine ALIAS plateau_engine)
+target_include_directories(plateau_engine PUBLIC include PRIVATE src)
+target_link_libraries(plateau_engine
+  PUBLIC Eigen3::Eigen
+  PRIVATE plateau_warnings OpenMeshCore OpenMP::OpenMP_CXX)
+target_compile_definitions(plateau_engine PRIVATE _USE_MATH_DEFINES)

@@ -1,0 +1,46 @@
+// Closed boundary curves: circles and polylines, with closest-point projection for sliding.
+#pragma once
+#include "plateau/engine/mesh.hpp"
+
+#include <vector>
+
+namespace plateau::engine {
+
+/// A closed curve in space. A circle runs counter-clockwise about its normal; a polyline runs
+/// through its points in order and closes back to the first.
+class Curve {
+ public:
+  enum class Kind { Circle, Polyline };
+
+  static Curve circle(const Vec3& center, const Vec3& normal, double radius);
+  static Curve polyline(std::vector<Vec3> points);
+
+  Kind kind() const { return kind_; }
+  const Vec3& center() const { return center_; }  ///< circle centre, or polyline vertex centroid
+  const Vec3& normal() const { return normal_; }  ///< unit; polylines: normalised vector area
+  double radius() const { return radius_; }
+  const std::vector<Vec3>& points() const { return points_; }
+
+  double length() const;
+  /// Point at arc-length fraction s (any real; wraps to [0, 1)).
+  Vec3 point_at(double s) const;
+  /// Arc-length fraction in [0, 1) of the curve point closest to p.
+  double parameter_of(const Vec3& p) const;
+  /// Closest point on the curve to p.
+  Vec3 closest_point(const Vec3& p) const;
+  /// Unit tangent (direction of travel) at the curve point closest to p.
+  Vec3 tangent_at(const Vec3& p) const;
+  /// The cone apex that closes a surface spanning this loop for the volume functional.
+  const Vec3& anchor() const { return center_; }
+
+ private:
+  Kind kind_ = Kind::Circle;
+  Vec3 center_ = Vec3::Zero();
+  Vec3 normal_ = Vec3::UnitZ();
+  Vec3 u_ = Vec3::UnitX(), v_ = Vec3::UnitY();  // circle frame, u x v = normal
+  double radius_ = 1.0;
+  std::vector<Vec3> points_;
+  std::vector<double> cumulative_;  // polyline arc length at each point, cumulative_[0] = 0
+};
+
+}  // namespace plateau::engine

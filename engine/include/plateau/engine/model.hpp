@@ -1,0 +1,25 @@
+// What the solver optimises: the mesh, how each vertex may move, and the boundary curves.
+#pragma once
+#include "plateau/engine/curve.hpp"
+#include "plateau/engine/mesh.hpp"
+
+#include <vector>
+
+namespace plateau::engine {
+
+struct Model {
+  Mesh mesh;
+  std::vector<VertexConstraint> constraints;  ///< one per vertex; Pinned boundary vertices keep
+                                              ///< their curve index so loops stay anchored
+  std::vector<Curve> curves;                  ///< boundary curves
+
+  /// Cone apex closing boundary loop `loop` (vertex cycle) for the volume functional: the centre
+  /// of the loop's curve, or the loop's vertex centroid when its vertices carry no curve.
+  Vec3 loop_anchor(const std::vector<int>& loop) const;
+};
+
+/// Throws InvalidInput naming the element at fault unless every position is finite, every face
+/// indexes existing distinct vertices, and constraints/curves are consistent with the mesh.
+void check_model(const Model& model);
+
+}  // namespace plateau::engine

@@ -1,0 +1,77 @@
+// The CVT-CMC solver: L-BFGS rounds on F_ECVT - t F_Vol alternating with Delaunay flip passes.
+#pragma once
+#include "plateau/engine/model.hpp"
+#include "plateau/engine/problem.hpp"
+
+#include <atomic>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace plateau::engine {
+
+/// Metrics after one L-BFGS iteration (passed to the observer) or at the end of a run.
+struct IterationStatus {
+  int iteration = 0;       ///< L-BFGS iterations so far, over all rounds
+  int round = 0;           ///< L-BFGS round (flip passes happen between rounds)
+  double energy = 0.0;     ///< the objective the optimiser sees
+  double ecvt = 0.0;       ///< F_ECVT with its factor N
+  double area = 0.0;
+  double volume = 0.0;     ///< enclosed volume (open surfaces: closed by cones, METHOD.md 3)
+  double t = 0.0;          ///< CVT-CMC parameter (positive inflates)
+  double pressure = 0.0;   ///< p = 2H implied by t (METHOD.md 4): 3 t A / (2 F_ECVT); for the
+                           ///< sqrt form 3 t A / sqrt(F_ECVT); under volume control t is the
+                           ///< multiplier, so this is the multiplier as a pressure
+  double grad_norm = 0.0;  ///< max per-vertex projected gradient, scaled by sqrt(A)/F (dimensionless)
+  int flips = 0;           ///< edge flips so far
+  double seconds = 0.0;    ///< wall time since the run started
+  int vertices = 0;
+  int faces = 0;
+};
+
+/// Converged: gradient tolerance met and a flip pass changed nothing. Stalled: the line search
+/// could make no progress above the tolerance. NumericalFailure: no finite state could be reached.
+enum class StopReason { Converged, IterationLimit, TimeLimit, Cancelled, Stalled, NumericalFailure };
+const char* to_string(StopReason reason);
+
+struct SolveResult {
+  Model model;             ///< the last good state
+  IterationStatus status;  ///< metrics of that state
+  StopReason reason = StopReason::IterationLimit;
+  bool converged() const { return reason == StopReason::Converged; }
+  std::string message;     ///< why it stopped, for people
+  /// Least-squares p with grad A = p grad Vol over the free vertices: the discrete surface's own
+  /// pressure, measured without the CVT term (compare with the analytic 2H).
+  double pressure_measured = 0.0;
+};
+
+/// Called after every iteration with the current state; must not keep references past the call.
+using Observer = std::function<void(const Model&, const IterationStatus&)>;
+
+struct SolverOptions {
+  int lbfgs_memory = 8;
+  int max_round_iterations = 2000;  ///< L-BFGS iterations before a flip pass is forced
+  int max_rounds = 200;
+};
+
+/// Runs the CVT-CMC optimisation. Only the calling thread touches the model; `cancel` may be set
+/// from another thread and is checked after every iteration.
+class Solver {
+ public:
+  Solver(Model model, const Problem& problem, SolverOptions options = {});
+
+  SolveResult run(const Observer& observer = {}, const std::atomic<bool>* cancel = nullptr);
+
+  const Model& model() const { return model_; }
+  /// Current t (for "auto": the t0 estimate of METHOD.md section 5, fixed at the start).
+  double t() const { return t_; }
+
+ private:
+  Model model_;
+  Problem problem_;
+  SolverOptions options_;
+  double t_ = 0.0;
+};
+
+}  // namespace plateau::engine

@@ -1,0 +1,64 @@
+// Projected L-BFGS with a backtracking Armijo line search that never accepts a rise.
+//
+// Constraints act by projection (STYLE.md): the problem projects gradients onto the tangent space
+// of its constraints and retracts positions onto them, so no energy knows about constraints.
+#pragma once
+#include <Eigen/Core>
+
+#include <functional>
+
+namespace plateau::engine::optim {
+
+/// The function being minimised and its constraint projections.
+class ProjectedProblem {
+ public:
+  virtual ~ProjectedProblem() = default;
+  /// f(x) and its (unprojected) gradient into g; non-finite values mean "reject this x".
+  virtual double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) = 0;
+  /// Projects g onto the tangent space of the constraints at x.
+  virtual void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) = 0;
+  /// Moves x back onto the constraint set; false if that failed.
+  virtual bool retract(Eigen::VectorXd& x) = 0;
+  /// Largest step length allowed for a displacement direction d (keeps steps below a fraction
+  /// of the edge length so one step cannot fold the mesh).
+  virtual double max_step(const Eigen::VectorXd& d) = 0;
+};
+
+struct LbfgsOptions {
+  int memory = 8;
+  int max_iterations = 1000;
+  double armijo = 1e-4;
+  int max_backtracks = 40;
+};
+
+enum class LbfgsStatus { Converged, IterationLimit, LineSearchFailed, Stopped };
+
+struct LbfgsResult {
+  LbfgsStatus status = LbfgsStatus::IterationLimit;
+  int iterations = 0;
+  double value = 0.0;
+};
+
+/// Called after each accepted step with (x, f, projected g); return false to stop. Also decides
+/// convergence: `converged(x, f, g)` is asked before every step.
+struct LbfgsCallbacks {
+  std::function<bool(const Eigen::VectorXd&, double, const Eigen::VectorXd&)> converged;
+  std::function<bool(const Eigen::VectorXd&, double, const Eigen::VectorXd&)> after_step;
+};
+
+/// Minimises from x (which must satisfy the constraints; it is retracted first) and leaves the
+/// best accepted point in x. Buffers live in the object and are reused between calls.
+class Lbfgs {
+ public:
+  explicit Lbfgs(LbfgsOptions options = {}) : options_(options) {}
+  LbfgsResult minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
+                       const LbfgsCallbacks& callbacks);
+
+ private:
+  LbfgsOptions options_;
+  Eigen::MatrixXd s_, y_;
+  Eigen::VectorXd rho_, alpha_;
+  Eigen::VectorXd g_, g_new_, d_, x_new_, q_;
+};
+
+}  // namespace plateau::engine::optim

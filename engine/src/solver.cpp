@@ -1,0 +1,399 @@
+#include "plateau/engine/solver.hpp"
+
+#include "energy/objective.hpp"
+#include "optim/lbfgs.hpp"
+#include "plateau/engine/errors.hpp"
+#include "remesh/flips.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+namespace plateau::engine {
+
+const char* to_string(StopReason reason) {
+  switch (reason) {
+    case StopReason::Converged: return "converged";
+    case StopReason::IterationLimit: return "iteration_limit";
+    case StopReason::TimeLimit: return "time_limit";
+    case StopReason::Cancelled: return "cancelled";
+    case StopReason::Stalled: return "stalled";
+    case StopReason::NumericalFailure: return "numerical_failure";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double mean_edge_length(const Mesh& mesh) {
+  double sum = 0.0;
+  for (const Face& t : mesh.faces)
+    for (int k = 0; k < 3; ++k) sum += (mesh.point(t[k]) - mesh.point(t[(k + 1) % 3])).norm();
+  return mesh.faces.empty() ? 1.0 : sum / (3.0 * mesh.num_faces());
+}
+
+// The CVT-CMC objective on one connectivity, with boundary and volume constraints as projections.
+class CmcObjective final : public optim::ProjectedProblem {
+ public:
+  CmcObjective(const Model& model, EnergyForm form, bool volume_constraint, double target_volume,
+               double t)
+      : model_(model),
+        assembler_(model),
+        form_(form),
+        volume_constraint_(volume_constraint),
+        target_volume_(target_volume),
+        t_(t),
+        pinned_(model.mesh.x),
+        step_cap_(0.25 * mean_edge_length(model.mesh)) {
+    const int n3 = static_cast<int>(model.mesh.x.size());
+    g_ecvt_.resize(n3);
+    g_vol_.resize(n3);
+    q_.resize(n3);
+    tangents_.resize(n3);
+  }
+
+  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    values_ = assembler_.evaluate(x, {&g_ecvt_, &g_vol_, nullptr});
+    evaluated_at_ = x;
+    const double fe = values_.ecvt;
+    double f;
+    if (form_ == EnergyForm::Ecvt) {
+      f = fe;
+      g = g_ecvt_;
+      scale_ = fe;
+    } else {
+      const double r = std::sqrt(std::max(fe, 0.0));
+      f = r;
+      g = g_ecvt_ / (2.0 * r);
+      scale_ = r / 2.0;
+    }
+    if (!volume_constraint_) {
+      f -= t_ * 3.0 * values_.volume;
+      g.noalias() -= (3.0 * t_) * g_vol_;
+    }
+    return f;
+  }
+
+  void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    refresh_tangents(x);
+    project_vertices(g);
+    if (volume_constraint_) {
+      ensure_volume_gradient(x);
+      q_ = g_vol_;
+      project_vertices(q_);
+      const double qq = q_.squaredNorm();
+      if (qq > 0.0) g.noalias() -= (g.dot(q_) / qq) * q_;
+    }
+  }
+
+  bool retract(Eigen::VectorXd& x) override {
+    project_curves(x);
+    if (!volume_constraint_) return x.allFinite();
+    // Newton on the volume along the projected volume gradient, then back onto the curves.
+    for (int it = 0; it < 12; ++it) {
+      const energy::EnergyValues v = assembler_.evaluate(x, {nullptr, &g_vol_, nullptr, false});
+      evaluated_at_.resize(0);  // g_vol_ now belongs to this x, not to the last evaluate()
+      const double err = target_volume_ - v.volume;
+      if (std::abs(err) <= 1e-14 * std::max(1.0, std::abs(target_volume_))) return x.allFinite();
+      refresh_tangents(x);
+      q_ = g_vol_;
+      project_vertices(q_);
+      const double qg = q_.dot(g_vol_);
+      if (!(qg > 0.0) || !std::isfinite(qg)) return false;
+      x.noalias() += (err / qg) * q_;
+      project_curves(x);
+    }
+    const energy::EnergyValues v = assembler_.evaluate(x, {nullptr, nullptr, nullptr, false});
+    return std::abs(target_volume_ - v.volume) <= 1e-11 * std::max(1.0, std::abs(target_volume_)) &&
+           x.allFinite();
+  }
+
+  double max_step(const Eigen::VectorXd& d) override {
+    double dmax = 0.0;
+    for (Eigen::Index i = 0; i < d.size(); i += 3) dmax = std::max(dmax, d.segment<3>(i).norm());
+    return dmax > 0.0 ? step_cap_ / dmax : 1.0;
+  }
+
+  // Scaled max per-vertex gradient: dimensionless, the same at any size of the problem.
+  double scaled_gradient(const Eigen::VectorXd& g) const {
+    double gmax = 0.0;
+    for (Eigen::Index i = 0; i < g.size(); i += 3) gmax = std::max(gmax, g.segment<3>(i).norm());
+    return scale_ > 0.0 ? gmax * std::sqrt(values_.area) / scale_ : gmax;
+  }
+
+  // t for which the current state is stationary in the least-squares sense (METHOD.md 5, with
+  // our sign): <P dF, P dF_Vol> / |P dF_Vol|^2, P the boundary projection.
+  double stationary_t(const Eigen::VectorXd& x) {
+    Eigen::VectorXd g(x.size());
+    evaluate(x, g);
+    return stationary_t_last(x);
+  }
+
+  // The same from the gradients of the last evaluate(), which must have been at x.
+  double stationary_t_last(const Eigen::VectorXd& x) {
+    refresh_tangents(x);
+    ge_ = form_ == EnergyForm::Ecvt ? g_ecvt_
+                                    : Eigen::VectorXd(g_ecvt_ / (2.0 * std::sqrt(values_.ecvt)));
+    gv_ = 3.0 * g_vol_;
+    project_vertices(ge_);
+    project_vertices(gv_);
+    const double vv = gv_.squaredNorm();
+    return vv > 0.0 ? ge_.dot(gv_) / vv : 0.0;
+  }
+
+  // Least-squares p with grad A = p grad Vol over the free directions (the discrete pressure).
+  double measured_pressure(const Eigen::VectorXd& x) {
+    Eigen::VectorXd ga(x.size());
+    assembler_.evaluate(x, {nullptr, &g_vol_, &ga, false});
+    evaluated_at_.resize(0);
+    refresh_tangents(x);
+    Eigen::VectorXd gv = g_vol_;
+    project_vertices(ga);
+    project_vertices(gv);
+    const double vv = gv.squaredNorm();
+    return vv > 0.0 ? ga.dot(gv) / vv : 0.0;
+  }
+
+  const energy::EnergyValues& values() const { return values_; }
+  void set_t(double t) { t_ = t; }
+
+ private:
+  void refresh_tangents(const Eigen::VectorXd& x) {
+    const int n = static_cast<int>(x.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model_.constraints[v];
+      if (c.kind == VertexKind::OnCurve)
+        tangents_.segment<3>(3 * v) = model_.curves[c.curve].tangent_at(x.segment<3>(3 * v));
+    }
+  }
+
+  void project_vertices(Eigen::VectorXd& g) const {
+    const int n = static_cast<int>(g.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model_.constraints[v];
+      if (c.kind == VertexKind::Pinned) {
+        g.segment<3>(3 * v).setZero();
+      } else if (c.kind == VertexKind::OnCurve) {
+        const Vec3 tan = tangents_.segment<3>(3 * v);
+        g.segment<3>(3 * v) = tan.dot(g.segment<3>(3 * v)) * tan;
+      }
+    }
+  }
+
+  void project_curves(Eigen::VectorXd& x) const {
+    const int n = static_cast<int>(x.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model_.constraints[v];
+      if (c.kind == VertexKind::Pinned)
+        x.segment<3>(3 * v) = pinned_.segment<3>(3 * v);
+      else if (c.kind == VertexKind::OnCurve)
+        x.segment<3>(3 * v) = model_.curves[c.curve].closest_point(x.segment<3>(3 * v));
+    }
+  }
+
+  void ensure_volume_gradient(const Eigen::VectorXd& x) {
+    if (evaluated_at_.size() == x.size() && evaluated_at_ == x) return;
+    assembler_.evaluate(x, {nullptr, &g_vol_, nullptr, false});
+    evaluated_at_ = x;
+  }
+
+  const Model& model_;
+  energy::Assembler assembler_;
+  EnergyForm form_;
+  bool volume_constraint_;
+  double target_volume_;
+  double t_;
+  Eigen::VectorXd pinned_;
+  double step_cap_;
+  Eigen::VectorXd g_ecvt_, g_vol_, q_, tangents_, evaluated_at_, ge_, gv_;
+  energy::EnergyValues values_;
+  double scale_ = 1.0;
+};
+
+double implied_pressure(EnergyForm form, double t, double area, double ecvt) {
+  if (!(ecvt > 0.0)) return 0.0;
+  return form == EnergyForm::Ecvt ? 3.0 * t * area / (2.0 * ecvt) : 3.0 * t * area / std::sqrt(ecvt);
+}
+
+double t_for_pressure(EnergyForm form, double p, double area, double ecvt) {
+  if (!(area > 0.0)) return 0.0;
+  return form == EnergyForm::Ecvt ? 2.0 * p * ecvt / (3.0 * area) : p * std::sqrt(ecvt) / (3.0 * area);
+}
+
+}  // namespace
+
+Solver::Solver(Model model, const Problem& problem, SolverOptions options)
+    : model_(std::move(model)), problem_(problem), options_(options) {
+  check_model(model_);
+  if (model_.mesh.num_faces() == 0) throw InvalidInput("mesh", "has no faces");
+  if (problem_.control.kind == Control::Kind::T) t_ = problem_.control.value;
+}
+
+SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cancel) {
+  const auto start = Clock::now();
+  const auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  const Control& control = problem_.control;
+  const bool volume_mode = control.kind == Control::Kind::Volume;
+  const EnergyForm form = problem_.energy;
+
+  SolveResult result;
+  IterationStatus status;
+  status.vertices = model_.mesh.num_vertices();
+  status.faces = model_.mesh.num_faces();
+
+  {  // Initial t: the control's own, the t0 estimate, or the one matching the pressure.
+    CmcObjective probe(model_, form, false, 0.0, 0.0);
+    Eigen::VectorXd g(model_.mesh.x.size());
+    probe.evaluate(model_.mesh.x, g);
+    if (control.kind == Control::Kind::TAuto) t_ = probe.stationary_t(model_.mesh.x);
+    if (control.kind == Control::Kind::Pressure)
+      t_ = t_for_pressure(form, control.value, probe.values().area, probe.values().ecvt);
+    if (!std::isfinite(probe.values().ecvt) || !std::isfinite(t_))
+      throw InvalidInput("initial", "the initial surface has non-finite energy (degenerate faces?)");
+  }
+
+  optim::LbfgsOptions lopt;
+  lopt.memory = options_.lbfgs_memory;
+  optim::Lbfgs lbfgs(lopt);
+  Eigen::VectorXd x = model_.mesh.x;
+  StopReason reason = StopReason::IterationLimit;
+  std::string message;
+  bool stop = false;
+  int stalled_rounds = 0;
+
+  for (int round = 0; round < options_.max_rounds && !stop; ++round) {
+    CmcObjective objective(model_, form, volume_mode, control.value, t_);
+    const int remaining = problem_.max_iterations - status.iteration;
+    if (remaining <= 0) {
+      reason = StopReason::IterationLimit;
+      message = "iteration limit reached";
+      break;
+    }
+    optim::LbfgsOptions ro = lopt;
+    ro.max_iterations = std::min(remaining, options_.max_round_iterations);
+    lbfgs = optim::Lbfgs(ro);
+    double last_gnorm = 0.0;
+    const auto fill_status = [&](double f) {
+      const auto& v = objective.values();
+      status.energy = f;
+      status.ecvt = v.ecvt;
+      status.area = v.area;
+      status.volume = v.volume;
+      status.t = t_;
+      status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
+      status.grad_norm = last_gnorm;
+      status.round = round;
+      status.seconds = elapsed();
+    };
+    optim::LbfgsCallbacks callbacks;
+    callbacks.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
+      last_gnorm = objective.scaled_gradient(g);
+      return last_gnorm <= problem_.tolerance;
+    };
+    callbacks.after_step = [&](const Eigen::VectorXd& xs, double f, const Eigen::VectorXd& g) {
+      ++status.iteration;
+      last_gnorm = objective.scaled_gradient(g);
+      if (volume_mode) t_ = objective.stationary_t_last(xs);
+      model_.mesh.x = xs;
+      fill_status(f);
+      if (observer) observer(model_, status);
+      if (cancel && cancel->load(std::memory_order_relaxed)) {
+        reason = StopReason::Cancelled;
+        message = "cancelled";
+        stop = true;
+        return false;
+      }
+      if (problem_.time_limit_seconds > 0.0 && status.seconds >= problem_.time_limit_seconds) {
+        reason = StopReason::TimeLimit;
+        message = "time limit reached";
+        stop = true;
+        return false;
+      }
+      return true;
+    };
+    const optim::LbfgsResult lr = lbfgs.minimize(objective, x, callbacks);
+    if (!x.allFinite()) {  // cannot happen by construction; never let a NaN out
+      reason = StopReason::NumericalFailure;
+      message = "non-finite positions";
+      break;
+    }
+    model_.mesh.x = x;
+    if (lr.iterations == 0 || lr.status == optim::LbfgsStatus::Converged) {
+      Eigen::VectorXd g(x.size());
+      const double f = objective.evaluate(x, g);
+      objective.project_gradient(x, g);
+      last_gnorm = objective.scaled_gradient(g);
+      if (volume_mode) t_ = objective.stationary_t(x);
+      fill_status(f);
+    }
+    if (stop) break;
+
+    const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_.mesh);
+    status.flips += fr.flips;
+
+    bool t_moved = false;
+    if (control.kind == Control::Kind::Pressure) {
+      const double t_new = t_for_pressure(form, control.value, status.area, status.ecvt);
+      t_moved = std::abs(t_new - t_) > 1e-9 * std::max(1e-12, std::abs(t_new));
+      t_ = t_new;
+    }
+    const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
+    if (fr.flips == 0 && !t_moved) {
+      if (converged_round) {
+        reason = StopReason::Converged;
+        std::ostringstream os;
+        os << "converged: gradient " << status.grad_norm << " <= " << problem_.tolerance
+           << ", no flips";
+        message = os.str();
+        break;
+      }
+      if (lr.status == optim::LbfgsStatus::LineSearchFailed && ++stalled_rounds >= 2) {
+        reason = StopReason::Stalled;
+        std::ostringstream os;
+        os << "stalled: the line search made no progress at gradient " << status.grad_norm
+           << " (tolerance " << problem_.tolerance << ")";
+        message = os.str();
+        break;
+      }
+    } else {
+      stalled_rounds = 0;
+    }
+    if (status.iteration >= problem_.max_iterations) {
+      reason = StopReason::IterationLimit;
+      message = "iteration limit reached";
+      break;
+    }
+  }
+  if (message.empty()) message = "round limit reached";
+
+  // Final metrics on the final connectivity.
+  {
+    CmcObjective final_obj(model_, form, volume_mode, control.value, t_);
+    Eigen::VectorXd g(model_.mesh.x.size());
+    const double f = final_obj.evaluate(model_.mesh.x, g);
+    final_obj.project_gradient(model_.mesh.x, g);
+    if (volume_mode) t_ = final_obj.stationary_t(model_.mesh.x);
+    const auto& v = final_obj.values();
+    status.energy = f;
+    status.ecvt = v.ecvt;
+    status.area = v.area;
+    status.volume = v.volume;
+    status.t = t_;
+    status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
+    status.grad_norm = final_obj.scaled_gradient(g);
+    status.seconds = elapsed();
+    status.vertices = model_.mesh.num_vertices();
+    status.faces = model_.mesh.num_faces();
+    result.pressure_measured = final_obj.measured_pressure(model_.mesh.x);
+  }
+  result.model = model_;
+  result.status = status;
+  result.reason = reason;
+  result.message = message;
+  return result;
+}
+
+}  // namespace plateau::engine

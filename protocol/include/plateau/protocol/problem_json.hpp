@@ -1,0 +1,46 @@
+// The problem file: JSON <-> engine::Problem, with errors that name the offending field.
+#pragma once
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/problem.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <string>
+
+namespace plateau::protocol {
+
+/// A problem document that cannot be used. field() is the JSON pointer of the offending value
+/// ("/boundaries/1/points/3", "" for the document itself); message() says what was expected.
+class ProblemError : public engine::InvalidInput {
+ public:
+  ProblemError(std::string field, std::string message)
+      : engine::InvalidInput(field, message), message_(std::move(message)) {}
+  /// The message without the field prefix (what() is "field: message").
+  const std::string& message() const { return message_; }
+
+ private:
+  std::string message_;
+};
+
+/// Limits of the problem format (also quoted in error messages).
+inline constexpr int kMinVertices = 20;
+inline constexpr int kMaxVertices = 2000000;
+inline constexpr int kMinPolylinePoints = 3;
+inline constexpr int kMaxPolylinePoints = 100000;
+inline constexpr int kMaxBoundaries = 1000;
+inline constexpr std::size_t kMaxMeshDataBytes = std::size_t{64} << 20;  // 64 MiB
+inline constexpr double kMaxCoordinate = 1e9;  ///< |coordinate| and radius bound (keeps A, V finite)
+
+/// Parses a problem document. Unknown fields are rejected at every level. Throws ProblemError
+/// (or engine::InvalidInput from the mesh reader, field "/initial/data") naming the field.
+engine::Problem parse_problem(const nlohmann::json& doc);
+
+/// Parses problem text; malformed JSON gives a ProblemError with field "" and the byte offset.
+engine::Problem parse_problem_text(const std::string& text);
+
+/// The document parse_problem reads back into an equal problem; every field is written out
+/// (a mesh initial surface as OBJ text). time_limit is omitted when there is none.
+nlohmann::json problem_to_json(const engine::Problem& problem);
+
+}  // namespace plateau::protocol

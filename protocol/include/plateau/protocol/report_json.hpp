@@ -1,0 +1,27 @@
+// The solve report: metrics of a finished run and quality measures of its mesh, as JSON.
+#pragma once
+#include "plateau/engine/solver.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace plateau::protocol {
+
+/// What a report carries beyond the solve result itself.
+struct ReportExtras {
+  std::string version;     ///< program version ("0.1.0"); omitted when empty
+  std::string mesh_file;   ///< where the mesh was written; omitted when empty
+  bool vertex_mean_curvature = false;  ///< add the per-vertex H array (null on the boundary)
+};
+
+/// The report of a run. Keys: vertices, faces, components, boundary_loops, area, volume, t,
+/// pressure, pressure_measured, energy, ecvt_energy, grad_norm, iterations, rounds, flips,
+/// seconds, converged, stop_reason, message, min_angle_deg, max_angle_deg,
+/// frac_min_angle_below_30, valence_histogram ({"6": count, ...}), mean_curvature_mean,
+/// mean_curvature_std, mean_curvature_count; optionally version, mesh_file,
+/// vertex_mean_curvature. Non-finite numbers become null. Run metrics come from result.status,
+/// quality measures from the mesh.
+nlohmann::json make_report(const engine::SolveResult& result, const ReportExtras& extras = {});
+
+}  // namespace plateau::protocol

@@ -1,0 +1,577 @@
+// The problem file format (issue 3): strict parsing with JSON-pointer errors, and its inverse.
+#include "plateau/protocol/problem_json.hpp"
+
+#include "plateau/engine/io.hpp"
+
+#include <cmath>
+#include <cstdint>
+#include <initializer_list>
+#include <limits>
+#include <sstream>
+#include <utility>
+#include <vector>
+
+namespace plateau::protocol {
+namespace {
+
+using json = nlohmann::json;
+using engine::Vec3;
+
+// JSON pointer token escaping (RFC 6901), so a key such as "a/b" is reported unambiguously.
+std::string escape_token(const std::string& key) {
+  std::string out;
+  out.reserve(key.size());
+  for (char c : key) {
+    if (c == '~') {
+      out += "~0";
+    } else if (c == '/') {
+      out += "~1";
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+
+std::string child(const std::string& ptr, const std::string& key) {
+  return ptr + "/" + escape_token(key);
+}
+
+std::string child(const std::string& ptr, std::size_t index) {
+  return ptr + "/" + std::to_string(index);
+}
+
+[[noreturn]] void fail(const std::string& ptr, const std::string& message) {
+  throw ProblemError(ptr, message);
+}
+
+// nlohmann's messages start with "[json.exception.parse_error.101] "; the tag helps nobody.
+std::string strip_exception_tag(const std::string& what) {
+  if (!what.empty() && what[0] == '[') {
+    const auto end = what.find("] ");
+    if (end != std::string::npos) return what.substr(end + 2);
+  }
+  return what;
+}
+
+// Builds the DOM like json::parse, but rejects duplicate keys (json::parse silently keeps the
+// last one, which hides typos in hand-written files) and reports the byte offset of every
+// syntax error, including number overflow, which json::parse reports without a position.
+class StrictDomBuilder final : public json::json_sax_t {
+ public:
+  explicit StrictDomBuilder(json& root) : root_(root) {}
+
+  bool null() override { return add(nullptr) != nullptr; }
+  bool boolean(bool value) override { return add(value) != nullptr; }
+  bool number_integer(number_integer_t value) override { return add(value) != nullptr; }
+  bool number_unsigned(number_unsigned_t value) override { return add(value) != nullptr; }
+  bool number_float(number_float_t value, const string_t& /*text*/) override {
+    return add(value) != nullptr;
+  }
+  bool string(string_t& value) override { return add(std::move(value)) != nullptr; }
+  // Only the binary formats (CBOR, MessagePack...) produce these; JSON text never does.
+  bool binary(binary_t& /*value*/) override { fail(pointer(), "unexpected binary value"); }
+
+  bool start_object(std::size_t /*size*/) override { return open(json::object()); }
+  bool start_array(std::size_t /*size*/) override { return open(json::array()); }
+  bool end_object() override { return close(); }
+  bool end_array() override { return close(); }
+
+  bool key(string_t& name) override {
+    const json& object = *stack_.back().value;
+    if (object.contains(name)) fail(child(pointer(), name), "duplicate field");
+    key_ = std::move(name);
+    return true;
+  }
+
+  bool parse_error(std::size_t position, const std::string& /*last_token*/,
+                   const json::exception& error) override {
+    fail("", "malformed JSON at byte " + std::to_string(position) + ": " +
+                 strip_exception_tag(error.what()));
+  }
+
+ private:
+  struct Frame {
+    json* value;
+    std::string token;  // this container's pointer token in its parent
+  };
+
+  std::string pointer() const {
+    std::string out;
+    for (std::size_t i = 1; i < stack_.size(); ++i) out += "/" + stack_[i].token;
+    return out;
+  }
+
+  // Pointers into a parent array stay valid while a child is open: the parent only grows after
+  // the child is closed and popped.
+  json* add(json value) {
+    if (stack_.empty()) {
+      root_ = std::move(value);
+      return &root_;
+    }
+    json& parent = *stack_.back().value;
+    if (parent.is_array()) {
+      parent.push_back(std::move(value));
+      return &parent.back();
+    }
+    json& slot = parent[key_];
+    slot = std::move(value);
+    return &slot;
+  }
+
+  bool open(json container) {
+    std::string token;
+    if (!stack_.empty()) {
+      const json& parent = *stack_.back().value;
+      token = parent.is_array() ? std::to_string(parent.size()) : escape_token(key_);
+    }
+    json* value = add(std::move(container));
+    stack_.push_back({value, std::move(token)});
+    return true;
+  }
+
+  bool close() {
+    stack_.pop_back();
+    return true;
+  }
+
+  json& root_;
+  std::vector<Frame> stack_;
+  std::string key_;
+};
+
+// Rejects any member not in `allowed`, so a misspelt option never passes silently.
+void check_fields(const json& object, const std::string& ptr,
+                  std::initializer_list<const char*> allowed) {
+  for (const auto& item : object.items()) {
+    bool known = false;
+    for (const char* name : allowed) known = known || item.key() == name;
+    if (!known) fail(child(ptr, item.key()), "unknown field");
+  }
+}
+
+const json& require_object(const json& value, const std::string& ptr) {
+  if (!value.is_object()) fail(ptr, "expected an object");
+  return value;
+}
+
+// The member, or a "missing" error that says what it should have been.
+const json& require_member(const json& object, const std::string& ptr, const char* name,
+                           const std::string& expected) {
+  const auto it = object.find(name);
+  if (it == object.end()) fail(child(ptr, name), "missing; expected " + expected);
+  return *it;
+}
+
+// A json built in code (not parsed) may hold NaN or infinity; is_number() alone accepts them.
+bool is_finite_number(const json& value) {
+  return value.is_number() && std::isfinite(value.get<double>());
+}
+
+double read_finite(const json& value, const std::string& ptr) {
+  if (!is_finite_number(value)) fail(ptr, "expected a finite number");
+  return value.get<double>();
+}
+
+double read_positive(const json& value, const std::string& ptr) {
+  if (!is_finite_number(value) || !(value.get<double>() > 0.0)) {
+    fail(ptr, "expected a positive number");
+  }
+  return value.get<double>();
+}
+
+// Lengths share the coordinate bound so areas and volumes stay far from overflow.
+double read_length(const json& value, const std::string& ptr) {
+  const double length = read_positive(value, ptr);
+  if (length > kMaxCoordinate) fail(ptr, "expected a positive number of at most 1e9");
+  return length;
+}
+
+Vec3 read_vec3(const json& value, const std::string& ptr) {
+  static const char* const kExpected = "expected an array of 3 finite numbers";
+  if (!value.is_array() || value.size() != 3) fail(ptr, kExpected);
+  Vec3 out;
+  for (int i = 0; i < 3; ++i) {
+    if (!is_finite_number(value[i])) fail(ptr, kExpected);
+    out[i] = value[i].get<double>();
+  }
+  if (out.cwiseAbs().maxCoeff() > kMaxCoordinate) {
+    fail(ptr, "expected an array of 3 numbers of magnitude at most 1e9");
+  }
+  return out;
+}
+
+// Integers may be written 1000 or 1e3 or 1000.0: JSON Schema's "integer" accepts all three.
+bool integral_value(const json& value, long double* out) {
+  if (value.is_number_unsigned()) {
+    *out = static_cast<long double>(value.get<std::uint64_t>());
+  } else if (value.is_number_integer()) {
+    *out = static_cast<long double>(value.get<std::int64_t>());
+  } else if (is_finite_number(value)) {
+    const double x = value.get<double>();
+    if (std::floor(x) != x) return false;
+    *out = x;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+int read_int(const json& value, const std::string& ptr, int lo, int hi) {
+  long double x = 0;
+  if (!integral_value(value, &x) || x < lo || x > hi) {
+    fail(ptr, "expected an integer between " + std::to_string(lo) + " and " + std::to_string(hi));
+  }
+  return static_cast<int>(x);
+}
+
+std::uint64_t read_seed(const json& value, const std::string& ptr) {
+  static const char* const kExpected = "expected a non-negative integer below 2^64";
+  if (value.is_number_unsigned()) return value.get<std::uint64_t>();
+  long double x = 0;
+  // 2^64 as a long double is exact; any integral double below it fits in uint64_t.
+  if (!integral_value(value, &x) || x < 0 || x >= 18446744073709551616.0L) fail(ptr, kExpected);
+  return static_cast<std::uint64_t>(x);
+}
+
+// Matches a string against its allowed spellings; returns the index of the match.
+std::size_t read_enum(const json& value, const std::string& ptr,
+                      std::initializer_list<const char*> names) {
+  if (value.is_string()) {
+    std::size_t index = 0;
+    for (const char* name : names) {
+      if (value.get_ref<const std::string&>() == name) return index;
+      ++index;
+    }
+  }
+  std::string expected = names.size() == 2 ? "expected " : "expected one of ";
+  std::size_t index = 0;
+  for (const char* name : names) {
+    if (index > 0) expected += (names.size() == 2) ? " or " : ", ";
+    expected += std::string("\"") + name + "\"";
+    ++index;
+  }
+  fail(ptr, expected);
+}
+
+// Rescaled before normalising so that tiny but non-zero normals (1e-200) survive.
+Vec3 read_normal(const json& value, const std::string& ptr) {
+  const Vec3 n = read_vec3(value, ptr);
+  const double scale = n.cwiseAbs().maxCoeff();
+  if (!(scale > 0.0)) fail(ptr, "expected a non-zero array of 3 finite numbers");
+  return (n / scale).normalized();
+}
+
+engine::Curve read_circle(const json& b, const std::string& ptr) {
+  check_fields(b, ptr, {"type", "center", "normal", "radius"});
+  const Vec3 center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
+                                child(ptr, "center"));
+  const Vec3 normal = read_normal(
+      require_member(b, ptr, "normal", "a non-zero array of 3 finite numbers"),
+      child(ptr, "normal"));
+  const double radius =
+      read_length(require_member(b, ptr, "radius", "a positive number"), child(ptr, "radius"));
+  return engine::Curve::circle(center, normal, radius);
+}
+
+engine::Curve read_polyline(const json& b, const std::string& ptr) {
+  check_fields(b, ptr, {"type", "points"});
+  const std::string points_ptr = child(ptr, "points");
+  const json& points = require_member(b, ptr, "points", "an array of points");
+  if (!points.is_array() || points.size() < static_cast<std::size_t>(kMinPolylinePoints) ||
+      points.size() > static_cast<std::size_t>(kMaxPolylinePoints)) {
+    fail(points_ptr, "expected an array of " + std::to_string(kMinPolylinePoints) + " to " +
+                         std::to_string(kMaxPolylinePoints) + " points");
+  }
+  std::vector<Vec3> p;
+  p.reserve(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    p.push_back(read_vec3(points[i], child(points_ptr, i)));
+    if (i > 0 && p[i] == p[i - 1]) {
+      fail(child(points_ptr, i), "equal to the previous point; expected consecutive points to "
+                                 "differ");
+    }
+  }
+  if (p.back() == p.front()) {
+    fail(child(points_ptr, p.size() - 1),
+         "equal to the first point; the polyline closes itself, so do not repeat it");
+  }
+  // The curve's normal is its normalised vector area; a loop without one (collinear points,
+  // or a planar figure eight whose lobes cancel) has no side to bulge toward.
+  Vec3 centroid = Vec3::Zero();
+  for (const Vec3& q : p) centroid += q;
+  centroid /= static_cast<double>(p.size());
+  Vec3 vector_area = Vec3::Zero();
+  double length = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const Vec3& a = p[i];
+    const Vec3& b2 = p[(i + 1) % p.size()];
+    vector_area += 0.5 * (a - centroid).cross(b2 - centroid);
+    length += (b2 - a).norm();
+  }
+  if (!(vector_area.norm() > 1e-9 * length * length)) {
+    fail(points_ptr, "expected a loop that encloses a non-zero vector area (the points are "
+                     "collinear or the loop cancels itself)");
+  }
+  return engine::Curve::polyline(std::move(p));
+}
+
+std::vector<engine::Curve> read_boundaries(const json& value, const std::string& ptr) {
+  if (!value.is_array()) fail(ptr, "expected an array of boundaries");
+  if (value.size() > static_cast<std::size_t>(kMaxBoundaries)) {
+    fail(ptr, "expected at most " + std::to_string(kMaxBoundaries) + " boundaries");
+  }
+  std::vector<engine::Curve> curves;
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    const std::string bptr = child(ptr, i);
+    const json& b = require_object(value[i], bptr);
+    const std::size_t type = read_enum(require_member(b, bptr, "type", "\"circle\" or \"polyline\""),
+                                       child(bptr, "type"), {"circle", "polyline"});
+    curves.push_back(type == 0 ? read_circle(b, bptr) : read_polyline(b, bptr));
+  }
+  return curves;
+}
+
+// Engine errors from the mesh reader keep their field when it lies inside /initial/data, and
+// become ProblemErrors so callers see one error type with a separate message.
+engine::Mesh read_initial_mesh(const std::string& data, engine::MeshFormat format,
+                               const std::string& ptr) {
+  try {
+    engine::Mesh mesh = engine::read_mesh_string(data, format, ptr);
+    engine::validate_surface_mesh(mesh, ptr);
+    return mesh;
+  } catch (const ProblemError&) {
+    throw;
+  } catch (const engine::InvalidInput& e) {
+    const std::string what = e.what();
+    const std::string prefix = e.field() + ": ";
+    if (e.field().rfind(ptr, 0) == 0 && what.rfind(prefix, 0) == 0) {
+      throw ProblemError(e.field(), what.substr(prefix.size()));
+    }
+    throw ProblemError(ptr, what);
+  } catch (const engine::Error& e) {
+    throw ProblemError(ptr, e.what());
+  }
+}
+
+engine::InitialSpec read_initial(const json& value, const std::string& ptr) {
+  using Kind = engine::InitialSpec::Kind;
+  const json& init = require_object(value, ptr);
+  const std::size_t type =
+      read_enum(require_member(init, ptr, "type",
+                               "one of \"auto\", \"disk\", \"tube\", \"sphere\", \"mesh\""),
+                child(ptr, "type"), {"auto", "disk", "tube", "sphere", "mesh"});
+  engine::InitialSpec spec;
+  switch (type) {
+    case 0:
+    case 1:
+    case 2:
+      check_fields(init, ptr, {"type"});
+      spec.kind = type == 0 ? Kind::Auto : type == 1 ? Kind::Disk : Kind::Tube;
+      break;
+    case 3:
+      check_fields(init, ptr, {"type", "center", "radius"});
+      spec.kind = Kind::Sphere;
+      if (init.contains("center")) spec.center = read_vec3(init["center"], child(ptr, "center"));
+      if (init.contains("radius")) spec.radius = read_length(init["radius"], child(ptr, "radius"));
+      break;
+    default: {
+      check_fields(init, ptr, {"type", "format", "data"});
+      spec.kind = Kind::Mesh;
+      // STL is binary in practice and cannot travel in a JSON string; it stays an output format.
+      const std::size_t format =
+          read_enum(require_member(init, ptr, "format", "\"obj\", \"off\" or \"ply\""),
+                    child(ptr, "format"), {"obj", "off", "ply"});
+      const std::string data_ptr = child(ptr, "data");
+      const json& data = require_member(init, ptr, "data", "a string holding the mesh file");
+      if (!data.is_string()) fail(data_ptr, "expected a string holding the mesh file");
+      if (data.get_ref<const std::string&>().size() > kMaxMeshDataBytes) {
+        fail(data_ptr, "expected a string of at most 64 MiB");
+      }
+      const engine::MeshFormat formats[] = {engine::MeshFormat::Obj, engine::MeshFormat::Off,
+                                            engine::MeshFormat::Ply};
+      spec.mesh = read_initial_mesh(data.get_ref<const std::string&>(), formats[format], data_ptr);
+      break;
+    }
+  }
+  return spec;
+}
+
+engine::Control read_control(const json& value, const std::string& ptr) {
+  using Kind = engine::Control::Kind;
+  const json& control = require_object(value, ptr);
+  check_fields(control, ptr, {"t", "pressure", "volume"});
+  if (control.size() != 1) {
+    fail(ptr, "expected exactly one of \"t\", \"pressure\", \"volume\"");
+  }
+  engine::Control out;
+  const std::string& name = control.begin().key();
+  const json& v = control.begin().value();
+  const std::string vptr = child(ptr, name);
+  if (name == "t") {
+    if (v.is_string() && v.get_ref<const std::string&>() == "auto") {
+      out.kind = Kind::TAuto;
+    } else if (is_finite_number(v)) {
+      out.kind = Kind::T;
+      out.value = v.get<double>();
+    } else {
+      fail(vptr, "expected a finite number or \"auto\"");
+    }
+  } else if (name == "pressure") {
+    out.kind = Kind::Pressure;
+    out.value = read_finite(v, vptr);
+  } else {
+    out.kind = Kind::Volume;
+    out.value = read_positive(v, vptr);
+  }
+  return out;
+}
+
+// How many loops each generated initial surface spans; checked here so a server can reject the
+// problem before it queues any work.
+void check_boundary_count(const engine::Problem& problem) {
+  using Kind = engine::InitialSpec::Kind;
+  const std::size_t n = problem.boundaries.size();
+  switch (problem.initial.kind) {
+    case Kind::Auto:
+      if (n > 2) {
+        fail("/boundaries", "expected at most 2 boundaries for initial type \"auto\" (none: a "
+                            "sphere, one: a disk, two: a tube)");
+      }
+      break;
+    case Kind::Disk:
+      if (n != 1) fail("/boundaries", "expected exactly 1 boundary for initial type \"disk\"");
+      break;
+    case Kind::Tube:
+      if (n != 2) fail("/boundaries", "expected exactly 2 boundaries for initial type \"tube\"");
+      break;
+    case Kind::Sphere:
+      if (n != 0) fail("/boundaries", "expected no boundaries for initial type \"sphere\"");
+      break;
+    case Kind::Mesh:
+      if (n != 0) {
+        fail("/boundaries", "expected no boundaries for initial type \"mesh\" (the mesh's own "
+                            "boundary loops become the curves)");
+      }
+      break;
+  }
+}
+
+json vec3_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+}  // namespace
+
+engine::Problem parse_problem(const json& doc) {
+  if (!doc.is_object()) fail("", "expected a JSON object");
+  check_fields(doc, "", {"boundaries", "initial", "vertices", "control", "boundary_mode", "energy",
+                         "sampling", "max_iterations", "time_limit", "tolerance", "seed"});
+  engine::Problem p;
+  if (doc.contains("boundaries")) p.boundaries = read_boundaries(doc["boundaries"], "/boundaries");
+  if (doc.contains("initial")) p.initial = read_initial(doc["initial"], "/initial");
+  if (doc.contains("vertices")) {
+    p.vertices = read_int(doc["vertices"], "/vertices", kMinVertices, kMaxVertices);
+  }
+  if (doc.contains("control")) p.control = read_control(doc["control"], "/control");
+  if (doc.contains("boundary_mode")) {
+    p.boundary_mode = read_enum(doc["boundary_mode"], "/boundary_mode", {"slide", "pin"}) == 0
+                          ? engine::BoundaryMode::Slide
+                          : engine::BoundaryMode::Pin;
+  }
+  if (doc.contains("energy")) {
+    p.energy = read_enum(doc["energy"], "/energy", {"ecvt", "sqrt_ecvt"}) == 0
+                   ? engine::EnergyForm::Ecvt
+                   : engine::EnergyForm::SqrtEcvt;
+  }
+  if (doc.contains("sampling")) {
+    p.sampling = read_enum(doc["sampling"], "/sampling", {"poisson", "random"}) == 0
+                     ? engine::Sampling::Poisson
+                     : engine::Sampling::Random;
+  }
+  if (doc.contains("max_iterations")) {
+    p.max_iterations =
+        read_int(doc["max_iterations"], "/max_iterations", 1, std::numeric_limits<int>::max());
+  }
+  if (doc.contains("time_limit")) {
+    p.time_limit_seconds = read_positive(doc["time_limit"], "/time_limit");
+  }
+  if (doc.contains("tolerance")) p.tolerance = read_positive(doc["tolerance"], "/tolerance");
+  if (doc.contains("seed")) p.seed = read_seed(doc["seed"], "/seed");
+  check_boundary_count(p);
+  return p;
+}
+
+engine::Problem parse_problem_text(const std::string& text) {
+  json doc;
+  StrictDomBuilder builder(doc);
+  if (!json::sax_parse(text, &builder)) fail("", "malformed JSON");
+  return parse_problem(doc);
+}
+
+json problem_to_json(const engine::Problem& problem) {
+  json doc = json::object();
+
+  json boundaries = json::array();
+  for (const engine::Curve& c : problem.boundaries) {
+    if (c.kind() == engine::Curve::Kind::Circle) {
+      boundaries.push_back({{"type", "circle"},
+                            {"center", vec3_json(c.center())},
+                            {"normal", vec3_json(c.normal())},
+                            {"radius", c.radius()}});
+    } else {
+      json points = json::array();
+      for (const Vec3& q : c.points()) points.push_back(vec3_json(q));
+      boundaries.push_back({{"type", "polyline"}, {"points", std::move(points)}});
+    }
+  }
+  doc["boundaries"] = std::move(boundaries);
+
+  using IKind = engine::InitialSpec::Kind;
+  const engine::InitialSpec& init = problem.initial;
+  switch (init.kind) {
+    case IKind::Auto:
+      doc["initial"] = {{"type", "auto"}};
+      break;
+    case IKind::Disk:
+      doc["initial"] = {{"type", "disk"}};
+      break;
+    case IKind::Tube:
+      doc["initial"] = {{"type", "tube"}};
+      break;
+    case IKind::Sphere:
+      doc["initial"] = {{"type", "sphere"}, {"center", vec3_json(init.center)}};
+      // Radius 0 means "choose for me", which the format expresses by leaving it out.
+      if (init.radius > 0.0) doc["initial"]["radius"] = init.radius;
+      break;
+    case IKind::Mesh:
+      doc["initial"] = {{"type", "mesh"},
+                        {"format", "obj"},
+                        {"data", engine::write_mesh_string(init.mesh, engine::MeshFormat::Obj)}};
+      break;
+  }
+
+  doc["vertices"] = problem.vertices;
+  switch (problem.control.kind) {
+    case engine::Control::Kind::T:
+      doc["control"] = {{"t", problem.control.value}};
+      break;
+    case engine::Control::Kind::TAuto:
+      doc["control"] = {{"t", "auto"}};
+      break;
+    case engine::Control::Kind::Pressure:
+      doc["control"] = {{"pressure", problem.control.value}};
+      break;
+    case engine::Control::Kind::Volume:
+      doc["control"] = {{"volume", problem.control.value}};
+      break;
+  }
+  doc["boundary_mode"] = problem.boundary_mode == engine::BoundaryMode::Slide ? "slide" : "pin";
+  doc["energy"] = problem.energy == engine::EnergyForm::Ecvt ? "ecvt" : "sqrt_ecvt";
+  doc["sampling"] = problem.sampling == engine::Sampling::Poisson ? "poisson" : "random";
+  doc["max_iterations"] = problem.max_iterations;
+  if (problem.time_limit_seconds > 0.0) doc["time_limit"] = problem.time_limit_seconds;
+  doc["tolerance"] = problem.tolerance;
+  doc["seed"] = problem.seed;
+  return doc;
+}
+
+}  // namespace plateau::protocol

@@ -1,0 +1,72 @@
+// The solve report (issue 3, item 7).
+#include "plateau/protocol/report_json.hpp"
+
+#include "plateau/engine/quality.hpp"
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+namespace plateau::protocol {
+namespace {
+
+using json = nlohmann::json;
+
+// nlohmann writes NaN as null anyway; saying so here keeps the report's meaning independent of
+// that library detail (a stalled run can leave an infinite gradient norm, say).
+json number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+}  // namespace
+
+json make_report(const engine::SolveResult& result, const ReportExtras& extras) {
+  const engine::Mesh& mesh = result.model.mesh;
+  const engine::IterationStatus& s = result.status;
+  const engine::Topology topo = engine::build_topology(mesh);
+  const engine::AngleStats angles = engine::angle_stats(mesh);
+  const std::vector<double> h = engine::mean_curvature(mesh, topo);
+  const engine::CurvatureStats hs = engine::curvature_stats(h);
+
+  json valence = json::object();
+  for (const auto& [degree, count] : engine::valence_histogram(mesh, topo)) {
+    valence[std::to_string(degree)] = count;
+  }
+
+  json report = {
+      {"vertices", mesh.num_vertices()},
+      {"faces", mesh.num_faces()},
+      {"components", topo.components},
+      {"boundary_loops", topo.boundary_loops.size()},
+      {"area", number(s.area)},
+      {"volume", number(s.volume)},
+      {"t", number(s.t)},
+      {"pressure", number(s.pressure)},
+      {"pressure_measured", number(result.pressure_measured)},
+      {"energy", number(s.energy)},
+      {"ecvt_energy", number(s.ecvt)},
+      {"grad_norm", number(s.grad_norm)},
+      {"iterations", s.iteration},
+      {"rounds", s.round},
+      {"flips", s.flips},
+      {"seconds", number(s.seconds)},
+      {"converged", result.converged()},
+      {"stop_reason", engine::to_string(result.reason)},
+      {"message", result.message},
+      {"min_angle_deg", number(angles.min_angle_deg)},
+      {"max_angle_deg", number(angles.max_angle_deg)},
+      {"frac_min_angle_below_30", number(angles.frac_min_angle_below_30)},
+      {"valence_histogram", std::move(valence)},
+      {"mean_curvature_mean", number(hs.mean)},
+      {"mean_curvature_std", number(hs.std)},
+      {"mean_curvature_count", hs.count},
+  };
+  if (!extras.version.empty()) report["version"] = extras.version;
+  if (!extras.mesh_file.empty()) report["mesh_file"] = extras.mesh_file;
+  if (extras.vertex_mean_curvature) {
+    json per_vertex = json::array();
+    for (double x : h) per_vertex.push_back(number(x));
+    report["vertex_mean_curvature"] = std::move(per_vertex);
+  }
+  return report;
+}
+
+}  // namespace plateau::protocol

@@ -1,0 +1,29 @@
+find_package(doctest REQUIRED)
+include(doctest)
+
+add_executable(plateau_tests
+  main.cpp
+  support/test_meshes.cpp
+  engine/mesh_test.cpp
+  engine/curve_test.cpp
+  engine/energy_ecvt_test.cpp
+  engine/energy_objective_test.cpp
+  engine/remesh_flips_test.cpp
+  engine/optim_lbfgs_test.cpp
+  engine/solver_test.cpp
+  engine/io_test.cpp
+  engine/quality_test.cpp
+  engine/initial_test.cpp
+  protocol/problem_json_test.cpp
+  server/cli_solve_test.cpp
+)
+target_include_directories(plateau_tests PRIVATE . ../engine/src)
+target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
+  doctest::doctest OpenMP::OpenMP_CXX plateau_warnings)
+target_compile_definitions(plateau_tests PRIVATE
+  PLATEAU_BINARY="$<TARGET_FILE:plateau>"
+  PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PLATEAU_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+add_dependencies(plateau_tests plateau)
+# Each TEST_CASE becomes its own ctest test so `ctest -j` spreads them over the cores.
+doctest_discover_tests(plateau_tests)

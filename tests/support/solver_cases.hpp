@@ -1,0 +1,2 @@
+// Shared set-ups for solver tests.
+#pragma once
