@@ -10,3 +10,5 @@ target_link_libraries(plateau_server
 
 add_executable(plateau src/main.cpp)
 target_link_libraries(plateau PRIVATE plateau::server plateau_warnings)
+
+install(TARGETS plateau RUNTIME DESTINATION bin)

@@ -4,6 +4,7 @@ include(doctest)
 add_executable(plateau_tests
   main.cpp
   support/test_meshes.cpp
+  support/solver_cases.cpp
   engine/mesh_test.cpp
   engine/curve_test.cpp
   engine/energy_ecvt_test.cpp

@@ -28,6 +28,14 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Weight of the boundary's 1D centroidal term relative to N h (see CmcObjective::evaluate).
+constexpr double kSlideWeight = 2.0;
+// Volume continuation: largest volume change per step, as a normal displacement in edge lengths,
+// and the L-BFGS iterations spent on each intermediate target.
+constexpr double kVolumeStepEdges = 0.5;
+constexpr int kContinuationIterations = 60;
+constexpr int kMaxContinuationSteps = 1000;
+
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
   for (const Face& t : mesh.faces)
@@ -49,6 +57,22 @@ class CmcObjective final : public optim::ProjectedProblem {
         pinned_(model.mesh.x),
         step_cap_(0.25 * mean_edge_length(model.mesh)) {
     const int n3 = static_cast<int>(model.mesh.x.size());
+    // Boundary edges whose two ends slide: they carry the 1D centroidal term (see evaluate()).
+    const Topology topo = build_topology(model.mesh);
+    double boundary_length = 0.0;
+    for (const BoundaryHalfedge& h : topo.boundary) {
+      if (model.constraints[h.from].kind == VertexKind::OnCurve &&
+          model.constraints[h.to].kind == VertexKind::OnCurve) {
+        sliding_edges_.push_back({h.from, h.to});
+        boundary_length += (model.mesh.point(h.from) - model.mesh.point(h.to)).norm();
+      }
+    }
+    if (!sliding_edges_.empty()) {
+      // Scale so that a boundary vertex's 1D cell energy is comparable with a 2D cell's
+      // N sigma m^2 ~ 0.12 N h^4: w h^3 / 12 ~ N h^4, i.e. w ~ N h (see evaluate()).
+      const double h = boundary_length / static_cast<double>(sliding_edges_.size());
+      slide_weight_ = kSlideWeight * model.mesh.num_vertices() * h;
+    }
     g_ecvt_.resize(n3);
     g_vol_.resize(n3);
     q_.resize(n3);
@@ -58,7 +82,20 @@ class CmcObjective final : public optim::ProjectedProblem {
   double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
     values_ = assembler_.evaluate(x, {&g_ecvt_, &g_vol_, nullptr});
     evaluated_at_ = x;
-    const double fe = values_.ecvt;
+    // Sliding boundary vertices: F_ECVT alone lets them bunch up (a less even inscribed polygon
+    // spans less area), leaving slivers along the boundary. The 1D centroidal energy of the
+    // boundary polygon, w sum_e L_e^3 / 12, is minimal at even spacing along the curve; after
+    // projection it acts only along the curve, and it is absent for pinned boundaries.
+    double fe = values_.ecvt;
+    for (const auto& [a, b] : sliding_edges_) {
+      const Vec3 d = x.segment<3>(3 * a) - x.segment<3>(3 * b);
+      const double len = d.norm();
+      fe += slide_weight_ * len * len * len / 12.0;
+      const Vec3 gd = (slide_weight_ * len / 4.0) * d;  // d(L^3/12)/da = L (a - b) / 4
+      g_ecvt_.segment<3>(3 * a) += gd;
+      g_ecvt_.segment<3>(3 * b) -= gd;
+    }
+    fe_total_ = fe;
     double f;
     if (form_ == EnergyForm::Ecvt) {
       f = fe;
@@ -136,7 +173,7 @@ class CmcObjective final : public optim::ProjectedProblem {
   double stationary_t_last(const Eigen::VectorXd& x) {
     refresh_tangents(x);
     ge_ = form_ == EnergyForm::Ecvt ? g_ecvt_
-                                    : Eigen::VectorXd(g_ecvt_ / (2.0 * std::sqrt(values_.ecvt)));
+                                    : Eigen::VectorXd(g_ecvt_ / (2.0 * std::sqrt(fe_total_)));
     gv_ = 3.0 * g_vol_;
     project_vertices(ge_);
     project_vertices(gv_);
@@ -211,6 +248,9 @@ class CmcObjective final : public optim::ProjectedProblem {
   Eigen::VectorXd g_ecvt_, g_vol_, q_, tangents_, evaluated_at_, ge_, gv_;
   energy::EnergyValues values_;
   double scale_ = 1.0;
+  std::vector<std::array<int, 2>> sliding_edges_;
+  double slide_weight_ = 0.0;
+  double fe_total_ = 0.0;  // F_ECVT plus the boundary term at the last evaluate()
 };
 
 double implied_pressure(EnergyForm form, double t, double area, double ecvt) {
@@ -264,8 +304,30 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   bool stop = false;
   int stalled_rounds = 0;
 
-  for (int round = 0; round < options_.max_rounds && !stop; ++round) {
-    CmcObjective objective(model_, form, volume_mode, control.value, t_);
+  // Volume control starts from whatever volume the initial surface has: reaching the target in
+  // one retraction would shove every free vertex along the normal at once (a flat disk to a
+  // V = 4 cap becomes a pillbox with slivers at the rim). Approach it in steps that move the
+  // surface by a fraction of an edge length, with a short round and a flip pass after each.
+  double volume_target = control.value;
+  if (volume_mode) {
+    energy::Assembler probe(model_);
+    volume_target = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).volume;
+  }
+  int regular_rounds = 0;
+  for (int round = 0; !stop; ++round) {
+    bool continuing = false;
+    if (volume_mode && volume_target != control.value && round < kMaxContinuationSteps) {
+      energy::Assembler probe(model_);
+      const double area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
+      const double max_change = kVolumeStepEdges * mean_edge_length(model_.mesh) * area;
+      const double gap = control.value - volume_target;
+      volume_target = std::abs(gap) <= max_change ? control.value
+                                                  : volume_target + std::copysign(max_change, gap);
+      continuing = volume_target != control.value;
+    }
+    if (!continuing && round >= kMaxContinuationSteps) volume_target = control.value;
+    if (!continuing && ++regular_rounds > options_.max_rounds) break;
+    CmcObjective objective(model_, form, volume_mode, volume_target, t_);
     const int remaining = problem_.max_iterations - status.iteration;
     if (remaining <= 0) {
       reason = StopReason::IterationLimit;
@@ -273,7 +335,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       break;
     }
     optim::LbfgsOptions ro = lopt;
-    ro.max_iterations = std::min(remaining, options_.max_round_iterations);
+    ro.max_iterations =
+        std::min(remaining, continuing ? kContinuationIterations : options_.max_round_iterations);
     lbfgs = optim::Lbfgs(ro);
     double last_gnorm = 0.0;
     const auto fill_status = [&](double f) {
@@ -341,6 +404,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       t_ = t_new;
     }
     const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
+    if (continuing) continue;
     if (fr.flips == 0 && !t_moved) {
       if (converged_round) {
         reason = StopReason::Converged;
@@ -371,7 +435,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
 
   // Final metrics on the final connectivity.
   {
-    CmcObjective final_obj(model_, form, volume_mode, control.value, t_);
+    CmcObjective final_obj(model_, form, volume_mode, volume_target, t_);
     Eigen::VectorXd g(model_.mesh.x.size());
     const double f = final_obj.evaluate(model_.mesh.x, g);
     final_obj.project_gradient(model_.mesh.x, g);

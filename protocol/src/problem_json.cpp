@@ -180,11 +180,20 @@ double read_positive(const json& value, const std::string& ptr) {
   return value.get<double>();
 }
 
-// Lengths share the coordinate bound so areas and volumes stay far from overflow.
+// Lengths, and volumes and 1/length quantities below, stay within the coordinate scale so that
+// squares and cubes in the engine neither overflow nor underflow.
 double read_length(const json& value, const std::string& ptr) {
   const double length = read_positive(value, ptr);
-  if (length > kMaxCoordinate) fail(ptr, "expected a positive number of at most 1e9");
+  if (length < 1.0 / kMaxCoordinate || length > kMaxCoordinate) {
+    fail(ptr, "expected a positive number between 1e-9 and 1e9");
+  }
   return length;
+}
+
+double read_bounded(const json& value, const std::string& ptr, double bound, const char* message) {
+  const double x = read_finite(value, ptr);
+  if (std::abs(x) > bound) fail(ptr, message);
+  return x;
 }
 
 Vec3 read_vec3(const json& value, const std::string& ptr) {
@@ -266,9 +275,9 @@ engine::Curve read_circle(const json& b, const std::string& ptr) {
   check_fields(b, ptr, {"type", "center", "normal", "radius"});
   const Vec3 center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
                                 child(ptr, "center"));
-  const Vec3 normal = read_normal(
-      require_member(b, ptr, "normal", "a non-zero array of 3 finite numbers"),
-      child(ptr, "normal"));
+  const Vec3 normal =
+      read_normal(require_member(b, ptr, "normal", "a non-zero array of 3 finite numbers"),
+                  child(ptr, "normal"));
   const double radius =
       read_length(require_member(b, ptr, "radius", "a positive number"), child(ptr, "radius"));
   return engine::Curve::circle(center, normal, radius);
@@ -288,8 +297,9 @@ engine::Curve read_polyline(const json& b, const std::string& ptr) {
   for (std::size_t i = 0; i < points.size(); ++i) {
     p.push_back(read_vec3(points[i], child(points_ptr, i)));
     if (i > 0 && p[i] == p[i - 1]) {
-      fail(child(points_ptr, i), "equal to the previous point; expected consecutive points to "
-                                 "differ");
+      fail(child(points_ptr, i),
+           "equal to the previous point; expected consecutive points to "
+           "differ");
     }
   }
   if (p.back() == p.front()) {
@@ -310,8 +320,9 @@ engine::Curve read_polyline(const json& b, const std::string& ptr) {
     length += (b2 - a).norm();
   }
   if (!(vector_area.norm() > 1e-9 * length * length)) {
-    fail(points_ptr, "expected a loop that encloses a non-zero vector area (the points are "
-                     "collinear or the loop cancels itself)");
+    fail(points_ptr,
+         "expected a loop that encloses a non-zero vector area (the points are "
+         "collinear or the loop cancels itself)");
   }
   return engine::Curve::polyline(std::move(p));
 }
@@ -325,8 +336,9 @@ std::vector<engine::Curve> read_boundaries(const json& value, const std::string&
   for (std::size_t i = 0; i < value.size(); ++i) {
     const std::string bptr = child(ptr, i);
     const json& b = require_object(value[i], bptr);
-    const std::size_t type = read_enum(require_member(b, bptr, "type", "\"circle\" or \"polyline\""),
-                                       child(bptr, "type"), {"circle", "polyline"});
+    const std::size_t type =
+        read_enum(require_member(b, bptr, "type", "\"circle\" or \"polyline\""),
+                  child(bptr, "type"), {"circle", "polyline"});
     curves.push_back(type == 0 ? read_circle(b, bptr) : read_polyline(b, bptr));
   }
   return curves;
@@ -413,16 +425,21 @@ engine::Control read_control(const json& value, const std::string& ptr) {
       out.kind = Kind::TAuto;
     } else if (is_finite_number(v)) {
       out.kind = Kind::T;
-      out.value = v.get<double>();
+      out.value = read_bounded(v, vptr, kMaxCoordinate, "expected a number between -1e9 and 1e9");
     } else {
       fail(vptr, "expected a finite number or \"auto\"");
     }
   } else if (name == "pressure") {
     out.kind = Kind::Pressure;
-    out.value = read_finite(v, vptr);
+    // p = 2H has units 1/length.
+    out.value = read_bounded(v, vptr, kMaxCoordinate, "expected a number between -1e9 and 1e9");
   } else {
     out.kind = Kind::Volume;
     out.value = read_positive(v, vptr);
+    const double max_volume = kMaxCoordinate * kMaxCoordinate * kMaxCoordinate;
+    if (out.value < 1.0 / max_volume || out.value > max_volume) {
+      fail(vptr, "expected a positive number between 1e-27 and 1e27");
+    }
   }
   return out;
 }
@@ -435,8 +452,9 @@ void check_boundary_count(const engine::Problem& problem) {
   switch (problem.initial.kind) {
     case Kind::Auto:
       if (n > 2) {
-        fail("/boundaries", "expected at most 2 boundaries for initial type \"auto\" (none: a "
-                            "sphere, one: a disk, two: a tube)");
+        fail("/boundaries",
+             "expected at most 2 boundaries for initial type \"auto\" (none: a "
+             "sphere, one: a disk, two: a tube)");
       }
       break;
     case Kind::Disk:
@@ -450,21 +468,25 @@ void check_boundary_count(const engine::Problem& problem) {
       break;
     case Kind::Mesh:
       if (n != 0) {
-        fail("/boundaries", "expected no boundaries for initial type \"mesh\" (the mesh's own "
-                            "boundary loops become the curves)");
+        fail("/boundaries",
+             "expected no boundaries for initial type \"mesh\" (the mesh's own "
+             "boundary loops become the curves)");
       }
       break;
   }
 }
 
-json vec3_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+json vec3_json(const Vec3& v) {
+  return json::array({v.x(), v.y(), v.z()});
+}
 
 }  // namespace
 
 engine::Problem parse_problem(const json& doc) {
   if (!doc.is_object()) fail("", "expected a JSON object");
-  check_fields(doc, "", {"boundaries", "initial", "vertices", "control", "boundary_mode", "energy",
-                         "sampling", "max_iterations", "time_limit", "tolerance", "seed"});
+  check_fields(doc, "",
+               {"boundaries", "initial", "vertices", "control", "boundary_mode", "energy",
+                "sampling", "max_iterations", "time_limit", "tolerance", "seed"});
   engine::Problem p;
   if (doc.contains("boundaries")) p.boundaries = read_boundaries(doc["boundaries"], "/boundaries");
   if (doc.contains("initial")) p.initial = read_initial(doc["initial"], "/initial");

@@ -14,7 +14,9 @@ using json = nlohmann::json;
 
 // nlohmann writes NaN as null anyway; saying so here keeps the report's meaning independent of
 // that library detail (a stalled run can leave an infinite gradient norm, say).
-json number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+json number(double x) {
+  return std::isfinite(x) ? json(x) : json(nullptr);
+}
 
 }  // namespace
 

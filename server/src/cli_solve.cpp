@@ -49,8 +49,9 @@ const char* const kSolveUsage =
     "  -q, --quiet           no live progress line on stderr\n"
     "  -h, --help            show this help\n"
     "\n"
-    "Exit status: 0 converged; 3 stopped by an iteration or time limit or by Ctrl-C (outputs\n"
-    "written); 2 bad input or usage; 1 numerical or internal failure (last good state written).\n";
+    "Exit status: 0 converged; 3 stopped before converging by an iteration or time limit, a\n"
+    "stall or Ctrl-C (outputs written); 2 bad input or usage; 1 numerical or internal failure\n"
+    "(last good state written).\n";
 
 // A command-line mistake: reported with the usage text, exit code 2.
 struct UsageError : std::runtime_error {
@@ -173,7 +174,9 @@ std::string read_problem_file(const std::string& path) {
 std::atomic<bool> g_cancel_requested{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "the cancel flag is set in a signal handler");
 
-extern "C" void request_cancel(int /*signal*/) { g_cancel_requested.store(true); }
+extern "C" void request_cancel(int /*signal*/) {
+  g_cancel_requested.store(true);
+}
 
 // Routes SIGINT and SIGTERM to the cancel flag for its lifetime. SA_RESETHAND restores the
 // default action after the first signal, so a second Ctrl-C kills a run that does not stop.
@@ -212,9 +215,8 @@ class ProgressLine {
     if (shown_ && now - last_ < kProgressInterval) return;
     last_ = now;
     char buf[256];
-    std::snprintf(buf, sizeof buf,
-                  "iter %d  round %d  energy %.9g  area %.9g  grad %.3e  flips %d", s.iteration,
-                  s.round, s.energy, s.area, s.grad_norm, s.flips);
+    std::snprintf(buf, sizeof buf, "iter %d  round %d  energy %.9g  area %.9g  grad %.3e  flips %d",
+                  s.iteration, s.round, s.energy, s.area, s.grad_norm, s.flips);
     std::string line = buf;
     const std::size_t length = line.size();
     if (line.size() < width_) line.resize(width_, ' ');

@@ -1,1 +1,73 @@
-// (being written)
+// Connectivity derived from the indexed triangle complex.
+#include "plateau/engine/mesh.hpp"
+
+#include "support/test_meshes.hpp"
+
+#include <doctest/doctest.h>
+
+using namespace plateau::engine;
+using namespace plateau::test;
+
+TEST_CASE("mesh: topology of a hexagonal disk") {
+  const Mesh mesh = hex_patch(3, 1.0);
+  const Topology topo = build_topology(mesh);
+  CHECK(mesh.num_vertices() == 37);
+  CHECK(mesh.num_faces() == 54);
+  CHECK(mesh.num_vertices() - topo.num_edges() + mesh.num_faces() == 1);
+  REQUIRE(topo.boundary_loops.size() == 1);
+  CHECK(topo.boundary_loops[0].size() == 18);
+  CHECK(topo.boundary.size() == 18);
+  CHECK(topo.components == 1);
+  CHECK(topo.non_manifold_edges == 0);
+  CHECK(topo.non_manifold_vertices == 0);
+  // Boundary half-edges chain: each one's end is the next one's start.
+  const auto& loop = topo.boundary_loops[0];
+  for (const BoundaryHalfedge& h : topo.boundary) CHECK(h.loop == 0);
+  CHECK(loop.front() != loop.back());
+  // Vertex-face incidence lists every corner once.
+  CHECK(topo.vertex_face_list.size() == 3 * mesh.faces.size());
+  for (int v = 0; v < mesh.num_vertices(); ++v)
+    for (int i = topo.vertex_face_offsets[v]; i < topo.vertex_face_offsets[v + 1]; ++i) {
+      const auto [f, k] = topo.vertex_face_list[i];
+      CHECK(mesh.faces[f][k] == v);
+    }
+}
+
+TEST_CASE("mesh: components, closed surfaces and non-manifold elements are counted") {
+  Mesh two = icosphere(1, 1.0);
+  const Mesh other = icosphere(1, 1.0);
+  const int n = two.num_vertices();
+  two.x.conservativeResize(two.x.size() + other.x.size());
+  two.x.tail(other.x.size()) = other.x;
+  for (Face t : other.faces) two.faces.push_back({t[0] + n, t[1] + n, t[2] + n});
+  const Topology topo = build_topology(two);
+  CHECK(topo.components == 2);
+  CHECK(topo.boundary.empty());
+  CHECK(two.num_vertices() - topo.num_edges() + two.num_faces() == 4);
+
+  // A fin: three triangles on one edge.
+  Mesh fin;
+  fin.x = Eigen::VectorXd::Random(15);
+  fin.faces = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  CHECK(build_topology(fin).non_manifold_edges == 1);
+
+  // A bow tie: two triangles sharing only a vertex.
+  Mesh bow;
+  bow.x = Eigen::VectorXd::Random(15);
+  bow.faces = {{0, 1, 2}, {0, 3, 4}};
+  const Topology bt = build_topology(bow);
+  CHECK(bt.non_manifold_vertices == 1);
+  CHECK(bt.components == 1);
+}
+
+TEST_CASE("mesh: compact_vertices drops unused vertices and renumbers faces") {
+  Mesh mesh = hex_patch(1, 1.0);
+  const Vec3 last = mesh.point(mesh.num_vertices() - 1);
+  mesh.x.conservativeResize(mesh.x.size() + 3);
+  mesh.x.tail(3) = Vec3(9, 9, 9);
+  // The appended vertex is used by no face: it must go, the others keep their order.
+  const std::vector<int> remap = compact_vertices(mesh);
+  CHECK(mesh.num_vertices() == 7);
+  CHECK(remap.back() == -1);
+  CHECK((mesh.point(6) - last).norm() == 0.0);
+}

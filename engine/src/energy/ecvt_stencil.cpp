@@ -6,10 +6,12 @@ namespace plateau::engine::energy {
 namespace {
 
 // Accumulates the moments of the triangle (a, p, q) about a (METHOD.md section 1, "fanning").
-inline void add_fan(const Vec3& a, const Vec3& p, const Vec3& q, double& mass, Vec3& first,
-                    double& second) {
+// Every fan triangle lies in the plane of T and runs counter-clockwise about its unit normal n,
+// so its area is n.(u x v)/2 without a square root.
+inline void add_fan(const Vec3& a, const Vec3& p, const Vec3& q, const Vec3& n, double& mass,
+                    Vec3& first, double& second) {
   const Vec3 u = p - a, v = q - a;
-  const double area = 0.5 * u.cross(v).norm();
+  const double area = 0.5 * n.dot(u.cross(v));
   mass += area;
   first += (area / 3.0) * (u + v);
   second += (area / 6.0) * (u.squaredNorm() + v.squaredNorm() + u.dot(v));
@@ -18,8 +20,8 @@ inline void add_fan(const Vec3& a, const Vec3& p, const Vec3& q, double& mass, V
 // Region R_a of corner a in triangle (a, b, c): a, then the polygon vertices after a.
 // d_a, d_b, d_c are the dot products at each corner (negative = obtuse there).
 inline void corner_region(const Vec3& a, const Vec3& b, const Vec3& c, double da, double db,
-                          double dc, const Vec3& circumcentre, double& mass, Vec3& first,
-                          double& second) {
+                          double dc, const Vec3& circumcentre, const Vec3& n, double& mass,
+                          Vec3& first, double& second) {
   const Vec3 mab = 0.5 * (a + b), mac = 0.5 * (a + c);
   mass = 0.0;
   first.setZero();
@@ -27,59 +29,62 @@ inline void corner_region(const Vec3& a, const Vec3& b, const Vec3& c, double da
   if (da < 0.0) {  // obtuse at a: pentagon a, M_ab, P_b, P_c, M_ac
     const Vec3 pb = b + ((b - a).squaredNorm() / (2.0 * db)) * (c - b);
     const Vec3 pc = c + ((c - a).squaredNorm() / (2.0 * dc)) * (b - c);
-    add_fan(a, mab, pb, mass, first, second);
-    add_fan(a, pb, pc, mass, first, second);
-    add_fan(a, pc, mac, mass, first, second);
+    add_fan(a, mab, pb, n, mass, first, second);
+    add_fan(a, pb, pc, n, mass, first, second);
+    add_fan(a, pc, mac, n, mass, first, second);
   } else if (db < 0.0) {  // obtuse at b: triangle a, M_ab, Q_b
     const Vec3 qb = a + ((b - a).squaredNorm() / (2.0 * da)) * (c - a);
-    add_fan(a, mab, qb, mass, first, second);
+    add_fan(a, mab, qb, n, mass, first, second);
   } else if (dc < 0.0) {  // obtuse at c: triangle a, Q_c, M_ac
     const Vec3 qc = a + ((c - a).squaredNorm() / (2.0 * da)) * (b - a);
-    add_fan(a, qc, mac, mass, first, second);
+    add_fan(a, qc, mac, n, mass, first, second);
   } else {  // kite a, M_ab, O, M_ac
-    add_fan(a, mab, circumcentre, mass, first, second);
-    add_fan(a, circumcentre, mac, mass, first, second);
+    add_fan(a, mab, circumcentre, n, mass, first, second);
+    add_fan(a, circumcentre, mac, n, mass, first, second);
   }
 }
 
-inline Vec3 circumcentre(const Vec3& a, const Vec3& b, const Vec3& c) {
+// Circumcentre from the (unnormalised) normal cr = (b - a) x (c - a).
+inline Vec3 circumcentre(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& cr) {
   const Vec3 e = b - a, w = c - a;
-  const Vec3 n = e.cross(w);
-  return a + (e.squaredNorm() * w.cross(n) + w.squaredNorm() * n.cross(e)) / (2.0 * n.squaredNorm());
+  return a + (e.squaredNorm() * w.cross(cr) + w.squaredNorm() * cr.cross(e)) /
+                 (2.0 * cr.squaredNorm());
 }
 
-// Unit vector in the plane of the triangle, perpendicular to edge (p, q), pointing away from r.
-inline Vec3 outward_edge_normal(const Vec3& p, const Vec3& q, const Vec3& r) {
-  const Vec3 e = q - p;
-  const Vec3 w = r - p;
-  const Vec3 perp = w - (w.dot(e) / e.squaredNorm()) * e;
-  return -perp.normalized();
+// Shared by the energy-only and the energy-and-gradient paths.
+inline CornerMoments moments_with_normal(const Vec3& a, const Vec3& b, const Vec3& c,
+                                         const Vec3& cr, const Vec3& n) {
+  const double da = (b - a).dot(c - a), db = (c - b).dot(a - b), dc = (a - c).dot(b - c);
+  const bool acute = da >= 0.0 && db >= 0.0 && dc >= 0.0;
+  const Vec3 o = acute ? circumcentre(a, b, c, cr) : Vec3::Zero();
+  CornerMoments m;
+  corner_region(a, b, c, da, db, dc, o, n, m.mass[0], m.first[0], m.second[0]);
+  corner_region(b, c, a, db, dc, da, o, n, m.mass[1], m.first[1], m.second[1]);
+  corner_region(c, a, b, dc, da, db, o, n, m.mass[2], m.first[2], m.second[2]);
+  return m;
 }
 
-}  // namespace
-
-double edge_weight(const Vec3& a, const Vec3& x, const Vec3& y) {
-  const Vec3 ax = x - a;
-  const double L = ax.norm();
+// K_a(aX) with L = |aX| known (see edge_weight).
+inline double edge_weight_with_length(const Vec3& a, const Vec3& x, const Vec3& y, double L) {
   const double base = L * L * L / 24.0;
   const double k = (a - y).dot(x - y);
   if (k >= 0.0) return base;  // the angle at y is not obtuse
   const double l2 = (y - a).squaredNorm();
-  const double u = (y - a).dot(ax) / L;
+  const double u = (y - a).dot(x - a) / L;
   const double lu = L - u;
   return base - k * k * (4.0 * L * L * u + 2.0 * l2 * u - L * l2 - 5.0 * L * u * u) /
                     (24.0 * u * u * lu * lu);
 }
 
+}  // namespace
+
+double edge_weight(const Vec3& a, const Vec3& x, const Vec3& y) {
+  return edge_weight_with_length(a, x, y, (x - a).norm());
+}
+
 CornerMoments corner_moments(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const double da = (b - a).dot(c - a), db = (c - b).dot(a - b), dc = (a - c).dot(b - c);
-  const bool acute = da >= 0.0 && db >= 0.0 && dc >= 0.0;
-  const Vec3 o = acute ? circumcentre(a, b, c) : Vec3::Zero();
-  CornerMoments m;
-  corner_region(a, b, c, da, db, dc, o, m.mass[0], m.first[0], m.second[0]);
-  corner_region(b, c, a, db, dc, da, o, m.mass[1], m.first[1], m.second[1]);
-  corner_region(c, a, b, dc, da, db, o, m.mass[2], m.first[2], m.second[2]);
-  return m;
+  const Vec3 cr = (b - a).cross(c - a);
+  return moments_with_normal(a, b, c, cr, cr.normalized());
 }
 
 double ecvt_triangle_energy(const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -88,23 +93,28 @@ double ecvt_triangle_energy(const Vec3& a, const Vec3& b, const Vec3& c) {
 }
 
 TriangleEnergy ecvt_triangle(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const CornerMoments m = corner_moments(a, b, c);
+  const Vec3 cr = (b - a).cross(c - a);
+  const Vec3 n = cr.normalized();
+  const CornerMoments m = moments_with_normal(a, b, c, cr, n);
   TriangleEnergy out;
   out.energy = m.second[0] + m.second[1] + m.second[2];
   const Vec3* p[3] = {&a, &b, &c};
-  // Edge normals nu, pointing out of the triangle, for edges (0,1), (1,2), (2,0).
-  const Vec3 nu01 = outward_edge_normal(a, b, c);
-  const Vec3 nu12 = outward_edge_normal(b, c, a);
-  const Vec3 nu20 = outward_edge_normal(c, a, b);
-  const Vec3* nu_next[3] = {&nu01, &nu12, &nu20};  // edge (k, k+1)
-  const Vec3* nu_prev[3] = {&nu20, &nu01, &nu12};  // edge (k, k-1)
+  // Edge (k, k+1) of a counter-clockwise triangle: its outward in-plane normal is e x n / |e|.
+  Vec3 nu[3];
+  double len[3];
   for (int k = 0; k < 3; ++k) {
+    const Vec3 e = *p[(k + 1) % 3] - *p[k];
+    len[k] = e.norm();
+    nu[k] = e.cross(n) / len[k];
+  }
+  for (int k = 0; k < 3; ++k) {
+    const int kn = (k + 1) % 3, kp = (k + 2) % 3;
     const Vec3& v = *p[k];
-    const Vec3& x = *p[(k + 1) % 3];
-    const Vec3& y = *p[(k + 2) % 3];
+    const Vec3& x = *p[kn];
+    const Vec3& y = *p[kp];
     // d/dv int_{R_v} |y - v|^2 = -2 int (y - v) = 2 m (v - c_v), plus the moving-edge terms.
-    out.grad[k] = -2.0 * m.first[k] + edge_weight(v, x, y) * *nu_next[k] +
-                  edge_weight(v, y, x) * *nu_prev[k];
+    out.grad[k] = -2.0 * m.first[k] + edge_weight_with_length(v, x, y, len[k]) * nu[k] +
+                  edge_weight_with_length(v, y, x, len[kp]) * nu[kp];
   }
   return out;
 }

@@ -427,8 +427,11 @@ std::vector<Face> delaunay_2d(const std::vector<double>& xy) {
     }
   }
   // A fixed seed keeps the triangulation of cocircular input reproducible.
+  // Fisher-Yates by hand: std::shuffle's algorithm differs between standard libraries.
   std::mt19937_64 rng(0x5eed5eedULL);
-  std::shuffle(order.begin(), order.end(), rng);
+  for (int i = n - 1; i > 0; --i) {
+    std::swap(order[i], order[static_cast<int>(rng() % static_cast<std::uint64_t>(i + 1))]);
+  }
   const HilbertMedianSort hilbert(xy);
   multiscale_sort(hilbert, order.data(), order.data() + n);
   return Triangulator(xy).run(std::move(order));

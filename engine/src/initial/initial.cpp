@@ -1,1 +1,533 @@
-// (being written)
+// Initial surfaces: disk, tube and sphere meshes from blue-noise samples, or the user's mesh.
+//
+// Every generated surface starts from Poisson-disk (or rejection-thinned random) samples in a
+// parameter domain, triangulated by delaunay_2d and mapped into space. Random distributions
+// matter: METHOD.md section 6 measured that a regular ring lattice never flips and converges to
+// a biased state, while blue-noise starts keep 5/7 defects and halve the error.
+#include "plateau/engine/initial.hpp"
+
+#include "initial/sampling.hpp"
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/io.hpp"
+
+#include <Eigen/Geometry>
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/SparseCore>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace plateau::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTwoPi = 2.0 * kPi;
+constexpr int kMinVertices = 20;
+constexpr int kMaxVertices = 2000000;
+constexpr int kMinBoundary = 8;
+// Longest tube (loop distance / mean loop length) the annulus map can hold: its outer radius is
+// exp(2 pi L / C) and the in-circle predicate squares it twice.
+constexpr double kMaxTubeAspect = 16.0;
+
+// Edge length h of equilateral triangles covering `area` with about 2n faces.
+double target_edge_length(double area, int n) {
+  return std::sqrt(2.0 * area / (std::sqrt(3.0) * n));
+}
+
+// Boundary vertex counts for loops of the given lengths at spacing h, leaving at least half of
+// the budget to the interior so a long, thin loop cannot eat every vertex.
+std::vector<int> boundary_counts(const std::vector<double>& lengths, double h, int n) {
+  std::vector<int> counts;
+  int total = 0;
+  for (double len : lengths) {
+    counts.push_back(std::max(kMinBoundary, static_cast<int>(std::lround(len / h))));
+    total += counts.back();
+  }
+  if (total > n / 2) {
+    const double scale = static_cast<double>(n / 2) / total;
+    for (int& c : counts) c = std::max(kMinBoundary, static_cast<int>(std::lround(c * scale)));
+  }
+  return counts;
+}
+
+// Area of the cone from the curve's centre over the curve: the expected area of a spanning disk
+// (exact for a circle; the radial map below starts from this surface).
+double cone_area(const Curve& curve) {
+  constexpr int kSamples = 1024;
+  const Vec3 c = curve.center();
+  double area = 0.0;
+  Vec3 prev = curve.point_at(0.0) - c;
+  for (int k = 1; k <= kSamples; ++k) {
+    const Vec3 cur = curve.point_at(static_cast<double>(k) / kSamples) - c;
+    area += 0.5 * prev.cross(cur).norm();
+    prev = cur;
+  }
+  // A loop that folds back on itself has almost no cone area; a disk of its length is a floor.
+  const double len = curve.length();
+  return std::max(area, 1e-3 * len * len);
+}
+
+VertexConstraint boundary_constraint(BoundaryMode mode, int curve) {
+  VertexConstraint c;
+  c.kind = mode == BoundaryMode::Pin ? VertexKind::Pinned : VertexKind::OnCurve;
+  c.curve = curve;
+  return c;
+}
+
+Vec3 vector_area(const Mesh& mesh) {
+  Vec3 s = Vec3::Zero();
+  for (const Face& f : mesh.faces) {
+    const Vec3 a = mesh.point(f[0]);
+    s += (mesh.point(f[1]) - a).cross(mesh.point(f[2]) - a);
+  }
+  return 0.5 * s;
+}
+
+void flip_all(Mesh& mesh) {
+  for (Face& f : mesh.faces) std::swap(f[1], f[2]);
+}
+
+// Interior samples of a planar domain with about `count` points, spaced like the fixed ones.
+std::vector<double> sample_interior(const detail::PlanarDomain& domain, double area, int count,
+                                    const std::vector<double>& fixed, Sampling sampling,
+                                    std::mt19937_64& rng) {
+  if (count <= 0 || !(area > 0.0)) return {};
+  if (sampling == Sampling::Random) {
+    // 0.3 of the mean spacing: keeps near-coincident pairs (slivers) out, and still no lattice.
+    const double spacing = target_edge_length(area, count);
+    return detail::random_points_2d(domain, count, 0.3 * spacing, fixed, rng);
+  }
+  return detail::calibrate_radius(
+      [&](double r) { return detail::poisson_disk_2d(domain, r, fixed, rng); }, 2, count,
+      std::sqrt(detail::kBridsonDensity * area / count));
+}
+
+// Moves the free vertices to the discrete harmonic extension of the fixed ones, with cotangent
+// weights of the planar parameter triangulation `uv`. Cotangent weights have linear precision,
+// so a loop that is an affine image of the parameter boundary keeps the Poisson-disk layout
+// exactly; Delaunay makes the weights non-negative, which rules out folds over convex loops.
+void harmonic_relax(Mesh& mesh, const std::vector<double>& uv, const std::vector<char>& fixed) {
+  const int n = mesh.num_vertices();
+  std::vector<int> unknown(n, -1);
+  int m = 0;
+  for (int v = 0; v < n; ++v) {
+    if (!fixed[v]) unknown[v] = m++;
+  }
+  if (m == 0) return;
+  std::vector<Eigen::Triplet<double>> cot;
+  cot.reserve(6 * mesh.faces.size());
+  for (const Face& f : mesh.faces) {
+    for (int k = 0; k < 3; ++k) {
+      const int i = f[k], j = f[(k + 1) % 3], o = f[(k + 2) % 3];
+      const double ax = uv[2 * i] - uv[2 * o], ay = uv[2 * i + 1] - uv[2 * o + 1];
+      const double bx = uv[2 * j] - uv[2 * o], by = uv[2 * j + 1] - uv[2 * o + 1];
+      const double cross = std::abs(ax * by - ay * bx);
+      const double w = 0.5 * (ax * bx + ay * by) / std::max(cross, 1e-300);
+      cot.emplace_back(std::min(i, j), std::max(i, j), w);
+    }
+  }
+  Eigen::SparseMatrix<double> weights(n, n);
+  weights.setFromTriplets(cot.begin(), cot.end());  // sums the two halves of interior edges
+
+  std::vector<Eigen::Triplet<double>> system;
+  system.reserve(4 * static_cast<std::size_t>(weights.nonZeros()));
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(m, 3);
+  Eigen::MatrixXd guess(m, 3);
+  for (int v = 0; v < n; ++v) {
+    if (unknown[v] >= 0) guess.row(unknown[v]) = mesh.point(v).transpose();
+  }
+  for (int col = 0; col < weights.outerSize(); ++col) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(weights, col); it; ++it) {
+      const int i = static_cast<int>(it.row()), j = static_cast<int>(it.col());
+      // Rounding can leave a cocircular pair slightly negative; a tiny floor keeps the graph
+      // connected so the system stays positive definite.
+      const double w = std::max(it.value(), 1e-6);
+      const int ui = unknown[i], uj = unknown[j];
+      if (ui >= 0) system.emplace_back(ui, ui, w);
+      if (uj >= 0) system.emplace_back(uj, uj, w);
+      if (ui >= 0 && uj >= 0) {
+        system.emplace_back(ui, uj, -w);
+        system.emplace_back(uj, ui, -w);
+      } else if (ui >= 0) {
+        rhs.row(ui) += w * mesh.point(j).transpose();
+      } else if (uj >= 0) {
+        rhs.row(uj) += w * mesh.point(i).transpose();
+      }
+    }
+  }
+  Eigen::SparseMatrix<double> a(m, m);
+  a.setFromTriplets(system.begin(), system.end());
+  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
+  cg.setTolerance(1e-10);
+  // CG on a mesh Laplacian needs O(sqrt(m)) iterations; the radial guess is already smooth.
+  cg.setMaxIterations(std::max(500, 20 * static_cast<int>(std::sqrt(static_cast<double>(m)))));
+  cg.compute(a);
+  const Eigen::MatrixXd solution = cg.solveWithGuess(rhs, guess);
+  if (!solution.allFinite()) throw NumericalFailure("initial disk: harmonic relaxation diverged");
+  for (int v = 0; v < n; ++v) {
+    if (unknown[v] >= 0) mesh.set_point(v, solution.row(unknown[v]).transpose());
+  }
+}
+
+Mesh to_mesh(const std::vector<Vec3>& points, std::vector<Face> faces) {
+  Mesh mesh;
+  mesh.x.resize(3 * static_cast<Eigen::Index>(points.size()));
+  for (std::size_t i = 0; i < points.size(); ++i) mesh.set_point(static_cast<int>(i), points[i]);
+  mesh.faces = std::move(faces);
+  return mesh;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+Model build_disk(const Problem& problem, std::mt19937_64& rng) {
+  const Curve& curve = problem.boundaries[0];
+  const int n = problem.vertices;
+  const double h = target_edge_length(cone_area(curve), n);
+  const int nb = boundary_counts({curve.length()}, h, n)[0];
+
+  // The unit disk: boundary samples on the circle at angle 2 pi s for curve parameter s.
+  const double phase = detail::uniform01(rng);
+  std::vector<double> uv, param;
+  for (int k = 0; k < nb; ++k) {
+    const double s = (k + phase) / nb;
+    param.push_back(s);
+    uv.push_back(std::cos(kTwoPi * s));
+    uv.push_back(std::sin(kTwoPi * s));
+  }
+  // Half a boundary spacing of clearance keeps interior samples inside the boundary polygon and
+  // away from the boundary edges.
+  const double hd = kTwoPi / nb;
+  const double rmax = 1.0 - 0.5 * hd;
+  detail::PlanarDomain domain;
+  domain.x0 = domain.y0 = -1.0;
+  domain.x1 = domain.y1 = 1.0;
+  domain.inside = [rmax](double x, double y) { return x * x + y * y < rmax * rmax; };
+  const std::vector<double> interior =
+      sample_interior(domain, kPi * rmax * rmax, n - nb, uv, problem.sampling, rng);
+  uv.insert(uv.end(), interior.begin(), interior.end());
+  std::vector<Face> faces = delaunay_2d(uv);
+
+  // Radial map from the curve's centre as the first guess, then the harmonic extension: the
+  // radial map alone folds over loops that are not star-shaped from the centre.
+  const int nv = static_cast<int>(uv.size() / 2);
+  std::vector<Vec3> points(nv);
+  std::vector<char> fixed(nv, 0);
+  const Vec3 c = curve.center();
+  for (int v = 0; v < nv; ++v) {
+    if (v < nb) {
+      points[v] = curve.point_at(param[v]);
+      fixed[v] = 1;
+    } else {
+      const double x = uv[2 * v], y = uv[2 * v + 1];
+      const double r = std::hypot(x, y);
+      const double s = std::atan2(y, x) / kTwoPi;
+      points[v] = c + r * (curve.point_at(s) - c);
+    }
+  }
+  Model model;
+  model.mesh = to_mesh(points, std::move(faces));
+  harmonic_relax(model.mesh, uv, fixed);
+  // Right-hand rule: the faces' vector area equals the loop's, so its sign against the curve
+  // normal decides; the CCW parameter disk already agrees, this guards odd polylines.
+  if (vector_area(model.mesh).dot(curve.normal()) < 0.0) flip_all(model.mesh);
+  model.constraints.assign(nv, VertexConstraint{});
+  for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
+  model.curves = problem.boundaries;
+  return model;
+}
+
+// The direction (+1 or -1) and phase of loop b's parameter that best match loop a's:
+// b(dir * s + phase) - centre(b) most parallel to a(s) - centre(a) on average, so the tube does
+// not twist. Two coaxial rings with equal normals come out with the same frame direction; with
+// opposite normals, b is traversed reversed.
+std::pair<int, double> align_loops(const Curve& a, const Curve& b) {
+  constexpr int kSamples = 256;
+  std::vector<Vec3> pa(kSamples), pb(kSamples);
+  for (int k = 0; k < kSamples; ++k) {
+    pa[k] = a.point_at(static_cast<double>(k) / kSamples) - a.center();
+    pb[k] = b.point_at(static_cast<double>(k) / kSamples) - b.center();
+  }
+  // Correlation for a shift of j samples: sum_k <pa[k], pb[dir * k + j]>.
+  auto score_at = [&](int dir, double phase) {
+    double sum = 0.0;
+    for (int k = 0; k < kSamples; ++k) {
+      sum += pa[k].dot(b.point_at(dir * static_cast<double>(k) / kSamples + phase) - b.center());
+    }
+    return sum;
+  };
+  int best_dir = 1, best_shift = 0;
+  double best = -std::numeric_limits<double>::infinity();
+  for (int dir : {1, -1}) {
+    for (int j = 0; j < kSamples; ++j) {
+      double sum = 0.0;
+      for (int k = 0; k < kSamples; ++k) {
+        const int idx = ((dir * k + j) % kSamples + kSamples) % kSamples;
+        sum += pa[k].dot(pb[idx]);
+      }
+      if (sum > best) {
+        best = sum;
+        best_dir = dir;
+        best_shift = j;
+      }
+    }
+  }
+  // Golden-section refinement of the phase within one sample of the coarse optimum.
+  double lo = (best_shift - 1.0) / kSamples, hi = (best_shift + 1.0) / kSamples;
+  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+  double f1 = score_at(best_dir, x1), f2 = score_at(best_dir, x2);
+  for (int it = 0; it < 40; ++it) {
+    if (f1 > f2) {
+      hi = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = hi - g * (hi - lo);
+      f1 = score_at(best_dir, x1);
+    } else {
+      lo = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = lo + g * (hi - lo);
+      f2 = score_at(best_dir, x2);
+    }
+  }
+  double phase = 0.5 * (lo + hi);
+  // Loops that share a frame (coaxial circles) keep an exact zero phase rather than a refined
+  // value one rounding away from it.
+  if (score_at(best_dir, 0.0) >= score_at(best_dir, phase)) phase = 0.0;
+  return {best_dir, phase - std::floor(phase)};
+}
+
+Model build_tube(const Problem& problem, std::mt19937_64& rng) {
+  const Curve& c0 = problem.boundaries[0];
+  const Curve& c1 = problem.boundaries[1];
+  const int n = problem.vertices;
+  const auto [dir, phase1] = align_loops(c0, c1);
+  const double circ = 0.5 * (c0.length() + c1.length());
+  // Height of the parameter rectangle: the mean distance between matched points. Equal to the
+  // centre distance for coaxial equal rings, and right for concentric ones (a flat annulus).
+  double height = 0.0;
+  constexpr int kSamples = 256;
+  for (int k = 0; k < kSamples; ++k) {
+    const double s = static_cast<double>(k) / kSamples;
+    height += (c1.point_at(dir * s + phase1) - c0.point_at(s)).norm();
+  }
+  height = std::max(height / kSamples, 0.02 * circ);
+  if (height > kMaxTubeAspect * circ) {
+    throw InvalidInput("/boundaries", "the two loops are too far apart for a tube (distance " +
+                                          std::to_string(height) + " > " +
+                                          std::to_string(kMaxTubeAspect) + " x loop length)");
+  }
+  const double h = target_edge_length(circ * height, n);
+  const std::vector<int> nb = boundary_counts({c0.length(), c1.length()}, h, n);
+
+  // Parameter rectangle [0, C) x [0, height], periodic in the first coordinate.
+  const double ph0 = detail::uniform01(rng), ph1 = detail::uniform01(rng);
+  std::vector<double> rect;
+  for (int k = 0; k < nb[0]; ++k) rect.insert(rect.end(), {circ * (k + ph0) / nb[0], 0.0});
+  for (int k = 0; k < nb[1]; ++k) rect.insert(rect.end(), {circ * (k + ph1) / nb[1], height});
+  const double m0 = 0.5 * circ / nb[0], m1 = 0.5 * circ / nb[1];
+  detail::PlanarDomain domain;
+  domain.x0 = 0.0;
+  domain.x1 = circ;
+  domain.y0 = 0.0;
+  domain.y1 = height;
+  domain.periodic_x = true;
+  domain.inside = [m0, top = height - m1](double, double y) { return y > m0 && y < top; };
+  const int nbt = nb[0] + nb[1];
+  if (height - m1 > m0) {
+    const std::vector<double> interior = sample_interior(
+        domain, circ * (height - m1 - m0), n - nbt, rect, problem.sampling, rng);
+    rect.insert(rect.end(), interior.begin(), interior.end());
+  }
+  // The conformal map (x, y) -> exp(2 pi y / C) e^{2 pi i x / C} closes the periodic rectangle
+  // into an annulus without a seam, keeps angles, and turns the rows into circles.
+  const int nv = static_cast<int>(rect.size() / 2);
+  std::vector<double> annulus(2 * nv);
+  for (int v = 0; v < nv; ++v) {
+    const double rho = std::exp(kTwoPi * rect[2 * v + 1] / circ);
+    const double a = kTwoPi * rect[2 * v] / circ;
+    annulus[2 * v] = rho * std::cos(a);
+    annulus[2 * v + 1] = rho * std::sin(a);
+  }
+  std::vector<Face> all = delaunay_2d(annulus);
+  const double outer = std::exp(kTwoPi * height / circ);
+  std::vector<Face> faces;
+  faces.reserve(all.size());
+  for (const Face& f : all) {
+    const double gx = (annulus[2 * f[0]] + annulus[2 * f[1]] + annulus[2 * f[2]]) / 3.0;
+    const double gy = (annulus[2 * f[0] + 1] + annulus[2 * f[1] + 1] + annulus[2 * f[2] + 1]) / 3.0;
+    const double r = std::hypot(gx, gy);
+    if (r >= 1.0 && r <= outer) faces.push_back(f);  // drops the triangulated inner hole
+  }
+
+  std::vector<Vec3> points(nv);
+  for (int v = 0; v < nv; ++v) {
+    const double s = rect[2 * v] / circ;
+    const double w = v < nb[0] ? 0.0 : (v < nbt ? 1.0 : rect[2 * v + 1] / height);
+    if (w == 0.0) {
+      points[v] = c0.point_at(s);
+    } else if (w == 1.0) {
+      points[v] = c1.point_at(dir * s + phase1);
+    } else {
+      points[v] = (1.0 - w) * c0.point_at(s) + w * c1.point_at(dir * s + phase1);
+    }
+  }
+  Model model;
+  model.mesh = to_mesh(points, std::move(faces));
+  // Outward: face normals away from the midpoint of the loop centres.
+  const Vec3 mid = 0.5 * (c0.center() + c1.center());
+  double outward = 0.0;
+  for (const Face& f : model.mesh.faces) {
+    const Vec3 a = model.mesh.point(f[0]), b = model.mesh.point(f[1]), c = model.mesh.point(f[2]);
+    outward += (b - a).cross(c - a).dot((a + b + c) / 3.0 - mid);
+  }
+  if (outward < 0.0) flip_all(model.mesh);
+  model.constraints.assign(nv, VertexConstraint{});
+  for (int v = 0; v < nbt; ++v) {
+    model.constraints[v] = boundary_constraint(problem.boundary_mode, v < nb[0] ? 0 : 1);
+  }
+  model.curves = problem.boundaries;
+  return model;
+}
+
+Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
+  const InitialSpec& spec = problem.initial;
+  if (!std::isfinite(spec.radius) || spec.radius < 0.0) {
+    throw InvalidInput("/initial/radius", "must be a finite number >= 0");
+  }
+  if (!spec.center.allFinite()) throw InvalidInput("/initial/center", "must be finite");
+  double radius = spec.radius;
+  if (radius == 0.0) {
+    const bool by_volume = problem.control.kind == Control::Kind::Volume &&
+                           std::isfinite(problem.control.value) && problem.control.value > 0.0;
+    radius = by_volume ? std::cbrt(3.0 * problem.control.value / (4.0 * kPi)) : 1.0;
+  }
+  const int n = problem.vertices;
+  std::vector<double> xyz;
+  if (problem.sampling == Sampling::Random) {
+    const double spacing = target_edge_length(4.0 * kPi, n);
+    xyz = detail::random_points_on_sphere(n, 0.3 * spacing, rng);
+  } else {
+    xyz = detail::calibrate_radius(
+        [&](double r) { return detail::poisson_disk_on_sphere(r, rng); }, 3, n,
+        std::sqrt(detail::kBridsonDensity * 4.0 * kPi / n));
+  }
+  const int nv = static_cast<int>(xyz.size() / 3);
+  std::vector<Vec3> unit_points(nv);
+  for (int v = 0; v < nv; ++v) unit_points[v] = Vec3(xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]);
+
+  // Stereographic projection from sample 0 maps the spherical Delaunay triangulation (the
+  // convex hull) of the others to the planar one; the pole's fan closes the planar hull.
+  const Eigen::Quaterniond to_pole = Eigen::Quaterniond::FromTwoVectors(unit_points[0],
+                                                                        Vec3::UnitZ());
+  std::vector<double> plane(2 * (nv - 1));
+  for (int v = 1; v < nv; ++v) {
+    const Vec3 q = to_pole * unit_points[v];
+    const double d = 1.0 - q.z();  // >= (sample distance)^2 / 2 away from the pole
+    plane[2 * (v - 1)] = q.x() / d;
+    plane[2 * (v - 1) + 1] = q.y() / d;
+  }
+  std::vector<Face> faces = delaunay_2d(plane);
+  // Hull edges of the planar triangulation are the half-edges without a twin.
+  auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+  };
+  std::vector<std::uint64_t> half_edges;
+  half_edges.reserve(3 * faces.size());
+  for (Face& f : faces) {
+    for (int& v : f) ++v;  // index 0 is the pole
+    for (int k = 0; k < 3; ++k) half_edges.push_back(key(f[k], f[(k + 1) % 3]));
+  }
+  std::sort(half_edges.begin(), half_edges.end());
+  const std::size_t planar = faces.size();
+  for (std::size_t i = 0; i < planar; ++i) {
+    const Face f = faces[i];
+    for (int k = 0; k < 3; ++k) {
+      const int a = f[k], b = f[(k + 1) % 3];
+      if (!std::binary_search(half_edges.begin(), half_edges.end(), key(b, a))) {
+        faces.push_back({b, a, 0});
+      }
+    }
+  }
+  std::vector<Vec3> points(nv);
+  for (int v = 0; v < nv; ++v) points[v] = spec.center + radius * unit_points[v];
+  Model model;
+  model.mesh = to_mesh(points, std::move(faces));
+  double volume = 0.0;
+  for (const Face& f : model.mesh.faces) {
+    volume += (model.mesh.point(f[0]) - spec.center)
+                  .dot((model.mesh.point(f[1]) - spec.center)
+                           .cross(model.mesh.point(f[2]) - spec.center));
+  }
+  if (volume < 0.0) flip_all(model.mesh);  // projection from the pole mirrors orientation
+  model.constraints.assign(nv, VertexConstraint{});
+  return model;
+}
+
+Model from_user_mesh(const Problem& problem) {
+  if (!problem.boundaries.empty()) {
+    throw InvalidInput("/boundaries",
+                       "must be empty when /initial is a mesh: its boundary loops become the "
+                       "curves");
+  }
+  Model model;
+  model.mesh = problem.initial.mesh;
+  validate_surface_mesh(model.mesh, "/initial/data");
+  const Topology topo = build_topology(model.mesh);
+  model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
+  for (std::size_t l = 0; l < topo.boundary_loops.size(); ++l) {
+    const std::vector<int>& loop = topo.boundary_loops[l];
+    std::vector<Vec3> points;
+    points.reserve(loop.size());
+    for (int v : loop) {
+      points.push_back(model.mesh.point(v));
+      model.constraints[v] = boundary_constraint(problem.boundary_mode, static_cast<int>(l));
+    }
+    model.curves.push_back(Curve::polyline(std::move(points)));
+  }
+  return model;
+}
+
+}  // namespace
+
+Model build_initial_model(const Problem& problem) {
+  using Kind = InitialSpec::Kind;
+  const int loops = static_cast<int>(problem.boundaries.size());
+  Kind kind = problem.initial.kind;
+  if (kind == Kind::Mesh) return from_user_mesh(problem);
+  if (kind == Kind::Auto) {
+    if (loops > 2) {
+      throw InvalidInput("/boundaries", "an automatic initial surface spans 0, 1 or 2 loops, got " +
+                                            std::to_string(loops) + "; give an initial mesh");
+    }
+    kind = loops == 0 ? Kind::Sphere : (loops == 1 ? Kind::Disk : Kind::Tube);
+  }
+  const int expected = kind == Kind::Sphere ? 0 : (kind == Kind::Disk ? 1 : 2);
+  if (loops != expected) {
+    const char* name = kind == Kind::Sphere ? "sphere" : (kind == Kind::Disk ? "disk" : "tube");
+    throw InvalidInput("/initial/type", std::string("a ") + name + " needs " +
+                                            std::to_string(expected) + " boundary loop(s), got " +
+                                            std::to_string(loops));
+  }
+  if (problem.vertices < kMinVertices || problem.vertices > kMaxVertices) {
+    throw InvalidInput("/vertices", "must be between " + std::to_string(kMinVertices) + " and " +
+                                        std::to_string(kMaxVertices) + ", got " +
+                                        std::to_string(problem.vertices));
+  }
+  std::mt19937_64 rng(problem.seed);
+  switch (kind) {
+    case Kind::Disk:
+      return build_disk(problem, rng);
+    case Kind::Tube:
+      return build_tube(problem, rng);
+    default:
+      return build_sphere(problem, rng);
+  }
+}
+
+}  // namespace plateau::engine

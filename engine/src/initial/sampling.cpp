@@ -1,1 +1,424 @@
-// (being written)
+// Poisson-disk and random samplers for the initial vertex distributions.
+//
+// Poisson-disk samples give Delaunay triangles with bounded angles and the 5/7 valence defects
+// METHOD.md section 6 asks for (a regular lattice never flips and biases the result).
+#include "initial/sampling.hpp"
+
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/initial.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+namespace plateau::engine {
+namespace detail {
+namespace {
+
+constexpr int kCandidates = 30;  // Bridson's k
+constexpr double kPi = 3.14159265358979323846;
+
+// Background grid over a planar domain; cells hold chains so fixed points may share a cell.
+// Queries use one radius, fixed at construction, so the cells worth visiting are precomputed,
+// nearest first: most rejections are found in the first few.
+class PlanarGrid {
+ public:
+  PlanarGrid(const PlanarDomain& domain, double cell, double query_radius)
+      : d_(domain), r_(query_radius) {
+    const double w = d_.x1 - d_.x0, h = d_.y1 - d_.y0;
+    if (d_.periodic_x) {
+      nx_ = std::max(1, static_cast<int>(std::floor(w / cell)));
+      cx_ = w / nx_;  // whole cells across the period so wrapping is exact
+    } else {
+      nx_ = std::max(1, static_cast<int>(std::ceil(w / cell)));
+      cx_ = cell;
+    }
+    ny_ = std::max(1, static_cast<int>(std::ceil(h / cell)));
+    cy_ = cell;
+    head_.assign(static_cast<std::size_t>(nx_) * ny_, -1);
+    const int reach_x = static_cast<int>(std::ceil(r_ / cx_));
+    const int reach_y = static_cast<int>(std::ceil(r_ / cy_));
+    std::vector<std::pair<double, std::array<int, 2>>> cells;
+    for (int dy = -reach_y; dy <= reach_y; ++dy) {
+      for (int dx = -reach_x; dx <= reach_x; ++dx) {
+        // Closest approach between a point of the centre cell and a point of cell (dx, dy).
+        const double gx = std::max(0, std::abs(dx) - 1) * cx_;
+        const double gy = std::max(0, std::abs(dy) - 1) * cy_;
+        if (gx * gx + gy * gy < r_ * r_) cells.push_back({gx * gx + gy * gy, {dx, dy}});
+      }
+    }
+    std::stable_sort(cells.begin(), cells.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& c : cells) offsets_.push_back(c.second);
+  }
+
+  void add(double x, double y) {
+    const int id = static_cast<int>(pts_.size() / 2);
+    pts_.push_back(x);
+    pts_.push_back(y);
+    const std::size_t c = static_cast<std::size_t>(row(y)) * nx_ + col(x);
+    next_.push_back(head_[c]);
+    head_[c] = id;
+  }
+
+  // True when no stored point lies closer than the query radius.
+  bool clear_of(double x, double y) const {
+    const int ix = col(x), iy = row(y);
+    const double r2 = r_ * r_, period = d_.x1 - d_.x0;
+    for (const auto& o : offsets_) {
+      const int jy = iy + o[1];
+      if (jy < 0 || jy >= ny_) continue;
+      int jx = ix + o[0];
+      if (jx < 0 || jx >= nx_) {
+        if (!d_.periodic_x) continue;
+        jx = ((jx % nx_) + nx_) % nx_;
+      }
+      for (int k = head_[static_cast<std::size_t>(jy) * nx_ + jx]; k >= 0; k = next_[k]) {
+        double ddx = std::abs(pts_[2 * k] - x);
+        if (d_.periodic_x) ddx = std::min(ddx, period - ddx);
+        const double ddy = pts_[2 * k + 1] - y;
+        if (ddx * ddx + ddy * ddy < r2) return false;
+      }
+    }
+    return true;
+  }
+
+  const std::vector<double>& points() const { return pts_; }
+
+ private:
+  int col(double x) const {
+    return std::clamp(static_cast<int>(std::floor((x - d_.x0) / cx_)), 0, nx_ - 1);
+  }
+  int row(double y) const {
+    return std::clamp(static_cast<int>(std::floor((y - d_.y0) / cy_)), 0, ny_ - 1);
+  }
+
+  const PlanarDomain& d_;
+  double r_;
+  int nx_ = 1, ny_ = 1;
+  double cx_ = 1.0, cy_ = 1.0;
+  std::vector<std::array<int, 2>> offsets_;
+  std::vector<int> head_, next_;
+  std::vector<double> pts_;
+};
+
+// Wraps x into [x0, x1) for periodic domains; false when the point is not in the domain.
+bool admit(const PlanarDomain& d, double& x, double y) {
+  if (d.periodic_x) {
+    const double period = d.x1 - d.x0;
+    while (x < d.x0) x += period;
+    while (x >= d.x1) x -= period;
+  } else if (x < d.x0 || x >= d.x1) {
+    return false;
+  }
+  if (y < d.y0 || y > d.y1) return false;
+  return d.inside(x, y);
+}
+
+// Open-addressing hash from 3D cell keys to the head of a point chain: a dense grid over the
+// sphere's bounding cube would need (2/cell)^3 cells, most of them empty.
+class CellHash {
+ public:
+  explicit CellHash(std::size_t expected) {
+    std::size_t cap = 64;
+    while (cap < 4 * expected) cap *= 2;
+    keys_.assign(cap, kEmpty);
+    vals_.assign(cap, -1);
+  }
+
+  int find(std::uint64_t key) const {
+    for (std::size_t i = slot(key);; i = (i + 1) & (keys_.size() - 1)) {
+      if (keys_[i] == key) return vals_[i];
+      if (keys_[i] == kEmpty) return -1;
+    }
+  }
+
+  // Sets the value for key and returns the previous one (-1 if none).
+  int exchange(std::uint64_t key, int value) {
+    if (2 * (used_ + 1) > keys_.size()) rehash();
+    for (std::size_t i = slot(key);; i = (i + 1) & (keys_.size() - 1)) {
+      if (keys_[i] == key) {
+        const int old = vals_[i];
+        vals_[i] = value;
+        return old;
+      }
+      if (keys_[i] == kEmpty) {
+        keys_[i] = key;
+        vals_[i] = value;
+        ++used_;
+        return -1;
+      }
+    }
+  }
+
+ private:
+  static constexpr std::uint64_t kEmpty = std::numeric_limits<std::uint64_t>::max();
+
+  std::size_t slot(std::uint64_t key) const {
+    return static_cast<std::size_t>((key * 0x9e3779b97f4a7c15ULL) >> 20) & (keys_.size() - 1);
+  }
+
+  void rehash() {
+    std::vector<std::uint64_t> keys;
+    std::vector<int> vals;
+    keys.swap(keys_);
+    vals.swap(vals_);
+    keys_.assign(2 * keys.size(), kEmpty);
+    vals_.assign(2 * keys.size(), -1);
+    used_ = 0;
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      if (keys[i] != kEmpty) exchange(keys[i], vals[i]);
+    }
+  }
+
+  std::vector<std::uint64_t> keys_;
+  std::vector<int> vals_;
+  std::size_t used_ = 0;
+};
+
+// Points on (or near) the unit sphere in a hashed grid of cubes of side `cell`.
+class SphereGrid {
+ public:
+  SphereGrid(double cell, std::size_t expected) : cell_(cell), hash_(expected) {}
+
+  void add(const Eigen::Vector3d& p) {
+    const int id = static_cast<int>(pts_.size());
+    pts_.push_back(p);
+    next_.push_back(hash_.exchange(key(index(p.x()), index(p.y()), index(p.z())), id));
+  }
+
+  // True when no stored point lies closer than r (r <= cell). Neighbour cells farther than r
+  // from p are skipped: on average that leaves about a third of the 27.
+  bool clear_of(const Eigen::Vector3d& p, double r) const {
+    int base[3];
+    double lo[3], hi[3];  // distance from p to its cell's lower and upper faces, per axis
+    for (int a = 0; a < 3; ++a) {
+      const double t = (p[a] + 2.0) / cell_;
+      base[a] = static_cast<int>(std::floor(t));
+      lo[a] = (t - base[a]) * cell_;
+      hi[a] = cell_ - lo[a];
+    }
+    const double r2 = r * r;
+    for (int dx = -1; dx <= 1; ++dx) {
+      const double gx = dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.0);
+      for (int dy = -1; dy <= 1; ++dy) {
+        const double gy = dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.0);
+        if (gx * gx + gy * gy >= r2) continue;
+        for (int dz = -1; dz <= 1; ++dz) {
+          const double gz = dz < 0 ? lo[2] : (dz > 0 ? hi[2] : 0.0);
+          if (gx * gx + gy * gy + gz * gz >= r2) continue;
+          for (int k = hash_.find(key(base[0] + dx, base[1] + dy, base[2] + dz)); k >= 0;
+               k = next_[k]) {
+            if ((pts_[k] - p).squaredNorm() < r2) return false;
+          }
+        }
+      }
+    }
+    return true;
+  }
+
+  std::vector<double> flat() const {
+    std::vector<double> out;
+    out.reserve(3 * pts_.size());
+    for (const auto& p : pts_) out.insert(out.end(), {p.x(), p.y(), p.z()});
+    return out;
+  }
+
+ private:
+  int index(double c) const { return static_cast<int>(std::floor((c + 2.0) / cell_)); }
+  static std::uint64_t key(int i, int j, int k) {
+    return (static_cast<std::uint64_t>(i + 1) << 42) | (static_cast<std::uint64_t>(j + 1) << 21) |
+           static_cast<std::uint64_t>(k + 1);
+  }
+
+  double cell_;
+  CellHash hash_;
+  std::vector<Eigen::Vector3d> pts_;
+  std::vector<int> next_;
+};
+
+Eigen::Vector3d random_unit(std::mt19937_64& rng) {
+  // Uniform in the ball by rejection, then projected: uniform on the sphere.
+  for (;;) {
+    const Eigen::Vector3d v(2.0 * uniform01(rng) - 1.0, 2.0 * uniform01(rng) - 1.0,
+                            2.0 * uniform01(rng) - 1.0);
+    const double n2 = v.squaredNorm();
+    if (n2 <= 1.0 && n2 > 1e-12) return v / std::sqrt(n2);
+  }
+}
+
+}  // namespace
+
+std::vector<double> poisson_disk_2d(const PlanarDomain& domain, double radius,
+                                    const std::vector<double>& fixed, std::mt19937_64& rng) {
+  if (!(radius > 0.0)) throw InvalidInput("radius", "must be positive");
+  PlanarGrid grid(domain, radius / std::sqrt(2.0), radius);
+  std::vector<int> active;
+  const int num_fixed = static_cast<int>(fixed.size() / 2);
+  for (int i = 0; i < num_fixed; ++i) {
+    grid.add(fixed[2 * i], fixed[2 * i + 1]);
+    active.push_back(i);
+  }
+  // One random seed inside as well, in case the fixed points cannot reach the whole domain.
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    double x = domain.x0 + uniform01(rng) * (domain.x1 - domain.x0);
+    const double y = domain.y0 + uniform01(rng) * (domain.y1 - domain.y0);
+    if (admit(domain, x, y) && grid.clear_of(x, y)) {
+      active.push_back(static_cast<int>(grid.points().size() / 2));
+      grid.add(x, y);
+      break;
+    }
+  }
+  const double r2 = radius * radius;
+  while (!active.empty()) {
+    const std::size_t pick = static_cast<std::size_t>(rng() % active.size());
+    const int a = active[pick];
+    const double ax = grid.points()[2 * a], ay = grid.points()[2 * a + 1];
+    bool placed = false;
+    for (int k = 0; k < kCandidates && !placed; ++k) {
+      // Uniform in the annulus r..2r, by rejection from its bounding square (cheaper than sincos).
+      double dx, dy, d2;
+      do {
+        dx = radius * (4.0 * uniform01(rng) - 2.0);
+        dy = radius * (4.0 * uniform01(rng) - 2.0);
+        d2 = dx * dx + dy * dy;
+      } while (d2 < r2 || d2 > 4.0 * r2);
+      double x = ax + dx;
+      const double y = ay + dy;
+      if (!admit(domain, x, y) || !grid.clear_of(x, y)) continue;
+      active.push_back(static_cast<int>(grid.points().size() / 2));
+      grid.add(x, y);
+      placed = true;
+    }
+    if (!placed) {
+      active[pick] = active.back();
+      active.pop_back();
+    }
+  }
+  return std::vector<double>(grid.points().begin() + 2 * num_fixed, grid.points().end());
+}
+
+std::vector<double> random_points_2d(const PlanarDomain& domain, int count, double min_distance,
+                                     const std::vector<double>& fixed, std::mt19937_64& rng) {
+  // Cells near the mean spacing keep the grid small when the rejection distance is tiny.
+  const double area = (domain.x1 - domain.x0) * (domain.y1 - domain.y0);
+  const double cell = std::max(min_distance, std::sqrt(area / std::max(count, 1)));
+  PlanarGrid grid(domain, cell, min_distance);
+  for (std::size_t i = 0; i + 1 < fixed.size(); i += 2) grid.add(fixed[i], fixed[i + 1]);
+  int accepted = 0;
+  const long long max_attempts = 200LL * count + 10000;
+  for (long long attempt = 0; attempt < max_attempts && accepted < count; ++attempt) {
+    double x = domain.x0 + uniform01(rng) * (domain.x1 - domain.x0);
+    const double y = domain.y0 + uniform01(rng) * (domain.y1 - domain.y0);
+    if (!admit(domain, x, y) || !grid.clear_of(x, y)) continue;
+    grid.add(x, y);
+    ++accepted;
+  }
+  return std::vector<double>(grid.points().begin() + fixed.size(), grid.points().end());
+}
+
+std::vector<double> poisson_disk_on_sphere(double radius, std::mt19937_64& rng) {
+  if (!(radius > 0.0)) throw InvalidInput("radius", "must be positive");
+  const double r = std::min(radius, 1.9);
+  const auto expected = static_cast<std::size_t>(4.0 * kPi / (r * r)) + 16;
+  SphereGrid grid(r, expected);
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<int> active;
+  pts.push_back(random_unit(rng));
+  grid.add(pts.back());
+  active.push_back(0);
+  // Candidates at geodesic distance [g, 2g] with g the arc of chord r; capped below pi.
+  const double g = 2.0 * std::asin(r / 2.0);
+  while (!active.empty()) {
+    const std::size_t pick = static_cast<std::size_t>(rng() % active.size());
+    const Eigen::Vector3d p = pts[active[pick]];
+    const Eigen::Vector3d t1 = p.unitOrthogonal();
+    const Eigen::Vector3d t2 = p.cross(t1);
+    bool placed = false;
+    for (int k = 0; k < kCandidates && !placed; ++k) {
+      const double phi = std::min(std::sqrt(g * g * (1.0 + 3.0 * uniform01(rng))), kPi);
+      double ca, sa, n2;  // a random direction in the tangent plane, by rejection (no sincos)
+      do {
+        ca = 2.0 * uniform01(rng) - 1.0;
+        sa = 2.0 * uniform01(rng) - 1.0;
+        n2 = ca * ca + sa * sa;
+      } while (n2 > 1.0 || n2 < 1e-12);
+      const double inv = 1.0 / std::sqrt(n2);
+      const Eigen::Vector3d q =
+          (std::cos(phi) * p + (std::sin(phi) * inv) * (ca * t1 + sa * t2)).normalized();
+      if (!grid.clear_of(q, r)) continue;
+      active.push_back(static_cast<int>(pts.size()));
+      pts.push_back(q);
+      grid.add(q);
+      placed = true;
+    }
+    if (!placed) {
+      active[pick] = active.back();
+      active.pop_back();
+    }
+  }
+  return grid.flat();
+}
+
+std::vector<double> random_points_on_sphere(int count, double min_distance,
+                                            std::mt19937_64& rng) {
+  const double cell = std::clamp(min_distance, 1e-5, 1.9);  // keys hold 21 bits per axis
+  SphereGrid grid(cell, static_cast<std::size_t>(std::max(count, 16)));
+  int accepted = 0;
+  const long long max_attempts = 200LL * count + 10000;
+  for (long long attempt = 0; attempt < max_attempts && accepted < count; ++attempt) {
+    const Eigen::Vector3d q = random_unit(rng);
+    if (!grid.clear_of(q, std::min(min_distance, cell))) continue;
+    grid.add(q);
+    ++accepted;
+  }
+  return grid.flat();
+}
+
+std::vector<double> calibrate_radius(const std::function<std::vector<double>(double)>& sample,
+                                     int dim, int target, double radius) {
+  std::vector<double> best;
+  if (target <= 0) return best;
+  long long best_error = std::numeric_limits<long long>::max();
+  // Each run costs as much as the final one, so large targets get fewer corrections; the
+  // count of a Bridson run varies by well under 1 % at a fixed radius once it is large.
+  const int runs = target > 200000 ? 3 : 8;
+  const long long tolerance = std::max<long long>(1, target / 200);
+  for (int run = 0; run < runs; ++run) {
+    std::vector<double> pts = sample(radius);
+    const long long count = static_cast<long long>(pts.size() / dim);
+    const long long error = std::abs(count - target);
+    if (error < best_error) {
+      best_error = error;
+      best = std::move(pts);
+    }
+    if (best_error <= tolerance) break;
+    const double factor = count > 0 ? std::sqrt(static_cast<double>(count) / target) : 0.5;
+    radius *= std::clamp(factor, 0.5, 2.0);
+  }
+  return best;
+}
+
+}  // namespace detail
+
+std::vector<double> poisson_disk_in_disk(int count, double margin, std::uint64_t seed) {
+  if (count < 0) throw InvalidInput("count", "must not be negative");
+  if (!(margin >= 0.0 && margin < 1.0)) throw InvalidInput("margin", "must be in [0, 1)");
+  if (count == 0) return {};
+  const double rmax = 1.0 - margin;
+  detail::PlanarDomain domain;
+  domain.x0 = domain.y0 = -rmax;
+  domain.x1 = domain.y1 = rmax;
+  domain.inside = [rmax](double x, double y) { return x * x + y * y < rmax * rmax; };
+  std::mt19937_64 rng(seed);
+  const double area = detail::kPi * rmax * rmax;
+  return detail::calibrate_radius(
+      [&](double r) { return detail::poisson_disk_2d(domain, r, {}, rng); }, 2, count,
+      std::sqrt(detail::kBridsonDensity * area / count));
+}
+
+}  // namespace plateau::engine

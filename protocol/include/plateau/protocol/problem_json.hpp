@@ -30,13 +30,16 @@ inline constexpr int kMinPolylinePoints = 3;
 inline constexpr int kMaxPolylinePoints = 100000;
 inline constexpr int kMaxBoundaries = 1000;
 inline constexpr std::size_t kMaxMeshDataBytes = std::size_t{64} << 20;  // 64 MiB
-inline constexpr double kMaxCoordinate = 1e9;  ///< |coordinate| and radius bound (keeps A, V finite)
+/// Bound on |coordinate| and lengths; lengths are at least 1/kMaxCoordinate, volumes lie in
+/// [kMaxCoordinate^-3, kMaxCoordinate^3], |t| and |pressure| at most kMaxCoordinate.
+inline constexpr double kMaxCoordinate = 1e9;
 
 /// Parses a problem document. Unknown fields are rejected at every level. Throws ProblemError
 /// (or engine::InvalidInput from the mesh reader, field "/initial/data") naming the field.
 engine::Problem parse_problem(const nlohmann::json& doc);
 
-/// Parses problem text; malformed JSON gives a ProblemError with field "" and the byte offset.
+/// Parses problem text. Malformed JSON or a duplicate key gives a ProblemError: field "" and the
+/// count of bytes read when the syntax error was found, or the duplicate key's pointer.
 engine::Problem parse_problem_text(const std::string& text);
 
 /// The document parse_problem reads back into an equal problem; every field is written out

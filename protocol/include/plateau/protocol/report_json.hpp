@@ -10,8 +10,8 @@ namespace plateau::protocol {
 
 /// What a report carries beyond the solve result itself.
 struct ReportExtras {
-  std::string version;     ///< program version ("0.1.0"); omitted when empty
-  std::string mesh_file;   ///< where the mesh was written; omitted when empty
+  std::string version;                 ///< program version ("0.1.0"); omitted when empty
+  std::string mesh_file;               ///< where the mesh was written; omitted when empty
   bool vertex_mean_curvature = false;  ///< add the per-vertex H array (null on the boundary)
 };
 

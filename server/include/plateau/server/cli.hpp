@@ -8,10 +8,10 @@
 namespace plateau::server {
 
 /// Process exit codes shared by every subcommand.
-inline constexpr int kExitOk = 0;         ///< converged / done
-inline constexpr int kExitFailure = 1;    ///< numerical or internal failure
-inline constexpr int kExitBadInput = 2;   ///< bad problem file, option or usage
-inline constexpr int kExitStopped = 3;    ///< a limit or Ctrl-C stopped the run first
+inline constexpr int kExitOk = 0;        ///< converged / done
+inline constexpr int kExitFailure = 1;   ///< numerical or internal failure
+inline constexpr int kExitBadInput = 2;  ///< bad problem file, option or usage
+inline constexpr int kExitStopped = 3;   ///< stopped before converging: limit, stall, Ctrl-C
 
 /// Program version, "0.1.0" (PLATEAU_VERSION when the build defines it).
 const char* version();

@@ -1,0 +1,81 @@
+#include "support/solver_cases.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace plateau::test {
+
+using engine::Control;
+using engine::Curve;
+using engine::Vec3;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}
+
+engine::Problem catenoid_problem(double h, int vertices) {
+  engine::Problem p;
+  const double r = std::cosh(h);
+  p.boundaries = {Curve::circle(Vec3(0, 0, h), Vec3::UnitZ(), r),
+                  Curve::circle(Vec3(0, 0, -h), Vec3::UnitZ(), r)};
+  p.vertices = vertices;
+  p.control = {Control::Kind::T, 0.0};
+  return p;
+}
+
+double catenoid_area(double h) { return kPi * (2 * h + std::sinh(2 * h)); }
+
+double max_distance_to_catenoid(const engine::Mesh& mesh) {
+  double worst = 0.0;
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    const Vec3 p = mesh.point(v);
+    const double r = std::hypot(p.x(), p.y()), z = p.z();
+    // Closest point (cosh s, s) of the meridian: minimise (cosh s - r)^2 + (s - z)^2 by Newton.
+    double s = z;
+    for (int it = 0; it < 50; ++it) {
+      const double c = std::cosh(s), sh = std::sinh(s);
+      const double g = (c - r) * sh + (s - z);
+      const double gp = sh * sh + (c - r) * c + 1.0;
+      const double step = g / gp;
+      s -= step;
+      if (std::abs(step) < 1e-15) break;
+    }
+    worst = std::max(worst, std::hypot(std::cosh(s) - r, s - z));
+  }
+  return worst;
+}
+
+engine::Problem cap_problem(double volume, int vertices) {
+  engine::Problem p;
+  p.boundaries = {Curve::circle(Vec3::Zero(), Vec3::UnitZ(), 1.0)};
+  p.vertices = vertices;
+  p.control = {Control::Kind::Volume, volume};
+  return p;
+}
+
+double cap_height(double volume) {
+  double h = 1.0;
+  for (int i = 0; i < 100; ++i) {
+    const double step = (kPi * h * (3 + h * h) / 6 - volume) / (kPi * (1 + h * h) / 2);
+    h -= step;
+    if (std::abs(step) < 1e-16) break;
+  }
+  return h;
+}
+
+double cap_area(double volume) {
+  const double h = cap_height(volume);
+  return kPi * (1 + h * h);
+}
+
+double max_distance_to_cap_sphere(const engine::Mesh& mesh, double volume) {
+  const double h = cap_height(volume);
+  const double R = (1 + h * h) / (2 * h);
+  const Vec3 centre(0, 0, h - R);
+  double worst = 0.0;
+  for (int v = 0; v < mesh.num_vertices(); ++v)
+    worst = std::max(worst, std::abs((mesh.point(v) - centre).norm() - R));
+  return worst;
+}
+
+}  // namespace plateau::test
