@@ -35,13 +35,31 @@ for p in "${packages[@]}"; do
   fi
 done
 
-if ((${#missing[@]} == 0)); then
-  echo "install-deps: all ${#packages[@]} packages already installed"
-  exit 0
+# Node.js and npm (tests and the web client): Debian's packages unless a node with npm is
+# already installed (a Nodesource nodejs bundles npm and conflicts with Debian's npm package).
+if [[ "${1:-}" != "--runtime" ]] && ! { command -v node >/dev/null && command -v npm >/dev/null; }; then
+  for p in nodejs npm; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
 fi
 
-echo "install-deps: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all Debian packages already installed"
+else
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# npm packages pinned in web/package-lock.json (glTF validator, web client, browser tests).
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+if [[ "${1:-}" != "--runtime" && -f "$here/web/package-lock.json" ]]; then
+  if [[ -d "$here/web/node_modules" && "$here/web/node_modules/.package-lock.json" -nt "$here/web/package-lock.json" ]]; then
+    echo "install-deps: web/node_modules is up to date"
+  else
+    echo "install-deps: npm ci in web/"
+    (cd "$here/web" && npm ci --no-audit --no-fund)
+  fi
+fi
 echo "install-deps: done"

@@ -7,6 +7,7 @@ add_library(plateau_engine
   src/remesh/flips.cpp
   src/optim/lbfgs.cpp
   src/solver.cpp
+  src/warm_start.cpp
   src/io.cpp
   src/quality.cpp
   src/initial/delaunay2d.cpp
@@ -17,5 +18,5 @@ add_library(plateau::engine ALIAS plateau_engine)
 target_include_directories(plateau_engine PUBLIC include PRIVATE src)
 target_link_libraries(plateau_engine
   PUBLIC Eigen3::Eigen
-  PRIVATE plateau_warnings OpenMeshCore OpenMP::OpenMP_CXX)
+  PRIVATE plateau_warnings OpenMP::OpenMP_CXX)
 target_compile_definitions(plateau_engine PRIVATE _USE_MATH_DEFINES)

@@ -10,17 +10,24 @@ add_executable(plateau_tests
   engine/energy_ecvt_test.cpp
   engine/energy_objective_test.cpp
   engine/remesh_flips_test.cpp
+  engine/remesh_surgery_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/solver_test.cpp
   engine/io_test.cpp
   engine/quality_test.cpp
   engine/initial_test.cpp
   protocol/problem_json_test.cpp
+  protocol/messages_test.cpp
+  protocol/frame_test.cpp
+  protocol/schema_test.cpp
   server/cli_solve_test.cpp
+  server/jobs_test.cpp
+  server/http_test.cpp
+  server/session_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
-  doctest::doctest OpenMP::OpenMP_CXX plateau_warnings)
+  doctest::doctest OpenMP::OpenMP_CXX OpenMeshCore plateau_warnings)
 target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_BINARY="$<TARGET_FILE:plateau>"
   PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

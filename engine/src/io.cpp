@@ -97,7 +97,9 @@ bool ends_with_backslash(std::string_view s) {
   return !s.empty() && s.back() == '\\';
 }
 
-std::string line_prefix(int line) { return "line " + std::to_string(line) + ": "; }
+std::string line_prefix(int line) {
+  return "line " + std::to_string(line) + ": ";
+}
 
 // Iterates over lines ("\n" or "\r\n" terminated), counting them from 1.
 class Lines {
@@ -134,7 +136,10 @@ struct Source {
 
 class MeshBuilder {
  public:
-  MeshBuilder(const std::string& field, const char* face_word) : field_(field), face_(face_word) {}
+  // `index_base` is added to indices quoted in messages so that they read as the file wrote
+  // them (OBJ counts from 1).
+  MeshBuilder(const std::string& field, const char* face_word, int index_base)
+      : field_(field), face_(face_word), index_base_(index_base) {}
 
   [[noreturn]] void fail(const Source& src, const std::string& message) const {
     throw InvalidInput(field_, where(src) + message);
@@ -164,21 +169,20 @@ class MeshBuilder {
     for (long long i : poly) {
       if (i < 0 || i > std::numeric_limits<int>::max()) {
         fail(src, face_ + " " + std::to_string(src.element) + ": vertex index " +
-                      std::to_string(i) + " is invalid");
+                      std::to_string(i + index_base_) + " is invalid");
       }
     }
     for (std::size_t k = 1; k + 1 < poly.size(); ++k) {
-      faces_.push_back({static_cast<int>(poly[0]), static_cast<int>(poly[k]),
-                        static_cast<int>(poly[k + 1])});
+      faces_.push_back(
+          {static_cast<int>(poly[0]), static_cast<int>(poly[k]), static_cast<int>(poly[k + 1])});
       sources_.push_back(src);
     }
   }
 
   int num_vertices() const { return static_cast<int>(x_.size() / 3); }
 
-  // Checks indices against the final vertex count; `index_base` is added back in messages so
-  // they quote the index as the file wrote it (OBJ counts from 1).
-  Mesh finish(int index_base) {
+  // Checks indices against the final vertex count.
+  Mesh finish() {
     const int n = num_vertices();
     if (n == 0) throw InvalidInput(field_, "the mesh has no vertices");
     if (faces_.empty()) throw InvalidInput(field_, "the mesh has no faces");
@@ -187,8 +191,8 @@ class MeshBuilder {
         if (v >= n) {
           const Source& src = sources_[f];
           fail(src, face_ + " " + std::to_string(src.element) + ": vertex index " +
-                        std::to_string(v + index_base) + " out of range (mesh has " +
-                        std::to_string(n) + " vertices)");
+                        std::to_string(static_cast<long long>(v) + index_base_) +
+                        " out of range (mesh has " + std::to_string(n) + " vertices)");
         }
       }
     }
@@ -205,6 +209,7 @@ class MeshBuilder {
 
   const std::string& field_;
   std::string face_;
+  int index_base_;
   std::vector<double> x_;
   std::vector<Face> faces_;
   std::vector<Source> sources_;
@@ -215,7 +220,7 @@ class MeshBuilder {
 // else (normals, texture coordinates, groups, materials, lines) carries nothing we use.
 
 Mesh parse_obj(std::string_view text, const std::string& field) {
-  MeshBuilder builder(field, "face");
+  MeshBuilder builder(field, "face", 1);
   Lines lines(text);
   std::string_view raw;
   std::string joined;  // a logical line continued with '\' over several physical lines
@@ -243,8 +248,8 @@ Mesh parse_obj(std::string_view text, const std::string& field) {
     if (tok.empty()) continue;
     if (tok[0] == "v") {
       if (tok.size() < 4) {
-        builder.fail_line(line, "vertex " + std::to_string(builder.num_vertices()) +
-                                    ": expected 3 coordinates");
+        builder.fail_line(
+            line, "vertex " + std::to_string(builder.num_vertices()) + ": expected 3 coordinates");
       }
       std::array<double, 3> p;
       for (int k = 0; k < 3; ++k) {
@@ -279,7 +284,7 @@ Mesh parse_obj(std::string_view text, const std::string& field) {
       builder.add_polygon(poly, {line, face_number++});
     }
   }
-  return builder.finish(1);
+  return builder.finish();
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -288,7 +293,7 @@ Mesh parse_obj(std::string_view text, const std::string& field) {
 // ambiguous; '#' starts a comment.
 
 Mesh parse_off(std::string_view text, const std::string& field) {
-  MeshBuilder builder(field, "face");
+  MeshBuilder builder(field, "face", 0);
   Lines lines(text);
   std::string_view raw;
   std::vector<std::string_view> tok;
@@ -309,8 +314,9 @@ Mesh parse_off(std::string_view text, const std::string& field) {
     const std::string prefix = key.substr(0, key.size() - 3);
     if (prefix.find_first_of("4n") != std::string::npos) {
       builder.fail_line(lines.number(),
-                        quoted(key) + ": homogeneous (4OFF) and n-dimensional (nOFF) files are "
-                                      "not supported");
+                        quoted(key) +
+                            ": homogeneous (4OFF) and n-dimensional (nOFF) files are "
+                            "not supported");
     }
     if (prefix.find_first_not_of("STCN") != std::string::npos) {
       builder.fail_line(lines.number(), "unknown OFF header keyword " + quoted(key));
@@ -361,8 +367,8 @@ Mesh parse_off(std::string_view text, const std::string& field) {
     const int line = lines.number();
     long long k = 0;
     if (!parse_int(tok[0], k) || k < 0) {
-      builder.fail_line(line, "face " + std::to_string(f) + ": cannot parse vertex count " +
-                                  quoted(tok[0]));
+      builder.fail_line(
+          line, "face " + std::to_string(f) + ": cannot parse vertex count " + quoted(tok[0]));
     }
     if (static_cast<long long>(tok.size()) < k + 1) {
       builder.fail_line(line, "face " + std::to_string(f) + ": expected " + std::to_string(k) +
@@ -377,7 +383,7 @@ Mesh parse_off(std::string_view text, const std::string& field) {
     }
     builder.add_polygon(poly, {line, static_cast<int>(f)});
   }
-  return builder.finish(0);
+  return builder.finish();
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -417,7 +423,9 @@ int ply_size(PlyType t) {
   return 0;
 }
 
-bool ply_integral(PlyType t) { return t != PlyType::Float32 && t != PlyType::Float64; }
+bool ply_integral(PlyType t) {
+  return t != PlyType::Float32 && t != PlyType::Float64;
+}
 
 struct PlyProperty {
   std::string name;
@@ -462,7 +470,7 @@ class PlyData {
   bool ascii() const { return encoding_ == PlyEncoding::Ascii; }
   bool exhausted() const { return exhausted_; }  ///< the last read failed for lack of data
   int line() const { return line_; }
-  const std::string& last_token() const { return last_token_; }
+  std::string_view last_token() const { return last_token_; }
 
  private:
   static double decode(PlyType t, std::uint64_t bits) {
@@ -506,7 +514,7 @@ class PlyData {
       next_token_ = 0;
     }
     const std::string_view token = tokens_[next_token_++];
-    last_token_.assign(token);
+    last_token_ = token;
     if (ply_integral(t)) {
       long long i = 0;
       if (!parse_int(token, i)) return false;
@@ -523,12 +531,12 @@ class PlyData {
   std::vector<std::string_view> tokens_;
   std::size_t next_token_ = 0;
   int line_;
-  std::string last_token_;
+  std::string_view last_token_;  // into data_, for error messages
   bool exhausted_ = false;
 };
 
 Mesh parse_ply(std::string_view data, const std::string& field) {
-  MeshBuilder builder(field, "face");
+  MeshBuilder builder(field, "face", 0);
   Lines lines(data);
   std::string_view raw;
   std::vector<std::string_view> tok;
@@ -566,8 +574,8 @@ Mesh parse_ply(std::string_view data, const std::string& field) {
         const auto count_type = ply_type(tok[2]);
         const auto type = ply_type(tok[3]);
         if (!count_type || !type || !ply_integral(*count_type)) {
-          builder.fail_line(line, "unknown or unusable list types " + quoted(tok[2]) + " " +
-                                      quoted(tok[3]));
+          builder.fail_line(
+              line, "unknown or unusable list types " + quoted(tok[2]) + " " + quoted(tok[3]));
         }
         prop = {std::string(tok[4]), *type, true, *count_type};
       } else if (tok.size() == 3) {
@@ -575,8 +583,9 @@ Mesh parse_ply(std::string_view data, const std::string& field) {
         if (!type) builder.fail_line(line, "unknown property type " + quoted(tok[1]));
         prop = {std::string(tok[2]), *type, false, PlyType::Uint8};
       } else {
-        builder.fail_line(line, "expected 'property <type> <name>' or "
-                                "'property list <count type> <type> <name>'");
+        builder.fail_line(line,
+                          "expected 'property <type> <name>' or "
+                          "'property list <count type> <type> <name>'");
       }
       elements.back().properties.push_back(std::move(prop));
     } else if (tok[0] == "end_header") {
@@ -615,10 +624,9 @@ Mesh parse_ply(std::string_view data, const std::string& field) {
     // An element without properties holds no data, however large its count.
     const long long instances = element.properties.empty() ? 0 : element.count;
     for (long long i = 0; i < instances; ++i) {
-      const std::string what = element.name + " " + std::to_string(i);
       auto fail = [&](const std::string& message) {
         builder.fail({values.ascii() ? values.line() : 0, static_cast<int>(i)},
-                     what + ": " + message);
+                     element.name + " " + std::to_string(i) + ": " + message);
       };
       auto read = [&](PlyType t, double& v) {
         if (values.read(t, v)) return;
@@ -647,16 +655,20 @@ Mesh parse_ply(std::string_view data, const std::string& field) {
         for (long long j = 0; j < static_cast<long long>(count); ++j) {
           read(prop.type, v);
           if (keep) {
-            if (v != std::floor(v)) fail("vertex index " + quoted(std::to_string(v)) + " is no integer");
+            // Also catches NaN, and keeps the cast below defined.
+            if (!(v == std::floor(v) && v >= 0.0 && v <= std::numeric_limits<int>::max())) {
+              fail("vertex index " + quoted(std::to_string(v)) + " is invalid");
+            }
             poly[j] = static_cast<long long>(v);
           }
         }
       }
       if (is_vertex) builder.add_vertex(p, values.ascii() ? start_line : 0);
-      if (is_face) builder.add_polygon(poly, {values.ascii() ? start_line : 0, static_cast<int>(i)});
+      if (is_face)
+        builder.add_polygon(poly, {values.ascii() ? start_line : 0, static_cast<int>(i)});
     }
   }
-  return builder.finish(0);
+  return builder.finish();
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -695,7 +707,8 @@ class StlMerger {
 
 std::uint32_t read_le32(const char* p) {
   std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[i])) << (8 * i);
+  for (int i = 0; i < 4; ++i)
+    v |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[i])) << (8 * i);
   return v;
 }
 
@@ -707,7 +720,7 @@ float read_le_float(const char* p) {
 }
 
 Mesh parse_stl_binary(std::string_view data, std::uint32_t count, const std::string& field) {
-  MeshBuilder builder(field, "facet");
+  MeshBuilder builder(field, "facet", 0);
   StlMerger merger(builder);
   std::vector<long long> tri(3);
   for (std::uint32_t f = 0; f < count; ++f) {
@@ -723,11 +736,11 @@ Mesh parse_stl_binary(std::string_view data, std::uint32_t count, const std::str
     }
     builder.add_polygon(tri, {0, static_cast<int>(f)});
   }
-  return builder.finish(0);
+  return builder.finish();
 }
 
 Mesh parse_stl_ascii(std::string_view text, const std::string& field) {
-  MeshBuilder builder(field, "facet");
+  MeshBuilder builder(field, "facet", 0);
   StlMerger merger(builder);
   Lines lines(text);
   std::string_view raw;
@@ -750,8 +763,8 @@ Mesh parse_stl_ascii(std::string_view text, const std::string& field) {
       if (tok.size() != 4) builder.fail_line(line, "expected 'vertex x y z'");
       for (int k = 0; k < 3; ++k) {
         if (!parse_double(tok[1 + k], p[k])) {
-          builder.fail_line(line, "facet " + std::to_string(facet) +
-                                      ": cannot parse coordinate " + quoted(tok[1 + k]));
+          builder.fail_line(line, "facet " + std::to_string(facet) + ": cannot parse coordinate " +
+                                      quoted(tok[1 + k]));
         }
       }
       if (!std::isfinite(p[0] + p[1] + p[2])) {
@@ -774,7 +787,7 @@ Mesh parse_stl_ascii(std::string_view text, const std::string& field) {
     }
   }
   if (in_facet) throw InvalidInput(field, "STL data ends inside facet " + std::to_string(facet));
-  return builder.finish(0);
+  return builder.finish();
 }
 
 Mesh parse_stl(std::string_view data, const std::string& field) {
@@ -787,10 +800,9 @@ Mesh parse_stl(std::string_view data, const std::string& field) {
   }
   if (trim(data.substr(0, 64)).substr(0, 5) == "solid") return parse_stl_ascii(data, field);
   if (data.size() >= 84) {
-    throw InvalidInput(field, "binary STL header announces " +
-                                  std::to_string(read_le32(data.data() + 80)) +
-                                  " facets but the data holds " + std::to_string(data.size()) +
-                                  " bytes");
+    throw InvalidInput(
+        field, "binary STL header announces " + std::to_string(read_le32(data.data() + 80)) +
+                   " facets but the data holds " + std::to_string(data.size()) + " bytes");
   }
   throw InvalidInput(field, "not an STL file (no 'solid' keyword and too short for binary STL)");
 }
@@ -941,7 +953,8 @@ MeshFormat parse_mesh_format(const std::string& name, const std::string& field) 
   if (n == "off") return MeshFormat::Off;
   if (n == "ply") return MeshFormat::Ply;
   if (n == "stl") return MeshFormat::Stl;
-  throw InvalidInput(field, "unknown mesh format " + quoted(name) + " (expected obj, off, ply or stl)");
+  throw InvalidInput(field,
+                     "unknown mesh format " + quoted(name) + " (expected obj, off, ply or stl)");
 }
 
 MeshFormat mesh_format_from_path(const std::string& path, const std::string& field) {
@@ -1041,6 +1054,22 @@ void validate_surface_mesh(const Mesh& mesh, const std::string& field) {
   }
   for (int v = 0; v < n; ++v)
     if (!used[v]) fail("vertex " + std::to_string(v) + ": used by no face");
+
+  // Two faces on the same three vertices pass every edge and fan test when their orientations
+  // are opposite (a flat pillow), so they are looked for directly.
+  std::vector<std::pair<Face, int>> sorted(m);
+  for (int f = 0; f < m; ++f) {
+    Face t = mesh.faces[f];
+    std::sort(t.begin(), t.end());
+    sorted[f] = {t, f};
+  }
+  std::sort(sorted.begin(), sorted.end());
+  for (int i = 1; i < m; ++i) {
+    if (sorted[i].first == sorted[i - 1].first) {
+      fail("face " + std::to_string(sorted[i].second) + ": same vertices as face " +
+           std::to_string(sorted[i - 1].second) + " (duplicate face)");
+    }
+  }
 
   for (int f = 0; f < m; ++f) {
     const Face& t = mesh.faces[f];

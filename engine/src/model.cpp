@@ -2,7 +2,9 @@
 
 #include "plateau/engine/errors.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 namespace plateau::engine {
@@ -15,6 +17,58 @@ Vec3 Model::loop_anchor(const std::vector<int>& loop) const {
   Vec3 g = Vec3::Zero();
   for (int v : loop) g += mesh.point(v);
   return loop.empty() ? g : Vec3(g / static_cast<double>(loop.size()));
+}
+
+namespace {
+
+// Spreads the low 21 bits of v so that there are two zero bits between each pair.
+std::uint64_t spread_bits(std::uint64_t v) {
+  v &= 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffULL;
+  v = (v | v << 16) & 0x1f0000ff0000ffULL;
+  v = (v | v << 8) & 0x100f00f00f00f00fULL;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+  v = (v | v << 2) & 0x1249249249249249ULL;
+  return v;
+}
+
+}  // namespace
+
+void reorder_spatially(Model& model) {
+  Mesh& mesh = model.mesh;
+  const int n = mesh.num_vertices();
+  if (n == 0) return;
+  Vec3 lo = mesh.point(0), hi = lo;
+  for (int v = 1; v < n; ++v) {
+    lo = lo.cwiseMin(mesh.point(v));
+    hi = hi.cwiseMax(mesh.point(v));
+  }
+  const Vec3 extent = (hi - lo).cwiseMax(Vec3::Constant(1e-300));
+  std::vector<std::pair<std::uint64_t, int>> keys(n);
+  for (int v = 0; v < n; ++v) {
+    const Vec3 u = (mesh.point(v) - lo).cwiseQuotient(extent) * 2097151.0;
+    keys[v] = {spread_bits(static_cast<std::uint64_t>(u.x())) |
+                   spread_bits(static_cast<std::uint64_t>(u.y())) << 1 |
+                   spread_bits(static_cast<std::uint64_t>(u.z())) << 2,
+               v};
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<int> new_index(n);
+  Eigen::VectorXd x(3 * n);
+  std::vector<VertexConstraint> constraints(n);
+  for (int i = 0; i < n; ++i) {
+    const int old = keys[i].second;
+    new_index[old] = i;
+    x.segment<3>(3 * i) = mesh.x.segment<3>(3 * old);
+    if (!model.constraints.empty()) constraints[i] = model.constraints[old];
+  }
+  mesh.x = std::move(x);
+  if (!model.constraints.empty()) model.constraints = std::move(constraints);
+  for (Face& t : mesh.faces)
+    for (int& v : t) v = new_index[v];
+  std::sort(mesh.faces.begin(), mesh.faces.end(), [](const Face& a, const Face& b) {
+    return std::min({a[0], a[1], a[2]}) < std::min({b[0], b[1], b[2]});
+  });
 }
 
 void check_model(const Model& model) {

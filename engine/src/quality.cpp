@@ -15,7 +15,9 @@ constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 
 // Angle between u and v in radians. atan2(|u x v|, u.v) stays accurate near 0 and pi, where
 // acos of the normalised dot product loses half its digits.
-double angle_between(const Vec3& u, const Vec3& v) { return std::atan2(u.cross(v).norm(), u.dot(v)); }
+double angle_between(const Vec3& u, const Vec3& v) {
+  return std::atan2(u.cross(v).norm(), u.dot(v));
+}
 
 }  // namespace
 

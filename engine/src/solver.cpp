@@ -35,6 +35,8 @@ constexpr double kSlideWeight = 2.0;
 constexpr double kVolumeStepEdges = 0.5;
 constexpr int kContinuationIterations = 60;
 constexpr int kMaxContinuationSteps = 1000;
+// A run whose area exceeds this multiple of the initial area has diverged.
+constexpr double kDivergenceFactor = 1000.0;
 
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
@@ -283,6 +285,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   IterationStatus status;
   status.vertices = model_.mesh.num_vertices();
   status.faces = model_.mesh.num_faces();
+  status.components = build_topology(model_.mesh).components;
+  events_.clear();
 
   {  // Initial t: the control's own, the t0 estimate, or the one matching the pressure.
     CmcObjective probe(model_, form, false, 0.0, 0.0);
@@ -302,7 +306,13 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   StopReason reason = StopReason::IterationLimit;
   std::string message;
   bool stop = false;
+  bool diverged = false;
   int stalled_rounds = 0;
+  double initial_area = 0.0;
+  {
+    energy::Assembler probe(model_);
+    initial_area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
+  }
 
   // Volume control starts from whatever volume the initial surface has: reaching the target in
   // one retraction would shove every free vertex along the normal at once (a flat disk to a
@@ -358,6 +368,17 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     };
     callbacks.after_step = [&](const Eigen::VectorXd& xs, double f, const Eigen::VectorXd& g) {
       ++status.iteration;
+      // An unstable equilibrium (a closed bubble under pressure control) runs away: stop and keep
+      // the state before the step that crossed the bound.
+      if (objective.values().area > kDivergenceFactor * initial_area) {
+        reason = StopReason::NumericalFailure;
+        std::ostringstream os;
+        os << "diverged: the area grew from " << initial_area << " to "
+           << objective.values().area << " (the shape control has no stable equilibrium here)";
+        message = os.str();
+        stop = diverged = true;
+        return false;
+      }
       last_gnorm = objective.scaled_gradient(g);
       if (volume_mode) t_ = objective.stationary_t_last(xs);
       model_.mesh.x = xs;
@@ -378,6 +399,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       return true;
     };
     const optim::LbfgsResult lr = lbfgs.minimize(objective, x, callbacks);
+    if (diverged) break;  // model_ still holds the last state inside the bound
     if (!x.allFinite()) {  // cannot happen by construction; never let a NaN out
       reason = StopReason::NumericalFailure;
       message = "non-finite positions";
@@ -394,8 +416,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     if (stop) break;
 
-    const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_.mesh);
+    const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_);
     status.flips += fr.flips;
+    if (fr.topology_changed()) {
+      status.topology_events += static_cast<int>(fr.events.size());
+      for (const auto& ev : fr.events) events_.push_back({status.iteration, ev.describe()});
+      x = model_.mesh.x;  // vertices were added or removed: the next round starts from here
+      status.vertices = model_.mesh.num_vertices();
+      status.faces = model_.mesh.num_faces();
+      status.components = build_topology(model_.mesh).components;
+    }
 
     bool t_moved = false;
     if (control.kind == Control::Kind::Pressure) {
@@ -405,7 +435,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
     if (continuing) continue;
-    if (fr.flips == 0 && !t_moved) {
+    if (fr.flips == 0 && !t_moved && !fr.topology_changed()) {
       if (converged_round) {
         reason = StopReason::Converged;
         std::ostringstream os;
@@ -451,12 +481,14 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.seconds = elapsed();
     status.vertices = model_.mesh.num_vertices();
     status.faces = model_.mesh.num_faces();
+    status.components = build_topology(model_.mesh).components;
     result.pressure_measured = final_obj.measured_pressure(model_.mesh.x);
   }
   result.model = model_;
   result.status = status;
   result.reason = reason;
   result.message = message;
+  result.events = events_;
   return result;
 }
 

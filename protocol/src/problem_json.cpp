@@ -1,6 +1,8 @@
 // The problem file format (issue 3): strict parsing with JSON-pointer errors, and its inverse.
 #include "plateau/protocol/problem_json.hpp"
 
+#include "json_read.hpp"
+
 #include "plateau/engine/io.hpp"
 
 #include <cmath>
@@ -16,252 +18,20 @@ namespace {
 
 using json = nlohmann::json;
 using engine::Vec3;
-
-// JSON pointer token escaping (RFC 6901), so a key such as "a/b" is reported unambiguously.
-std::string escape_token(const std::string& key) {
-  std::string out;
-  out.reserve(key.size());
-  for (char c : key) {
-    if (c == '~') {
-      out += "~0";
-    } else if (c == '/') {
-      out += "~1";
-    } else {
-      out += c;
-    }
-  }
-  return out;
-}
-
-std::string child(const std::string& ptr, const std::string& key) {
-  return ptr + "/" + escape_token(key);
-}
-
-std::string child(const std::string& ptr, std::size_t index) {
-  return ptr + "/" + std::to_string(index);
-}
-
-[[noreturn]] void fail(const std::string& ptr, const std::string& message) {
-  throw ProblemError(ptr, message);
-}
-
-// nlohmann's messages start with "[json.exception.parse_error.101] "; the tag helps nobody.
-std::string strip_exception_tag(const std::string& what) {
-  if (!what.empty() && what[0] == '[') {
-    const auto end = what.find("] ");
-    if (end != std::string::npos) return what.substr(end + 2);
-  }
-  return what;
-}
-
-// Builds the DOM like json::parse, but rejects duplicate keys (json::parse silently keeps the
-// last one, which hides typos in hand-written files) and reports the byte offset of every
-// syntax error, including number overflow, which json::parse reports without a position.
-class StrictDomBuilder final : public json::json_sax_t {
- public:
-  explicit StrictDomBuilder(json& root) : root_(root) {}
-
-  bool null() override { return add(nullptr) != nullptr; }
-  bool boolean(bool value) override { return add(value) != nullptr; }
-  bool number_integer(number_integer_t value) override { return add(value) != nullptr; }
-  bool number_unsigned(number_unsigned_t value) override { return add(value) != nullptr; }
-  bool number_float(number_float_t value, const string_t& /*text*/) override {
-    return add(value) != nullptr;
-  }
-  bool string(string_t& value) override { return add(std::move(value)) != nullptr; }
-  // Only the binary formats (CBOR, MessagePack...) produce these; JSON text never does.
-  bool binary(binary_t& /*value*/) override { fail(pointer(), "unexpected binary value"); }
-
-  bool start_object(std::size_t /*size*/) override { return open(json::object()); }
-  bool start_array(std::size_t /*size*/) override { return open(json::array()); }
-  bool end_object() override { return close(); }
-  bool end_array() override { return close(); }
-
-  bool key(string_t& name) override {
-    const json& object = *stack_.back().value;
-    if (object.contains(name)) fail(child(pointer(), name), "duplicate field");
-    key_ = std::move(name);
-    return true;
-  }
-
-  bool parse_error(std::size_t position, const std::string& /*last_token*/,
-                   const json::exception& error) override {
-    fail("", "malformed JSON at byte " + std::to_string(position) + ": " +
-                 strip_exception_tag(error.what()));
-  }
-
- private:
-  struct Frame {
-    json* value;
-    std::string token;  // this container's pointer token in its parent
-  };
-
-  std::string pointer() const {
-    std::string out;
-    for (std::size_t i = 1; i < stack_.size(); ++i) out += "/" + stack_[i].token;
-    return out;
-  }
-
-  // Pointers into a parent array stay valid while a child is open: the parent only grows after
-  // the child is closed and popped.
-  json* add(json value) {
-    if (stack_.empty()) {
-      root_ = std::move(value);
-      return &root_;
-    }
-    json& parent = *stack_.back().value;
-    if (parent.is_array()) {
-      parent.push_back(std::move(value));
-      return &parent.back();
-    }
-    json& slot = parent[key_];
-    slot = std::move(value);
-    return &slot;
-  }
-
-  bool open(json container) {
-    std::string token;
-    if (!stack_.empty()) {
-      const json& parent = *stack_.back().value;
-      token = parent.is_array() ? std::to_string(parent.size()) : escape_token(key_);
-    }
-    json* value = add(std::move(container));
-    stack_.push_back({value, std::move(token)});
-    return true;
-  }
-
-  bool close() {
-    stack_.pop_back();
-    return true;
-  }
-
-  json& root_;
-  std::vector<Frame> stack_;
-  std::string key_;
-};
-
-// Rejects any member not in `allowed`, so a misspelt option never passes silently.
-void check_fields(const json& object, const std::string& ptr,
-                  std::initializer_list<const char*> allowed) {
-  for (const auto& item : object.items()) {
-    bool known = false;
-    for (const char* name : allowed) known = known || item.key() == name;
-    if (!known) fail(child(ptr, item.key()), "unknown field");
-  }
-}
-
-const json& require_object(const json& value, const std::string& ptr) {
-  if (!value.is_object()) fail(ptr, "expected an object");
-  return value;
-}
-
-// The member, or a "missing" error that says what it should have been.
-const json& require_member(const json& object, const std::string& ptr, const char* name,
-                           const std::string& expected) {
-  const auto it = object.find(name);
-  if (it == object.end()) fail(child(ptr, name), "missing; expected " + expected);
-  return *it;
-}
-
-// A json built in code (not parsed) may hold NaN or infinity; is_number() alone accepts them.
-bool is_finite_number(const json& value) {
-  return value.is_number() && std::isfinite(value.get<double>());
-}
-
-double read_finite(const json& value, const std::string& ptr) {
-  if (!is_finite_number(value)) fail(ptr, "expected a finite number");
-  return value.get<double>();
-}
-
-double read_positive(const json& value, const std::string& ptr) {
-  if (!is_finite_number(value) || !(value.get<double>() > 0.0)) {
-    fail(ptr, "expected a positive number");
-  }
-  return value.get<double>();
-}
-
-// Lengths, and volumes and 1/length quantities below, stay within the coordinate scale so that
-// squares and cubes in the engine neither overflow nor underflow.
-double read_length(const json& value, const std::string& ptr) {
-  const double length = read_positive(value, ptr);
-  if (length < 1.0 / kMaxCoordinate || length > kMaxCoordinate) {
-    fail(ptr, "expected a positive number between 1e-9 and 1e9");
-  }
-  return length;
-}
-
-double read_bounded(const json& value, const std::string& ptr, double bound, const char* message) {
-  const double x = read_finite(value, ptr);
-  if (std::abs(x) > bound) fail(ptr, message);
-  return x;
-}
-
-Vec3 read_vec3(const json& value, const std::string& ptr) {
-  static const char* const kExpected = "expected an array of 3 finite numbers";
-  if (!value.is_array() || value.size() != 3) fail(ptr, kExpected);
-  Vec3 out;
-  for (int i = 0; i < 3; ++i) {
-    if (!is_finite_number(value[i])) fail(ptr, kExpected);
-    out[i] = value[i].get<double>();
-  }
-  if (out.cwiseAbs().maxCoeff() > kMaxCoordinate) {
-    fail(ptr, "expected an array of 3 numbers of magnitude at most 1e9");
-  }
-  return out;
-}
-
-// Integers may be written 1000 or 1e3 or 1000.0: JSON Schema's "integer" accepts all three.
-bool integral_value(const json& value, long double* out) {
-  if (value.is_number_unsigned()) {
-    *out = static_cast<long double>(value.get<std::uint64_t>());
-  } else if (value.is_number_integer()) {
-    *out = static_cast<long double>(value.get<std::int64_t>());
-  } else if (is_finite_number(value)) {
-    const double x = value.get<double>();
-    if (std::floor(x) != x) return false;
-    *out = x;
-  } else {
-    return false;
-  }
-  return true;
-}
-
-int read_int(const json& value, const std::string& ptr, int lo, int hi) {
-  long double x = 0;
-  if (!integral_value(value, &x) || x < lo || x > hi) {
-    fail(ptr, "expected an integer between " + std::to_string(lo) + " and " + std::to_string(hi));
-  }
-  return static_cast<int>(x);
-}
-
-std::uint64_t read_seed(const json& value, const std::string& ptr) {
-  static const char* const kExpected = "expected a non-negative integer below 2^64";
-  if (value.is_number_unsigned()) return value.get<std::uint64_t>();
-  long double x = 0;
-  // 2^64 as a long double is exact; any integral double below it fits in uint64_t.
-  if (!integral_value(value, &x) || x < 0 || x >= 18446744073709551616.0L) fail(ptr, kExpected);
-  return static_cast<std::uint64_t>(x);
-}
-
-// Matches a string against its allowed spellings; returns the index of the match.
-std::size_t read_enum(const json& value, const std::string& ptr,
-                      std::initializer_list<const char*> names) {
-  if (value.is_string()) {
-    std::size_t index = 0;
-    for (const char* name : names) {
-      if (value.get_ref<const std::string&>() == name) return index;
-      ++index;
-    }
-  }
-  std::string expected = names.size() == 2 ? "expected " : "expected one of ";
-  std::size_t index = 0;
-  for (const char* name : names) {
-    if (index > 0) expected += (names.size() == 2) ? " or " : ", ";
-    expected += std::string("\"") + name + "\"";
-    ++index;
-  }
-  fail(ptr, expected);
-}
+using detail::check_fields;
+using detail::child;
+using detail::fail;
+using detail::is_finite_number;
+using detail::read_bounded;
+using detail::read_enum;
+using detail::read_finite;
+using detail::read_int;
+using detail::read_length;
+using detail::read_positive;
+using detail::read_seed;
+using detail::read_vec3;
+using detail::require_member;
+using detail::require_object;
 
 // Rescaled before normalising so that tiny but non-zero normals (1e-200) survive.
 Vec3 read_normal(const json& value, const std::string& ptr) {
@@ -523,29 +293,52 @@ engine::Problem parse_problem(const json& doc) {
 }
 
 engine::Problem parse_problem_text(const std::string& text) {
-  json doc;
-  StrictDomBuilder builder(doc);
-  if (!json::sax_parse(text, &builder)) fail("", "malformed JSON");
-  return parse_problem(doc);
+  return parse_problem(parse_json_strict(text));
+}
+
+engine::Control parse_control(const json& value, const std::string& pointer) {
+  return read_control(value, pointer);
+}
+
+std::vector<engine::Curve> parse_boundaries(const json& value, const std::string& pointer) {
+  return read_boundaries(value, pointer);
+}
+
+json control_to_json(const engine::Control& control) {
+  switch (control.kind) {
+    case engine::Control::Kind::T:
+      return {{"t", control.value}};
+    case engine::Control::Kind::TAuto:
+      return {{"t", "auto"}};
+    case engine::Control::Kind::Pressure:
+      return {{"pressure", control.value}};
+    case engine::Control::Kind::Volume:
+      break;
+  }
+  return {{"volume", control.value}};
+}
+
+json boundaries_to_json(const std::vector<engine::Curve>& boundaries) {
+  json out = json::array();
+  for (const engine::Curve& c : boundaries) {
+    if (c.kind() == engine::Curve::Kind::Circle) {
+      out.push_back({{"type", "circle"},
+                     {"center", vec3_json(c.center())},
+                     {"normal", vec3_json(c.normal())},
+                     {"radius", c.radius()}});
+    } else {
+      json points = json::array();
+      for (const Vec3& q : c.points()) points.push_back(vec3_json(q));
+      out.push_back({{"type", "polyline"}, {"points", std::move(points)}});
+    }
+  }
+  return out;
 }
 
 json problem_to_json(const engine::Problem& problem) {
   json doc = json::object();
 
-  json boundaries = json::array();
-  for (const engine::Curve& c : problem.boundaries) {
-    if (c.kind() == engine::Curve::Kind::Circle) {
-      boundaries.push_back({{"type", "circle"},
-                            {"center", vec3_json(c.center())},
-                            {"normal", vec3_json(c.normal())},
-                            {"radius", c.radius()}});
-    } else {
-      json points = json::array();
-      for (const Vec3& q : c.points()) points.push_back(vec3_json(q));
-      boundaries.push_back({{"type", "polyline"}, {"points", std::move(points)}});
-    }
-  }
-  doc["boundaries"] = std::move(boundaries);
+  doc["boundaries"] = boundaries_to_json(problem.boundaries);
 
   using IKind = engine::InitialSpec::Kind;
   const engine::InitialSpec& init = problem.initial;
@@ -572,20 +365,7 @@ json problem_to_json(const engine::Problem& problem) {
   }
 
   doc["vertices"] = problem.vertices;
-  switch (problem.control.kind) {
-    case engine::Control::Kind::T:
-      doc["control"] = {{"t", problem.control.value}};
-      break;
-    case engine::Control::Kind::TAuto:
-      doc["control"] = {{"t", "auto"}};
-      break;
-    case engine::Control::Kind::Pressure:
-      doc["control"] = {{"pressure", problem.control.value}};
-      break;
-    case engine::Control::Kind::Volume:
-      doc["control"] = {{"volume", problem.control.value}};
-      break;
-  }
+  doc["control"] = control_to_json(problem.control);
   doc["boundary_mode"] = problem.boundary_mode == engine::BoundaryMode::Slide ? "slide" : "pin";
   doc["energy"] = problem.energy == engine::EnergyForm::Ecvt ? "ecvt" : "sqrt_ecvt";
   doc["sampling"] = problem.sampling == engine::Sampling::Poisson ? "poisson" : "random";

@@ -1,7 +1,7 @@
 // Tests of the initial surfaces: the Delaunay triangulation, the samplers and the generated
 // disk, tube and sphere models, plus user meshes and input errors.
-#include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
+#include "plateau/engine/errors.hpp"
 #include "plateau/engine/io.hpp"
 
 #include <doctest/doctest.h>
@@ -274,7 +274,8 @@ TEST_CASE("initial: delaunay on cocircular and lattice points stays valid") {
     std::vector<double> xy;
     for (int k = 0; k < 100; ++k) {
       const double a = 2.0 * kPi * k / 100;
-      xy.insert(xy.end(), {std::cos(a), std::sin(a), 5.0 * std::cos(a + 0.01), 5.0 * std::sin(a + 0.01)});
+      xy.insert(xy.end(),
+                {std::cos(a), std::sin(a), 5.0 * std::cos(a + 0.01), 5.0 * std::sin(a + 0.01)});
     }
     for (int k = 1; k < 20; ++k) xy.insert(xy.end(), {1.5 + 0.1 * k, 0.3});
     check_triangulation(xy, delaunay_2d(xy));
@@ -326,8 +327,8 @@ TEST_CASE("initial: disk on a circle") {
   const double radius = 2.0;
   for (int vertices : {200, 1000, 5000}) {
     CAPTURE(vertices);
-    const Model model = build_initial_model(disk_problem(Curve::circle(center, normal, radius),
-                                                         vertices));
+    const Model model =
+        build_initial_model(disk_problem(Curve::circle(center, normal, radius), vertices));
     const Topology topo = check_generated(model, 1, 1);
     CHECK(std::abs(model.mesh.num_vertices() - vertices) <= 0.05 * vertices);
     int off_circle = 0, wrong_side = 0;
@@ -335,7 +336,8 @@ TEST_CASE("initial: disk on a circle") {
       const Vec3 d = model.mesh.point(v) - center;
       if (std::abs(d.norm() - radius) > 1e-9 || std::abs(d.dot(normal)) > 1e-9) ++off_circle;
     }
-    for (const Face& f : model.mesh.faces) wrong_side += face_normal(model.mesh, f).dot(normal) <= 0;
+    for (const Face& f : model.mesh.faces)
+      wrong_side += face_normal(model.mesh, f).dot(normal) <= 0;
     CHECK(off_circle == 0);
     CHECK(wrong_side == 0);
     CHECK(min_angle_deg(model.mesh) >= 15.0);
@@ -365,6 +367,56 @@ TEST_CASE("initial: disk on a saddle polyline") {
   }
   CHECK(worst < 0.02);
   CHECK(min_angle_deg(model.mesh) > 10.0);
+}
+
+TEST_CASE("initial: disk on non-convex planar loops does not fold") {
+  std::vector<std::pair<std::string, std::vector<Vec3>>> loops;
+  loops.push_back({"L-shape", {{0, 0, 0}, {2, 0, 0}, {2, 1, 0}, {1, 1, 0}, {1, 2, 0}, {0, 2, 0}}});
+  std::vector<Vec3> flower, crescent;
+  for (int k = 0; k < 300; ++k) {
+    const double t = 2.0 * kPi * k / 300;
+    const double r = 1.0 + 0.3 * std::cos(5.0 * t);
+    flower.emplace_back(r * std::cos(t), r * std::sin(t), 0.0);
+  }
+  for (int k = 0; k <= 150; ++k) {  // outer arc, then the inner arc back: a C
+    const double t = (-150.0 + 2.0 * k) * kPi / 180.0;
+    crescent.emplace_back(std::cos(t), std::sin(t), 0.0);
+  }
+  for (int k = 149; k >= 1; --k) {
+    const double t = (-140.0 + 280.0 * k / 150) * kPi / 180.0;
+    crescent.emplace_back(0.4 + 0.5 * std::cos(t), 0.5 * std::sin(t), 0.0);
+  }
+  loops.push_back({"flower", flower});
+  loops.push_back({"crescent", crescent});
+  for (const auto& [name, points] : loops) {
+    CAPTURE(name);
+    const Curve curve = Curve::polyline(points);
+    const Model model = build_initial_model(disk_problem(curve, 2000));
+    check_generated(model, 1, 1);
+    CHECK(std::abs(model.mesh.num_vertices() - 2000) <= 100);
+    int flipped = 0;
+    for (const Face& f : model.mesh.faces) {
+      flipped += face_normal(model.mesh, f).dot(curve.normal()) <= 0;
+    }
+    CHECK(flipped == 0);
+    CHECK(min_angle_deg(model.mesh) >= 15.0);
+  }
+}
+
+TEST_CASE("initial: disk on a loop whose projection crosses itself") {
+  // A tennis-ball seam: its projection along its (vanishing) vector area is self-intersecting,
+  // so the disk comes from the round parameter disk instead of the mean plane.
+  std::vector<Vec3> seam;
+  const double a = 0.5, b = 0.5;
+  for (int k = 0; k < 400; ++k) {
+    const double t = 2.0 * kPi * k / 400;
+    seam.emplace_back(a * std::cos(t) + b * std::cos(3.0 * t),
+                      a * std::sin(t) - b * std::sin(3.0 * t),
+                      2.0 * std::sqrt(a * b) * std::sin(2.0 * t));
+  }
+  const Model model = build_initial_model(disk_problem(Curve::polyline(seam), 1000));
+  check_generated(model, 1, 1);
+  CHECK(std::abs(model.mesh.num_vertices() - 1000) <= 50);
 }
 
 TEST_CASE("initial: disk boundary modes and random sampling") {
@@ -428,18 +480,29 @@ TEST_CASE("initial: tube between two rings") {
 TEST_CASE("initial: tube between rings of different radii and a flat annulus") {
   Problem p;
   p.vertices = 1500;
+  bool flat = false;
   SUBCASE("frustum") {
     p.boundaries = {Curve::circle(Vec3(0, 0, 0), Vec3::UnitZ(), 1.0),
                     Curve::circle(Vec3(0, 0, 1), Vec3::UnitZ(), 2.0)};
   }
   SUBCASE("annulus") {
     p.boundaries = {Curve::circle(Vec3(0, 0, 0), Vec3::UnitZ(), 1.0),
-                    Curve::circle(Vec3(0, 0, 0), Vec3::UnitZ(), 2.0)};
+                    Curve::circle(Vec3(0, 0, 0), -Vec3::UnitZ(), 2.0)};
+    flat = true;
   }
+  CAPTURE(flat);
   const Model model = build_initial_model(p);
   check_generated(model, 0, 2);
   CHECK(std::abs(model.mesh.num_vertices() - 1500) <= 75);
   CHECK(min_angle_deg(model.mesh) > 10.0);
+  // Outward from the axis; a flat annulus has no outside and follows the first loop's normal.
+  int wrong = 0;
+  for (const Face& f : model.mesh.faces) {
+    const Vec3 n = face_normal(model.mesh, f);
+    const Vec3 g = (model.mesh.point(f[0]) + model.mesh.point(f[1]) + model.mesh.point(f[2])) / 3;
+    wrong += flat ? n.z() <= 0 : n.dot(Vec3(g.x(), g.y(), 0.0)) <= 0;
+  }
+  CHECK(wrong == 0);
 }
 
 TEST_CASE("initial: sphere") {

@@ -67,9 +67,9 @@ Mesh make_mesh(const std::vector<double>& x, std::vector<Face> faces) {
 // decimal represents, so a writer that drops digits is caught.
 Mesh octahedron() {
   const double a = std::sqrt(2.0), b = M_PI / 3.0, c = 1.0 / 7.0, d = 1e-9 / 3.0;
-  return make_mesh({a, d, 0, -a, 0, d, d, b, 0, 0, -b, -d, 0, d, c, -d, 0, -c},
-                   {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
-                    {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
+  return make_mesh(
+      {a, d, 0, -a, 0, d, d, b, 0, 0, -b, -d, 0, d, c, -d, 0, -c},
+      {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
 }
 
 // Three sheets meeting along the edge (0, 1): a Plateau border, legal in the engine.
@@ -127,7 +127,8 @@ TEST_CASE("io: format names and extensions") {
   CHECK(parse_mesh_format("stl", "/f") == MeshFormat::Stl);
   CHECK(mesh_format_from_path("/a.b/c/mesh.OBJ", "/f") == MeshFormat::Obj);
   CHECK(mesh_format_from_path("x.stl", "/f") == MeshFormat::Stl);
-  const InvalidInput bad_name = expect_invalid([] { parse_mesh_format("gltf", "/initial/format"); });
+  const InvalidInput bad_name =
+      expect_invalid([] { parse_mesh_format("gltf", "/initial/format"); });
   CHECK(bad_name.field() == "/initial/format");
   CHECK(contains(bad_name.what(), "'gltf'"));
   const InvalidInput bad_ext = expect_invalid([] { mesh_format_from_path("mesh.xyz", "/path"); });
@@ -209,7 +210,7 @@ TEST_CASE("io: read_mesh_string parses hand-written OBJ") {
       "mtllib none.mtl\n"
       "o square\n"
       "v 0 0 0\n"
-      "v 1.0 0 0 1.0\n"          // with the optional w
+      "v 1.0 0 0 1.0\n"           // with the optional w
       "v +1 1e0 0 0.5 0.5 0.5\n"  // with a vertex colour
       "v 0 \\\n"
       "  1 0\n"  // continued line
@@ -250,8 +251,9 @@ TEST_CASE("io: read_mesh_string parses hand-written OFF") {
   CHECK(mesh.point(4) == Vec3(0.5, 0.5, 1));
 
   // Counts on the keyword line, and a coloured-vertex variant.
-  const Mesh coff = read_mesh_string("COFF 3 1 0\n0 0 0 1 0 0 1\n1 0 0 0 1 0 1\n0 1 0 0 0 1 1\n3 0 1 2\n",
-                                     MeshFormat::Off, kField);
+  const Mesh coff =
+      read_mesh_string("COFF 3 1 0\n0 0 0 1 0 0 1\n1 0 0 0 1 0 1\n0 1 0 0 0 1 1\n3 0 1 2\n",
+                       MeshFormat::Off, kField);
   CHECK(coff.num_vertices() == 3);
   CHECK(coff.faces == std::vector<Face>{{0, 1, 2}});
 }
@@ -291,8 +293,9 @@ TEST_CASE("io: binary PLY in either byte order keeps double coordinates") {
     CAPTURE(big_endian);
     std::string data = "ply\nformat ";
     data += big_endian ? "binary_big_endian" : "binary_little_endian";
-    data += " 1.0\nelement vertex 6\nproperty double x\nproperty double y\nproperty double z\n"
-            "element face 8\nproperty list uchar uint vertex_indices\nend_header\n";
+    data +=
+        " 1.0\nelement vertex 6\nproperty double x\nproperty double y\nproperty double z\n"
+        "element face 8\nproperty list uchar uint vertex_indices\nend_header\n";
     auto put = [&](std::uint64_t bits, int size) {
       for (int i = 0; i < size; ++i) {
         const int shift = big_endian ? 8 * (size - 1 - i) : 8 * i;
@@ -344,15 +347,16 @@ TEST_CASE("io: files written by OpenMesh are read") {
     vh.push_back(om.add_vertex(OmMesh::Point(p.x(), p.y(), p.z())));
   }
   for (const Face& f : ref.faces) om.add_face(vh[f[0]], vh[f[1]], vh[f[2]]);
+  omlog().disable();  // OpenMesh's writers announce every file on it
   TempDir dir;
   struct Case {
     const char* name;
     OpenMesh::IO::Options options;
   };
-  for (const Case& c : {Case{"om.obj", {}}, Case{"om.off", {}}, Case{"om.ply", {}},
-                        Case{"om_ascii.stl", {}},
-                        Case{"om_binary.stl", OpenMesh::IO::Options::Binary},
-                        Case{"om_binary.ply", OpenMesh::IO::Options::Binary}}) {
+  for (const Case& c :
+       {Case{"om.obj", {}}, Case{"om.off", {}}, Case{"om.ply", {}}, Case{"om_ascii.stl", {}},
+        Case{"om_binary.stl", OpenMesh::IO::Options::Binary},
+        Case{"om_binary.ply", OpenMesh::IO::Options::Binary}}) {
     CAPTURE(c.name);
     const std::string path = dir.file(c.name);
     REQUIRE(OpenMesh::IO::write_mesh(om, path, c.options, 17));
@@ -369,6 +373,7 @@ TEST_CASE("io: files written by OpenMesh are read") {
     }
     validate_surface_mesh(back, c.name);
   }
+  omlog().enable();
 }
 
 TEST_CASE("io: files written by Plateau are read by OpenMesh") {
@@ -456,8 +461,7 @@ TEST_CASE("io: unreadable data gives InvalidInput naming the line or element") {
        "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
        "vertex 1 1 0\nendloop\nendfacet\nendsolid s\n",
        "line 2: facet 0 has 4 vertices (STL facets are triangles)"},
-      {MeshFormat::Stl,
-       "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 inf\n",
+      {MeshFormat::Stl, "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 inf\n",
        "line 5: facet 0: coordinate is not finite"},
       {MeshFormat::Stl, "solid s\nendsolid s\n", "the mesh has no vertices"},
       {MeshFormat::Stl, "garbage", "not an STL file"},
@@ -568,11 +572,16 @@ TEST_CASE("io: validate_surface_mesh names the element at fault") {
     m.set_point(4, m.point(0));  // coincident with a distinct vertex
     cases.push_back({m, "face 0: zero area"});
   }
+  {
+    Mesh m = octahedron();
+    m.faces.push_back({4, 2, 0});  // face 0 turned over: a zero-volume pillow glued to it
+    cases.push_back({m, "face 8: same vertices as face 0 (duplicate face)"});
+  }
   cases.push_back({plateau_border(), "edge (0, 1): shared by 3 faces (non-manifold)"});
   {
     // Two triangles touching only at vertex 0 (a bow tie).
-    const Mesh m = make_mesh({0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0},
-                             {{0, 1, 2}, {0, 3, 4}});
+    const Mesh m =
+        make_mesh({0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0}, {{0, 1, 2}, {0, 3, 4}});
     cases.push_back({m, "vertex 0: faces do not form a single fan (non-manifold vertex"});
   }
   {
@@ -582,9 +591,9 @@ TEST_CASE("io: validate_surface_mesh names the element at fault") {
   }
   {
     // A Moebius-like seam: the last face of a fan turned over.
-    const Mesh m = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0, -1, 0, 0},
-                             {{0, 1, 2}, {0, 3, 2}});
-    cases.push_back({m, "face 1: orientation disagrees with its neighbour face 0 across edge (0, 2)"});
+    const Mesh m = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0, -1, 0, 0}, {{0, 1, 2}, {0, 3, 2}});
+    cases.push_back(
+        {m, "face 1: orientation disagrees with its neighbour face 0 across edge (0, 2)"});
   }
   {
     Mesh m = octahedron();
@@ -618,4 +627,47 @@ TEST_CASE("io: a non-manifold user file reads unaltered and validation rejects i
   CHECK(mesh.num_faces() == 3);
   const InvalidInput e = expect_invalid([&] { validate_surface_mesh(mesh, kField); });
   CHECK(contains(e.what(), "edge (0, 1): shared by 3 faces (non-manifold)"));
+}
+
+TEST_CASE("io: corrupted data gives InvalidInput or a mesh, never a crash") {
+  // Seeded byte flips, insertions and truncations of valid data in every format; with the
+  // sanitizer build this also catches out-of-bounds reads in the parsers.
+  const Mesh mesh = octahedron();
+  const char alphabet[] = "0123456789 -+.eE\n#/fvFACETNOnan\xff";
+  std::uint64_t state = 12345;
+  auto next = [&state]() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<std::size_t>(state >> 33);
+  };
+  for (MeshFormat format : {MeshFormat::Obj, MeshFormat::Off, MeshFormat::Ply, MeshFormat::Stl}) {
+    const std::string valid = write_mesh_string(mesh, format);
+    for (int trial = 0; trial < 300; ++trial) {
+      CAPTURE(static_cast<int>(format));
+      CAPTURE(trial);
+      std::string data = valid;
+      const int edits = 1 + static_cast<int>(next() % 4);
+      for (int e = 0; e < edits; ++e) {
+        const std::size_t at = next() % data.size();
+        switch (next() % 3) {
+          case 0:
+            data[at] = alphabet[next() % (sizeof alphabet - 1)];
+            break;
+          case 1:
+            data.insert(at, 1, alphabet[next() % (sizeof alphabet - 1)]);
+            break;
+          default:
+            data.resize(std::max<std::size_t>(1, at));
+        }
+      }
+      try {
+        const Mesh back = read_mesh_string(data, format, kField);
+        CHECK(back.num_faces() > 0);
+        CHECK(back.x.allFinite());
+        for (const Face& f : back.faces)
+          for (int v : f) CHECK((v >= 0 && v < back.num_vertices()));
+      } catch (const InvalidInput& e) {
+        CHECK(e.field() == kField);
+      }
+    }
+  }
 }

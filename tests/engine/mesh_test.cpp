@@ -1,9 +1,13 @@
 // Connectivity derived from the indexed triangle complex.
 #include "plateau/engine/mesh.hpp"
 
+#include "plateau/engine/model.hpp"
 #include "support/test_meshes.hpp"
 
 #include <doctest/doctest.h>
+
+#include <algorithm>
+#include <array>
 
 using namespace plateau::engine;
 using namespace plateau::test;
@@ -70,4 +74,42 @@ TEST_CASE("mesh: compact_vertices drops unused vertices and renumbers faces") {
   CHECK(mesh.num_vertices() == 7);
   CHECK(remap.back() == -1);
   CHECK((mesh.point(6) - last).norm() == 0.0);
+}
+
+TEST_CASE("mesh: spatial reordering permutes positions, faces and constraints together") {
+  Model model = free_model(jittered_grid(10, 0.3, 0.1, 4));
+  for (int v = 0; v < model.mesh.num_vertices(); v += 7) {
+    model.constraints[v].kind = VertexKind::Pinned;
+    model.constraints[v].curve = -1;
+  }
+  // Record each face as its three corner positions and each pinned vertex's position.
+  const auto face_points = [](const Mesh& m) {
+    std::vector<std::array<double, 9>> out;
+    for (const Face& t : m.faces) {
+      std::array<double, 9> p{};
+      // Rotate so the corner with the smallest x comes first: reordering keeps cyclic order.
+      int first = 0;
+      for (int k = 1; k < 3; ++k)
+        if (m.point(t[k]).x() < m.point(t[first]).x()) first = k;
+      for (int k = 0; k < 3; ++k)
+        for (int d = 0; d < 3; ++d) p[3 * k + d] = m.point(t[(first + k) % 3])[d];
+      out.push_back(p);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  std::vector<std::array<double, 3>> pinned_before;
+  for (int v = 0; v < model.mesh.num_vertices(); ++v)
+    if (model.constraints[v].kind == VertexKind::Pinned)
+      pinned_before.push_back({model.mesh.point(v).x(), model.mesh.point(v).y(), model.mesh.point(v).z()});
+  const auto faces_before = face_points(model.mesh);
+  reorder_spatially(model);
+  CHECK(face_points(model.mesh) == faces_before);
+  std::vector<std::array<double, 3>> pinned_after;
+  for (int v = 0; v < model.mesh.num_vertices(); ++v)
+    if (model.constraints[v].kind == VertexKind::Pinned)
+      pinned_after.push_back({model.mesh.point(v).x(), model.mesh.point(v).y(), model.mesh.point(v).z()});
+  std::sort(pinned_before.begin(), pinned_before.end());
+  std::sort(pinned_after.begin(), pinned_after.end());
+  CHECK(pinned_after == pinned_before);
 }

@@ -32,9 +32,8 @@ Mesh make_mesh(const std::vector<Vec3>& points, std::vector<Face> faces) {
 // 10 * 4^levels + 2 vertices: every vertex has valence 6 except the 12 original ones (5).
 Mesh icosphere(int levels, double r) {
   const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Vec3> p = {{-1, t, 0}, {1, t, 0},   {-1, -t, 0}, {1, -t, 0},
-                         {0, -1, t}, {0, 1, t},   {0, -1, -t}, {0, 1, -t},
-                         {t, 0, -1}, {t, 0, 1},   {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Vec3> p = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                         {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
   std::vector<Face> faces = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
                              {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
                              {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
@@ -155,8 +154,13 @@ TEST_CASE("quality: angles of an equilateral and a 30-60-90 triangle") {
 
   // Together with a 10-degree sliver: per-triangle minima in face order, one of three below 30.
   const double s = 5.0 * std::tan(10.0 * M_PI / 180.0);
-  const Mesh three = make_mesh({{0, 0, 0}, {1, 0, 0}, {0.5, std::sqrt(3.0) / 2.0, 0},
-                                {std::sqrt(3.0), 0, 0}, {0, 1, 0}, {0, 0, 5}, {0, s, 5}},
+  const Mesh three = make_mesh({{0, 0, 0},
+                                {1, 0, 0},
+                                {0.5, std::sqrt(3.0) / 2.0, 0},
+                                {std::sqrt(3.0), 0, 0},
+                                {0, 1, 0},
+                                {0, 0, 5},
+                                {0, s, 5}},
                                {{0, 1, 2}, {0, 3, 4}, {0, 5, 6}});
   const AngleStats all = angle_stats(three);
   REQUIRE(all.min_angles_deg.size() == 3u);
@@ -315,9 +319,9 @@ TEST_CASE("quality: surface area of known meshes") {
   const Mesh right = make_mesh({{0, 0, 0}, {3, 0, 0}, {0, 4, 0}}, {{0, 1, 2}});
   CHECK(surface_area(right) == doctest::Approx(6.0).epsilon(1e-15));
   // The unit octahedron: eight equilateral faces of side sqrt 2, area sqrt(3)/2 each.
-  const Mesh octahedron = make_mesh({{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
-                                    {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
-                                     {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
+  const Mesh octahedron = make_mesh(
+      {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
+      {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
   CHECK(surface_area(octahedron) == doctest::Approx(4.0 * std::sqrt(3.0)).epsilon(1e-14));
   CHECK(surface_area(Mesh{}) == 0.0);
 }

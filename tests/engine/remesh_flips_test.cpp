@@ -50,14 +50,16 @@ bool consistently_oriented(const Mesh& mesh) {
 
 TEST_CASE("flips: a pass makes a jittered grid Delaunay and keeps it a consistent manifold") {
   for (std::uint64_t seed = 1; seed <= 5; ++seed) {
-    Mesh mesh = plateau::test::jittered_grid(12, 0.4, 0.0, seed);
+    Model model = plateau::test::free_model(plateau::test::jittered_grid(12, 0.4, 0.0, seed));
+    Mesh& mesh = model.mesh;
     const int faces = mesh.num_faces();
     const Topology before = build_topology(mesh);
     REQUIRE(worst_opposite_sum(mesh) > kPi + 0.1);
-    const remesh::FlipReport r = remesh::delaunay_flip_pass(mesh);
+    const remesh::FlipReport r = remesh::delaunay_flip_pass(model);
     CAPTURE(seed);
     CHECK(r.flips > 0);
-    CHECK(r.unflippable == 0);
+    CHECK(r.refused == 0);
+    CHECK(!r.topology_changed());
     CHECK(worst_opposite_sum(mesh) <= kPi + 1e-9);
     CHECK(mesh.num_faces() == faces);
     const Topology after = build_topology(mesh);
@@ -67,7 +69,7 @@ TEST_CASE("flips: a pass makes a jittered grid Delaunay and keeps it a consisten
     CHECK(after.non_manifold_vertices == 0);
     CHECK(consistently_oriented(mesh));
     // A second pass finds nothing to do.
-    CHECK(remesh::delaunay_flip_pass(mesh).flips == 0);
+    CHECK(remesh::delaunay_flip_pass(model).flips == 0);
   }
 }
 
@@ -79,7 +81,9 @@ TEST_CASE("flips: the two triangles of a thin quad are flipped to the short diag
   mesh.set_point(2, Vec3(0, 0.2, 0));
   mesh.set_point(3, Vec3(0, -0.2, 0));
   mesh.faces = {{0, 1, 2}, {1, 0, 3}};
-  const remesh::FlipReport r = remesh::delaunay_flip_pass(mesh);
+  Model model = plateau::test::free_model(mesh);
+  const remesh::FlipReport r = remesh::delaunay_flip_pass(model);
+  mesh = model.mesh;
   CHECK(r.flips == 1);
   const Topology topo = build_topology(mesh);
   bool has_short = false;
@@ -88,8 +92,8 @@ TEST_CASE("flips: the two triangles of a thin quad are flipped to the short diag
   CHECK(consistently_oriented(mesh));
 }
 
-TEST_CASE("flips: a flip whose new edge exists already is refused and counted") {
-  // A tetrahedron: every edge's flipped edge exists.
+TEST_CASE("flips: without surgery a flip whose new edge exists already is refused") {
+  // A flat tetrahedron: every edge's flipped edge exists.
   Mesh mesh;
   mesh.x.resize(12);
   mesh.set_point(0, Vec3(0, 0, 0));
@@ -97,9 +101,11 @@ TEST_CASE("flips: a flip whose new edge exists already is refused and counted") 
   mesh.set_point(2, Vec3(0, 1, 0));
   mesh.set_point(3, Vec3(0.3, 0.3, 0.01));  // almost flat: opposite angles near pi
   mesh.faces = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {2, 0, 3}};
-  const Mesh before = mesh;
-  const remesh::FlipReport r = remesh::delaunay_flip_pass(mesh);
+  Model model = plateau::test::free_model(mesh);
+  remesh::FlipOptions options;
+  options.surgery = false;
+  const remesh::FlipReport r = remesh::delaunay_flip_pass(model, options);
   CHECK(r.flips == 0);
-  CHECK(r.unflippable > 0);
-  CHECK(mesh.faces == before.faces);
+  CHECK(r.refused > 0);
+  CHECK(model.mesh.faces == mesh.faces);
 }

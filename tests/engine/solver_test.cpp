@@ -9,6 +9,7 @@
 
 #include <doctest/doctest.h>
 
+#include <atomic>
 #include <cmath>
 
 using namespace plateau::engine;
@@ -127,4 +128,105 @@ TEST_CASE("solver: a cube of volume 1 becomes a sphere of area 4.835976") {
   CHECK(r.converged());
   CHECK(std::abs(r.status.area - ref) / ref <= 3e-3);
   CHECK(std::abs(r.status.volume - 1.0) <= 1e-9);
+}
+
+TEST_CASE("solver: a closed bubble under pressure control runs away, stops and keeps a finite state") {
+  // A sphere under fixed pressure is an unstable equilibrium (R = 2 / p): started outside it,
+  // it inflates without bound. The solver must stop, say so, and return finite positions.
+  Problem problem;
+  problem.control = {Control::Kind::Pressure, 2.0};
+  problem.max_iterations = 200000;
+  int observed = 0, non_finite = 0;
+  Solver solver(free_model(icosphere(2, 1.3)), problem);
+  const SolveResult r = solver.run([&](const Model& m, const IterationStatus&) {
+    ++observed;
+    non_finite += !m.mesh.x.allFinite();
+  });
+  MESSAGE(r.message);
+  CHECK(r.reason == StopReason::NumericalFailure);
+  CHECK(r.message.find("diverged") != std::string::npos);
+  CHECK(r.model.mesh.x.allFinite());
+  CHECK(non_finite == 0);
+  CHECK(observed > 0);
+  CHECK(std::isfinite(r.status.area));
+}
+
+TEST_CASE("solver: cancellation from the observer stops after the current iteration") {
+  const Problem problem = catenoid_problem(0.6, 400);
+  std::atomic<bool> cancel{false};
+  int calls = 0;
+  Solver solver(build_initial_model(problem), problem);
+  const SolveResult r = solver.run(
+      [&](const Model&, const IterationStatus& s) {
+        ++calls;
+        if (s.iteration == 5) cancel = true;
+      },
+      &cancel);
+  CHECK(r.reason == StopReason::Cancelled);
+  CHECK(r.status.iteration == 5);
+  CHECK(calls == 5);
+}
+
+TEST_CASE("solver: iteration and time limits stop the run with the last good state") {
+  Problem problem = catenoid_problem(0.6, 600);
+  problem.max_iterations = 30;
+  Solver solver(build_initial_model(problem), problem);
+  const SolveResult r = solver.run();
+  CHECK(r.reason == StopReason::IterationLimit);
+  CHECK(r.status.iteration == 30);
+  CHECK(r.model.mesh.x.allFinite());
+
+  Problem timed = catenoid_problem(0.6, 20000);
+  timed.time_limit_seconds = 0.3;
+  Solver slow(build_initial_model(timed), timed);
+  const SolveResult rt = slow.run();
+  CHECK(rt.reason == StopReason::TimeLimit);
+  CHECK(rt.status.seconds < 5.0);
+}
+
+TEST_CASE("solver: t = auto takes the t0 estimate, which keeps a sphere where it is") {
+  // METHOD.md section 5: t0 = <dF_ECVT, dF_Vol> / |dF_Vol|^2 (our sign). Started from a
+  // CVT-optimised sphere, t0 is its own stationary t and the radius barely moves.
+  Problem fixed;
+  fixed.control = {Control::Kind::T, 2.0};
+  Solver first(free_model(icosphere(3, 1.0)), fixed);
+  const SolveResult optimised = first.run();
+  REQUIRE(optimised.converged());
+  Problem automatic;
+  automatic.control = {Control::Kind::TAuto, 0.0};
+  Solver second(optimised.model, automatic);
+  const SolveResult r = second.run();
+  CHECK(r.status.t == doctest::Approx(2.0).epsilon(4e-3));
+  CHECK(r.status.area == doctest::Approx(optimised.status.area).epsilon(1e-2));
+}
+
+TEST_CASE("solver: rings beyond the critical separation split into two flat disks") {
+  // Unit rings at separation 1.5 (separation / radius above 1.3255): no catenoid exists, the
+  // film pinches and becomes the Goldschmidt solution, two disks of total area 2 pi.
+  for (std::uint64_t seed : {1u, 2u}) {
+    Problem problem;
+    problem.boundaries = {Curve::circle(Vec3(0, 0, 0.75), Vec3::UnitZ(), 1.0),
+                          Curve::circle(Vec3(0, 0, -0.75), Vec3::UnitZ(), 1.0)};
+    problem.vertices = 500;
+    problem.seed = seed;
+    Solver solver(build_initial_model(problem), problem);
+    const SolveResult r = solver.run();
+    const Topology topo = build_topology(r.model.mesh);
+    double worst_plane = 0.0;
+    for (int v = 0; v < r.model.mesh.num_vertices(); ++v)
+      worst_plane = std::max(worst_plane, 0.75 - std::abs(r.model.mesh.point(v).z()));
+    MESSAGE("rings 1.5 seed " << seed << ": components " << topo.components << " area "
+                              << r.status.area << " (2 pi = " << 2 * kPi << ") events "
+                              << r.status.topology_events << " off-plane " << worst_plane
+                              << " its " << r.status.iteration << " " << r.message);
+    CAPTURE(seed);
+    CHECK(r.converged());
+    CHECK(topo.components == 2);
+    CHECK(topo.non_manifold_edges == 0);
+    CHECK(topo.non_manifold_vertices == 0);
+    CHECK(worst_plane <= 1e-3);
+    CHECK(std::abs(r.status.area - 2 * kPi) / (2 * kPi) <= 5e-3);
+    CHECK(r.status.topology_events >= 1);
+    CHECK(r.status.components == 2);
+  }
 }

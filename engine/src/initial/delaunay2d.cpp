@@ -146,8 +146,8 @@ int incircle(const double* a, const double* b, const double* c, const double* d)
   const double alift = adx * adx + ady * ady;
   const double blift = bdx * bdx + bdy * bdy;
   const double clift = cdx * cdx + cdy * cdy;
-  const double det = alift * (bdxcdy - cdxbdy) + blift * (cdxady - adxcdy) +
-                     clift * (adxbdy - bdxady);
+  const double det =
+      alift * (bdxcdy - cdxbdy) + blift * (cdxady - adxcdy) + clift * (adxbdy - bdxady);
   const double permanent = (std::abs(bdxcdy) + std::abs(cdxbdy)) * alift +
                            (std::abs(cdxady) + std::abs(adxcdy)) * blift +
                            (std::abs(adxbdy) + std::abs(bdxady)) * clift;

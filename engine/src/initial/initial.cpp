@@ -15,6 +15,7 @@
 #include <Eigen/SparseCore>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -89,6 +90,29 @@ Vec3 vector_area(const Mesh& mesh) {
 
 void flip_all(Mesh& mesh) {
   for (Face& f : mesh.faces) std::swap(f[1], f[2]);
+}
+
+// For each face, the face across the edge opposite each corner (-1 on the boundary).
+std::vector<std::array<int, 3>> face_neighbours(const std::vector<Face>& faces) {
+  std::vector<std::pair<std::uint64_t, int>> half;  // directed edge key, face * 3 + corner
+  half.reserve(3 * faces.size());
+  auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+  };
+  for (std::size_t f = 0; f < faces.size(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      half.emplace_back(key(faces[f][(k + 1) % 3], faces[f][(k + 2) % 3]),
+                        static_cast<int>(3 * f + k));
+    }
+  }
+  std::sort(half.begin(), half.end());
+  std::vector<std::array<int, 3>> across(faces.size(), {-1, -1, -1});
+  for (const auto& [k, id] : half) {
+    const int a = static_cast<int>(k >> 32), b = static_cast<int>(k & 0xffffffffu);
+    const auto it = std::lower_bound(half.begin(), half.end(), std::make_pair(key(b, a), -1));
+    if (it != half.end() && it->first == key(b, a)) across[id / 3][id % 3] = it->second / 3;
+  }
+  return across;
 }
 
 // Interior samples of a planar domain with about `count` points, spaced like the fixed ones.
@@ -183,61 +207,182 @@ Mesh to_mesh(const std::vector<Vec3>& points, std::vector<Face> faces) {
 
 // ---------------------------------------------------------------------------------------------
 
-Model build_disk(const Problem& problem, std::mt19937_64& rng) {
-  const Curve& curve = problem.boundaries[0];
-  const int n = problem.vertices;
-  const double h = target_edge_length(cone_area(curve), n);
-  const int nb = boundary_counts({curve.length()}, h, n)[0];
+// Boundary samples of a disk's loop: equal arc-length fractions with a random phase.
+struct LoopSamples {
+  std::vector<double> param;  // curve parameter of each boundary vertex
+  std::vector<Vec3> points;   // curve.point_at(param)
+};
 
-  // The unit disk: boundary samples on the circle at angle 2 pi s for curve parameter s.
-  const double phase = detail::uniform01(rng);
-  std::vector<double> uv, param;
+// Constraints, curves and the right-hand-rule orientation shared by both disk constructions.
+Model finish_disk(const Problem& problem, Mesh mesh, int nb) {
+  Model model;
+  model.mesh = std::move(mesh);
+  // The faces' vector area equals the loop's, so its sign against the curve normal decides.
+  if (vector_area(model.mesh).dot(problem.boundaries[0].normal()) < 0.0) flip_all(model.mesh);
+  model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
+  for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
+  model.curves = problem.boundaries;
+  return model;
+}
+
+// The disk as a graph over the loop's mean plane: samples inside the projected loop, Delaunay,
+// the triangles outside dropped, heights harmonic. Nothing can fold, even over a non-convex loop
+// (an L-shaped frame), which no map from a round parameter disk guarantees. Returns false when
+// the projection does not carry a disk whose boundary is exactly the sampled loop (it crosses
+// itself, or Delaunay misses a boundary edge at a narrow neck).
+bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng, Mesh& out) {
+  const Curve& curve = problem.boundaries[0];
+  const int nb = static_cast<int>(loop.points.size());
+  const Vec3 c = curve.center(), normal = curve.normal();
+  const Vec3 e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
+  std::vector<double> uv;
+  for (const Vec3& p : loop.points) uv.insert(uv.end(), {(p - c).dot(e1), (p - c).dot(e2)});
+  double area = 0.0, perimeter = 0.0;
   for (int k = 0; k < nb; ++k) {
-    const double s = (k + phase) / nb;
-    param.push_back(s);
-    uv.push_back(std::cos(kTwoPi * s));
-    uv.push_back(std::sin(kTwoPi * s));
+    const int j = (k + 1) % nb;
+    area += 0.5 * (uv[2 * k] * uv[2 * j + 1] - uv[2 * j] * uv[2 * k + 1]);
+    perimeter += std::hypot(uv[2 * j] - uv[2 * k], uv[2 * j + 1] - uv[2 * k + 1]);
   }
-  // Half a boundary spacing of clearance keeps interior samples inside the boundary polygon and
-  // away from the boundary edges.
-  const double hd = kTwoPi / nb;
-  const double rmax = 1.0 - 0.5 * hd;
+  if (!(area > 0.0)) return false;
+  // Half a boundary spacing of clearance keeps interior samples off the boundary edges, so each
+  // edge's diametral circle stays empty and Delaunay keeps it.
+  const double margin = 0.5 * perimeter / nb;
+  const detail::PolygonIndex polygon(uv, 2.0 * margin);
+  detail::PlanarDomain domain;
+  domain.x0 = domain.x1 = uv[0];
+  domain.y0 = domain.y1 = uv[1];
+  for (int k = 0; k < nb; ++k) {
+    domain.x0 = std::min(domain.x0, uv[2 * k]);
+    domain.x1 = std::max(domain.x1, uv[2 * k]);
+    domain.y0 = std::min(domain.y0, uv[2 * k + 1]);
+    domain.y1 = std::max(domain.y1, uv[2 * k + 1]);
+  }
+  domain.x1 += 1e-9 * (domain.x1 - domain.x0);  // the domain is half-open in x
+  domain.inside = [&polygon, margin](double x, double y) {
+    return polygon.inside(x, y) && !polygon.near(x, y, margin);
+  };
+  const std::vector<double> interior =
+      sample_interior(domain, std::max(area - perimeter * margin, 0.5 * area),
+                      problem.vertices - nb, uv, problem.sampling, rng);
+  uv.insert(uv.end(), interior.begin(), interior.end());
+  // Outside triangles are found by flooding from the hull across non-loop edges, not by a
+  // centroid test: three samples on one straight polyline segment are collinear up to rounding,
+  // and the sliver they may form outside has its centroid on the boundary.
+  const std::vector<Face> all = delaunay_2d(uv);
+  const std::vector<std::array<int, 3>> across = face_neighbours(all);
+  auto on_loop = [nb](int a, int b) {
+    return a < nb && b < nb && (b == (a + 1) % nb || a == (b + 1) % nb);
+  };
+  std::vector<char> outside(all.size(), 0);
+  std::vector<int> stack;
+  for (std::size_t f = 0; f < all.size(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      if (across[f][k] < 0 && !on_loop(all[f][(k + 1) % 3], all[f][(k + 2) % 3]) && !outside[f]) {
+        outside[f] = 1;
+        stack.push_back(static_cast<int>(f));
+      }
+    }
+  }
+  while (!stack.empty()) {
+    const int f = stack.back();
+    stack.pop_back();
+    for (int k = 0; k < 3; ++k) {
+      const int g = across[f][k];
+      if (g >= 0 && !outside[g] && !on_loop(all[f][(k + 1) % 3], all[f][(k + 2) % 3])) {
+        outside[g] = 1;
+        stack.push_back(g);
+      }
+    }
+  }
+  std::vector<Face> faces;
+  for (std::size_t f = 0; f < all.size(); ++f) {
+    if (!outside[f]) faces.push_back(all[f]);
+  }
+
+  const int nv = static_cast<int>(uv.size() / 2);
+  std::vector<Vec3> points(nv);
+  std::vector<char> fixed(nv, 0);
+  for (int v = 0; v < nv; ++v) {
+    if (v < nb) {
+      points[v] = loop.points[v];
+      fixed[v] = 1;
+    } else {
+      points[v] = c + uv[2 * v] * e1 + uv[2 * v + 1] * e2;
+    }
+  }
+  Mesh mesh = to_mesh(points, std::move(faces));
+  // A disk whose only boundary is the sampled loop, in order, using every vertex.
+  const Topology topo = build_topology(mesh);
+  if (topo.components != 1 || topo.non_manifold_edges != 0 || topo.non_manifold_vertices != 0 ||
+      topo.boundary_loops.size() != 1 || static_cast<int>(topo.boundary_loops[0].size()) != nb ||
+      nv - topo.num_edges() + mesh.num_faces() != 1) {
+    return false;
+  }
+  std::vector<char> used(nv, 0);
+  for (const Face& f : mesh.faces) {
+    for (int v : f) used[v] = 1;
+  }
+  if (std::count(used.begin(), used.end(), 1) != nv) return false;
+  const std::vector<int>& b = topo.boundary_loops[0];
+  for (int k = 0; k < nb; ++k) {
+    if (b[k] >= nb || b[(k + 1) % nb] != (b[k] + 1) % nb) return false;
+  }
+  // In-plane coordinates are linear, so the cotangent-harmonic solve keeps them and only
+  // solves the heights.
+  harmonic_relax(mesh, uv, fixed);
+  out = std::move(mesh);
+  return true;
+}
+
+// The disk mapped from the unit parameter disk (boundary angle 2 pi s): radial map from the
+// curve's centre as the first guess, then the harmonic extension. Used for loops whose
+// projection onto their mean plane crosses itself; it cannot fold over convex loops only.
+Mesh parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng) {
+  const Curve& curve = problem.boundaries[0];
+  const int nb = static_cast<int>(loop.points.size());
+  std::vector<double> uv;
+  for (double s : loop.param) uv.insert(uv.end(), {std::cos(kTwoPi * s), std::sin(kTwoPi * s)});
+  // Half a boundary spacing of clearance keeps interior samples inside the boundary polygon.
+  const double rmax = 1.0 - 0.5 * kTwoPi / nb;
   detail::PlanarDomain domain;
   domain.x0 = domain.y0 = -1.0;
   domain.x1 = domain.y1 = 1.0;
   domain.inside = [rmax](double x, double y) { return x * x + y * y < rmax * rmax; };
   const std::vector<double> interior =
-      sample_interior(domain, kPi * rmax * rmax, n - nb, uv, problem.sampling, rng);
+      sample_interior(domain, kPi * rmax * rmax, problem.vertices - nb, uv, problem.sampling, rng);
   uv.insert(uv.end(), interior.begin(), interior.end());
   std::vector<Face> faces = delaunay_2d(uv);
-
-  // Radial map from the curve's centre as the first guess, then the harmonic extension: the
-  // radial map alone folds over loops that are not star-shaped from the centre.
   const int nv = static_cast<int>(uv.size() / 2);
   std::vector<Vec3> points(nv);
   std::vector<char> fixed(nv, 0);
   const Vec3 c = curve.center();
   for (int v = 0; v < nv; ++v) {
     if (v < nb) {
-      points[v] = curve.point_at(param[v]);
+      points[v] = loop.points[v];
       fixed[v] = 1;
     } else {
       const double x = uv[2 * v], y = uv[2 * v + 1];
-      const double r = std::hypot(x, y);
-      const double s = std::atan2(y, x) / kTwoPi;
-      points[v] = c + r * (curve.point_at(s) - c);
+      points[v] = c + std::hypot(x, y) * (curve.point_at(std::atan2(y, x) / kTwoPi) - c);
     }
   }
-  Model model;
-  model.mesh = to_mesh(points, std::move(faces));
-  harmonic_relax(model.mesh, uv, fixed);
-  // Right-hand rule: the faces' vector area equals the loop's, so its sign against the curve
-  // normal decides; the CCW parameter disk already agrees, this guards odd polylines.
-  if (vector_area(model.mesh).dot(curve.normal()) < 0.0) flip_all(model.mesh);
-  model.constraints.assign(nv, VertexConstraint{});
-  for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
-  model.curves = problem.boundaries;
-  return model;
+  Mesh mesh = to_mesh(points, std::move(faces));
+  harmonic_relax(mesh, uv, fixed);
+  return mesh;
+}
+
+Model build_disk(const Problem& problem, std::mt19937_64& rng) {
+  const Curve& curve = problem.boundaries[0];
+  const double h = target_edge_length(cone_area(curve), problem.vertices);
+  const int nb = boundary_counts({curve.length()}, h, problem.vertices)[0];
+  LoopSamples loop;
+  const double phase = detail::uniform01(rng);
+  for (int k = 0; k < nb; ++k) {
+    loop.param.push_back((k + phase) / nb);
+    loop.points.push_back(curve.point_at(loop.param.back()));
+  }
+  Mesh mesh;
+  if (!planar_disk(problem, loop, rng, mesh)) mesh = parameter_disk(problem, loop, rng);
+  return finish_disk(problem, std::move(mesh), nb);
 }
 
 // The direction (+1 or -1) and phase of loop b's parameter that best match loop a's:
@@ -340,8 +485,8 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
   domain.inside = [m0, top = height - m1](double, double y) { return y > m0 && y < top; };
   const int nbt = nb[0] + nb[1];
   if (height - m1 > m0) {
-    const std::vector<double> interior = sample_interior(
-        domain, circ * (height - m1 - m0), n - nbt, rect, problem.sampling, rng);
+    const std::vector<double> interior =
+        sample_interior(domain, circ * (height - m1 - m0), n - nbt, rect, problem.sampling, rng);
     rect.insert(rect.end(), interior.begin(), interior.end());
   }
   // The conformal map (x, y) -> exp(2 pi y / C) e^{2 pi i x / C} closes the periodic rectangle
@@ -379,13 +524,22 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
   }
   Model model;
   model.mesh = to_mesh(points, std::move(faces));
-  // Outward: face normals away from the midpoint of the loop centres.
-  const Vec3 mid = 0.5 * (c0.center() + c1.center());
-  double outward = 0.0;
+  // Outward: face normals away from the axis through the loop centres (the first loop's normal
+  // when the centres coincide). A flat annulus has no outside; it then follows the first loop.
+  const Vec3 a0 = c0.center();
+  Vec3 axis = c1.center() - a0;
+  axis = axis.norm() > 1e-9 * circ ? Vec3(axis.normalized()) : c0.normal();
+  double outward = 0.0, scale = 0.0, along = 0.0;
   for (const Face& f : model.mesh.faces) {
     const Vec3 a = model.mesh.point(f[0]), b = model.mesh.point(f[1]), c = model.mesh.point(f[2]);
-    outward += (b - a).cross(c - a).dot((a + b + c) / 3.0 - mid);
+    const Vec3 n2 = (b - a).cross(c - a);
+    Vec3 radial = (a + b + c) / 3.0 - a0;
+    radial -= radial.dot(axis) * axis;
+    outward += n2.dot(radial);
+    scale += n2.norm() * radial.norm();
+    along += n2.dot(c0.normal());
   }
+  if (std::abs(outward) <= 1e-6 * scale) outward = along;
   if (outward < 0.0) flip_all(model.mesh);
   model.constraints.assign(nv, VertexConstraint{});
   for (int v = 0; v < nbt; ++v) {
@@ -413,9 +567,8 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
     const double spacing = target_edge_length(4.0 * kPi, n);
     xyz = detail::random_points_on_sphere(n, 0.3 * spacing, rng);
   } else {
-    xyz = detail::calibrate_radius(
-        [&](double r) { return detail::poisson_disk_on_sphere(r, rng); }, 3, n,
-        std::sqrt(detail::kBridsonDensity * 4.0 * kPi / n));
+    xyz = detail::calibrate_radius([&](double r) { return detail::poisson_disk_on_sphere(r, rng); },
+                                   3, n, std::sqrt(detail::kBridsonDensity * 4.0 * kPi / n));
   }
   const int nv = static_cast<int>(xyz.size() / 3);
   std::vector<Vec3> unit_points(nv);
@@ -423,8 +576,8 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
 
   // Stereographic projection from sample 0 maps the spherical Delaunay triangulation (the
   // convex hull) of the others to the planar one; the pole's fan closes the planar hull.
-  const Eigen::Quaterniond to_pole = Eigen::Quaterniond::FromTwoVectors(unit_points[0],
-                                                                        Vec3::UnitZ());
+  const Eigen::Quaterniond to_pole =
+      Eigen::Quaterniond::FromTwoVectors(unit_points[0], Vec3::UnitZ());
   std::vector<double> plane(2 * (nv - 1));
   for (int v = 1; v < nv; ++v) {
     const Vec3 q = to_pole * unit_points[v];
@@ -460,9 +613,8 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
   model.mesh = to_mesh(points, std::move(faces));
   double volume = 0.0;
   for (const Face& f : model.mesh.faces) {
-    volume += (model.mesh.point(f[0]) - spec.center)
-                  .dot((model.mesh.point(f[1]) - spec.center)
-                           .cross(model.mesh.point(f[2]) - spec.center));
+    const Vec3 a = model.mesh.point(f[0]) - spec.center, b = model.mesh.point(f[1]) - spec.center;
+    volume += a.dot(b.cross(model.mesh.point(f[2]) - spec.center));
   }
   if (volume < 0.0) flip_all(model.mesh);  // projection from the pole mirrors orientation
   model.constraints.assign(nv, VertexConstraint{});

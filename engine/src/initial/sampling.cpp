@@ -253,6 +253,64 @@ Eigen::Vector3d random_unit(std::mt19937_64& rng) {
 
 }  // namespace
 
+PolygonIndex::PolygonIndex(std::vector<double> polygon, double band)
+    : p_(std::move(polygon)), n_(static_cast<int>(p_.size() / 2)) {
+  if (n_ < 3) return;
+  double y1 = p_[1];
+  y0_ = p_[1];
+  for (int i = 0; i < n_; ++i) {
+    y0_ = std::min(y0_, p_[2 * i + 1]);
+    y1 = std::max(y1, p_[2 * i + 1]);
+  }
+  // At most about n_ bands: a finer split only duplicates segments.
+  band_ = std::max(band, (y1 - y0_) / n_);
+  if (!(band_ > 0.0)) band_ = 1.0;
+  bands_.resize(static_cast<std::size_t>((y1 - y0_) / band_) + 1);
+  for (int i = 0; i < n_; ++i) {
+    const int j = (i + 1) % n_;
+    const int lo = band_of(std::min(p_[2 * i + 1], p_[2 * j + 1]));
+    const int hi = band_of(std::max(p_[2 * i + 1], p_[2 * j + 1]));
+    for (int b = lo; b <= hi; ++b) bands_[b].push_back(i);
+  }
+}
+
+int PolygonIndex::band_of(double y) const {
+  const int b = static_cast<int>(std::floor((y - y0_) / band_));
+  return std::clamp(b, 0, static_cast<int>(bands_.size()) - 1);
+}
+
+bool PolygonIndex::inside(double x, double y) const {
+  if (bands_.empty()) return false;
+  bool in = false;
+  for (int i : bands_[band_of(y)]) {
+    const int j = (i + 1) % n_;
+    const double ax = p_[2 * i], ay = p_[2 * i + 1], bx = p_[2 * j], by = p_[2 * j + 1];
+    if ((ay > y) != (by > y) && ax + (y - ay) * (bx - ax) / (by - ay) > x) in = !in;
+  }
+  return in;
+}
+
+double PolygonIndex::distance2(int i, double x, double y) const {
+  const int j = (i + 1) % n_;
+  const double ax = p_[2 * i], ay = p_[2 * i + 1];
+  const double ex = p_[2 * j] - ax, ey = p_[2 * j + 1] - ay;
+  const double len2 = ex * ex + ey * ey;
+  const double t = len2 > 0.0 ? std::clamp(((x - ax) * ex + (y - ay) * ey) / len2, 0.0, 1.0) : 0.0;
+  const double dx = ax + t * ex - x, dy = ay + t * ey - y;
+  return dx * dx + dy * dy;
+}
+
+bool PolygonIndex::near(double x, double y, double d) const {
+  if (bands_.empty()) return false;
+  const int lo = band_of(y - d), hi = band_of(y + d);
+  for (int b = lo; b <= hi; ++b) {
+    for (int i : bands_[b]) {
+      if (distance2(i, x, y) < d * d) return true;
+    }
+  }
+  return false;
+}
+
 std::vector<double> poisson_disk_2d(const PlanarDomain& domain, double radius,
                                     const std::vector<double>& fixed, std::mt19937_64& rng) {
   if (!(radius > 0.0)) throw InvalidInput("radius", "must be positive");
@@ -364,8 +422,7 @@ std::vector<double> poisson_disk_on_sphere(double radius, std::mt19937_64& rng) 
   return grid.flat();
 }
 
-std::vector<double> random_points_on_sphere(int count, double min_distance,
-                                            std::mt19937_64& rng) {
+std::vector<double> random_points_on_sphere(int count, double min_distance, std::mt19937_64& rng) {
   const double cell = std::clamp(min_distance, 1e-5, 1.9);  // keys hold 21 bits per axis
   SphereGrid grid(cell, static_cast<std::size_t>(std::max(count, 16)));
   int accepted = 0;

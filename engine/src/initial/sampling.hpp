@@ -20,6 +20,27 @@ struct PlanarDomain {
   std::function<bool(double, double)> inside = [](double, double) { return true; };
 };
 
+/// A simple polygon (x, y interleaved, closed implicitly) with segments bucketed by horizontal
+/// bands, so point-in-polygon and near-boundary queries touch a few segments, not all.
+class PolygonIndex {
+ public:
+  /// `band` is the band height; queries are fastest with band >= their distance.
+  PolygonIndex(std::vector<double> polygon, double band);
+  /// Crossing parity of a ray toward +x.
+  bool inside(double x, double y) const;
+  /// Whether some segment passes closer than d to (x, y).
+  bool near(double x, double y, double d) const;
+
+ private:
+  int band_of(double y) const;
+  double distance2(int segment, double x, double y) const;
+
+  std::vector<double> p_;
+  int n_ = 0;
+  double y0_ = 0.0, band_ = 1.0;
+  std::vector<std::vector<int>> bands_;  // segment i runs from point i to point i + 1
+};
+
 /// Bridson's Poisson-disk sampling (30 candidates per active point, background grid): new points
 /// (x, y interleaved) of the domain at least `radius` from each other and from `fixed`.
 std::vector<double> poisson_disk_2d(const PlanarDomain& domain, double radius,

@@ -32,7 +32,8 @@ std::string write_mesh_string(const Mesh& mesh, MeshFormat format);
 
 /// Throws InvalidInput(field, ...) naming the element at fault unless the mesh is usable as an
 /// initial surface: finite coordinates, valid distinct indices, no zero-area face, every edge on
-/// at most two faces, every vertex a single fan, consistently oriented faces, no unused vertex.
+/// at most two faces, every vertex a single fan, consistently oriented faces, no unused vertex,
+/// no two faces on the same three vertices.
 void validate_surface_mesh(const Mesh& mesh, const std::string& field);
 
 }  // namespace plateau::engine

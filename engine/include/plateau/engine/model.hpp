@@ -18,6 +18,11 @@ struct Model {
   Vec3 loop_anchor(const std::vector<int>& loop) const;
 };
 
+/// Renumbers vertices along a Morton (Z-order) curve of their positions and sorts faces by their
+/// first vertex, so that the per-triangle loop walks memory in order (large meshes run about
+/// twice as fast). Positions, faces and constraints are permuted together.
+void reorder_spatially(Model& model);
+
 /// Throws InvalidInput naming the element at fault unless every position is finite, every face
 /// indexes existing distinct vertices, and constraints/curves are consistent with the mesh.
 void check_model(const Model& model);

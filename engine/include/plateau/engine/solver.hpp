@@ -28,6 +28,14 @@ struct IterationStatus {
   double seconds = 0.0;    ///< wall time since the run started
   int vertices = 0;
   int faces = 0;
+  int components = 0;        ///< connected components (updated after each flip pass)
+  int topology_events = 0;   ///< mesh surgeries so far (METHOD.md section 7)
+};
+
+/// A change of topology during a run, for reports and session events.
+struct SolverEvent {
+  int iteration = 0;
+  std::string description;
 };
 
 /// Converged: gradient tolerance met and a flip pass changed nothing. Stalled: the line search
@@ -44,6 +52,7 @@ struct SolveResult {
   /// Least-squares p with grad A = p grad Vol over the free vertices: the discrete surface's own
   /// pressure, measured without the CVT term (compare with the analytic 2H).
   double pressure_measured = 0.0;
+  std::vector<SolverEvent> events;  ///< topology changes, in order
 };
 
 /// Called after every iteration with the current state; must not keep references past the call.
@@ -72,6 +81,7 @@ class Solver {
   Problem problem_;
   SolverOptions options_;
   double t_ = 0.0;
+  std::vector<SolverEvent> events_;
 };
 
 }  // namespace plateau::engine

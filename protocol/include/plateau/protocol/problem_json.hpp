@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 namespace plateau::protocol {
 
@@ -45,5 +46,19 @@ engine::Problem parse_problem_text(const std::string& text);
 /// The document parse_problem reads back into an equal problem; every field is written out
 /// (a mesh initial surface as OBJ text). time_limit is omitted when there is none.
 nlohmann::json problem_to_json(const engine::Problem& problem);
+
+/// Parses JSON text like json::parse, but a duplicate key or a syntax error is a ProblemError
+/// (the duplicate's pointer, or "" with the byte offset). Shared by every document we read.
+nlohmann::json parse_json_strict(const std::string& text);
+
+/// The "control" object of a problem file at `pointer` ({"t": x | "auto"}, {"pressure": p},
+/// {"volume": V}); throws ProblemError below `pointer`.
+engine::Control parse_control(const nlohmann::json& value, const std::string& pointer);
+/// The "boundaries" array of a problem file at `pointer`; throws ProblemError below `pointer`.
+std::vector<engine::Curve> parse_boundaries(const nlohmann::json& value,
+                                            const std::string& pointer);
+/// The inverses of parse_control and parse_boundaries.
+nlohmann::json control_to_json(const engine::Control& control);
+nlohmann::json boundaries_to_json(const std::vector<engine::Curve>& boundaries);
 
 }  // namespace plateau::protocol

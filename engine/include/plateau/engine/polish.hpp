@@ -1,0 +1,73 @@
+// Accuracy polish: turns a converged CVT-CMC result into a discrete CMC surface (METHOD.md 6).
+//
+// The ECVT optimum is not a discrete area minimiser: its vertices sit 5-30x farther from the true
+// surface than those of plain area minimisation. The polish moves every free vertex only along a
+// fixed unit vertex normal n_i (area-weighted, frozen for one pass), x_i = x0_i + s_i n_i, and
+// minimises the true area A under the shape condition in the N_free scalar unknowns s_i:
+//   volume:   A subject to Vol = V     (residual n_i . (grad A - p grad Vol)_i, p the multiplier)
+//   pressure: A - p Vol, p fixed
+// then recomputes the normals and repeats. Tangential positions, and so the CVT triangles, stay
+// as the solver left them; METHOD.md 6 measured 6.8e-4 max distance on the catenoid at N = 648
+// (ECVT alone 6.8e-3) with the smallest angle unchanged, in about 50 L-BFGS iterations.
+#pragma once
+#include "plateau/engine/model.hpp"
+#include "plateau/engine/problem.hpp"
+
+#include <string>
+
+namespace plateau::engine {
+
+struct PolishOptions {
+  int max_passes = 6;           ///< outer passes (normals recomputed at the start of each)
+  int max_iterations = 3000;    ///< L-BFGS iterations over all passes
+  int lbfgs_memory = 10;
+  /// Stop when the dimensionless residual (PolishResult::residual * sqrt(area)) is below this.
+  double tolerance = 1e-8;
+  /// Angle guard: no step may make a triangle's smallest angle fall below
+  /// min(pre-polish minimum, max(min_angle_floor_deg, pre-polish minimum - max_angle_drop_deg)).
+  double min_angle_floor_deg = 30.0;
+  double max_angle_drop_deg = 5.0;
+  double max_step_edges = 0.1;          ///< largest normal move per L-BFGS step, in mean edges
+  double max_displacement_edges = 1.0;  ///< largest normal move of a vertex in one pass
+};
+
+struct PolishResult {
+  int iterations = 0;  ///< L-BFGS iterations over all passes
+  int passes = 0;      ///< outer passes run
+  double area_before = 0.0;
+  double area_after = 0.0;
+  double volume_before = 0.0;  ///< Vol (open surfaces closed by cones, METHOD.md 3)
+  double volume_after = 0.0;
+  /// max over free vertices of |n_i . (grad A - p grad Vol)_i| / a_i, with n_i the area-weighted
+  /// unit normal and a_i a third of the incident face areas at the final state: |2H_i - p| in
+  /// the smooth limit, units 1/length. residual_before is the same at the input with p fitted.
+  double residual_before = 0.0;
+  double residual = 0.0;
+  double scaled_residual = 0.0;  ///< residual * sqrt(area_after), dimensionless
+  double min_angle_before_deg = 0.0;
+  double min_angle_after_deg = 0.0;
+  double angle_floor_deg = 0.0;       ///< the guard's floor that was enforced
+  double pressure = 0.0;              ///< p = 2H: the condition's or the volume multiplier
+  double max_displacement = 0.0;      ///< largest distance a vertex moved, length units
+  bool converged = false;             ///< scaled_residual <= tolerance
+  std::string message;                ///< why it stopped, for people
+};
+
+/// Polishes `model` in place into a discrete CMC surface under `control`, keeping its
+/// connectivity, boundary and tangential vertex distribution. Conditions by control kind:
+///  - Volume V: A stationary subject to Vol = V (volume exact to about 1e-13 relative).
+///  - Pressure p: A - p Vol stationary (a minimum; unstable equilibria, e.g. a closed bubble under
+///    fixed pressure, are refused by the displacement bound and reported as not converged).
+///  - T with t = 0: plain area minimisation (p = 0, a minimal surface).
+///  - T with t != 0, and TAuto: A stationary at the current volume. t sets the shape only through
+///    the ECVT pressure relation p = 3tA / (2 F_ECVT), which is biased at finite N (F_ECVT -> sigma
+///    A^2 only as N grows, METHOD.md 4), and fixed-pressure area minimisation has no minimum past
+///    a cap's hemisphere or for a closed bubble, where a t-run is stable; holding the volume is
+///    stable on the whole branch and keeps the state's volume. The multiplier is reported.
+/// Pinned and curve-sliding vertices stay where they are (normal motion would leave the curve).
+/// Preconditions: check_model passes; the model is a 2-manifold sheet (every edge on at most two
+/// faces). Throws InvalidInput for an unusable model, NumericalFailure if no finite state is found
+/// (the model is then left unchanged).
+PolishResult polish(Model& model, const Control& control, const PolishOptions& options = {});
+
+}  // namespace plateau::engine

@@ -1,0 +1,513 @@
+// Frames as binary glTF (issue 4): Draco-compressed (KHR_draco_mesh_compression) or plain.
+#include "plateau/protocol/frame.hpp"
+
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/quality.hpp"
+
+#include <draco/compression/encode.h>
+#include <draco/core/encoder_buffer.h>
+#include <draco/mesh/mesh.h>
+#include <tiny_gltf.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <utility>
+
+namespace plateau::protocol {
+namespace {
+
+using json = nlohmann::json;
+
+constexpr const char* kDracoExtension = "KHR_draco_mesh_compression";
+constexpr const char* kCurvatureAttribute = "_CURVATURE";
+
+[[noreturn]] void invalid(const std::string& message) {
+  throw engine::InvalidInput("mesh", message);
+}
+
+void check_options(const FrameOptions& options) {
+  const auto check_bits = [](int bits, const char* name) {
+    if (bits < 1 || bits > 30) {
+      throw engine::InvalidInput(std::string("frame options/") + name,
+                                 "expected an integer between 1 and 30");
+    }
+  };
+  check_bits(options.position_bits, "position_bits");
+  check_bits(options.normal_bits, "normal_bits");
+  check_bits(options.generic_bits, "generic_bits");
+  if (options.encoder_speed < 0 || options.encoder_speed > 10) {
+    throw engine::InvalidInput("frame options/encoder_speed", "expected an integer between 0 and 10");
+  }
+}
+
+// The frame's own copy of the geometry in the float layout glTF stores. Unused vertices are
+// dropped because Edgebreaker drops them too, and accessor counts must match what a client
+// decodes.
+struct FrameGeometry {
+  std::vector<float> positions;  // 3N
+  std::vector<float> normals;    // 3N
+  std::vector<float> curvature;  // N
+  std::vector<std::uint32_t> indices;  // 3M
+  float min[3];
+  float max[3];
+  int num_vertices = 0;
+  int num_faces = 0;
+};
+
+FrameGeometry prepare(const engine::Mesh& source) {
+  if (source.num_vertices() == 0 || source.num_faces() == 0) {
+    invalid("empty mesh (" + std::to_string(source.num_vertices()) + " vertices, " +
+            std::to_string(source.num_faces()) + " faces); a frame needs at least one triangle");
+  }
+  const int n = source.num_vertices();
+  std::vector<char> used(static_cast<std::size_t>(n), 0);
+  for (int f = 0; f < source.num_faces(); ++f) {
+    for (int v : source.faces[static_cast<std::size_t>(f)]) {
+      if (v < 0 || v >= n) {
+        invalid("face " + std::to_string(f) + " refers to vertex " + std::to_string(v) +
+                " of " + std::to_string(n));
+      }
+      used[static_cast<std::size_t>(v)] = 1;
+    }
+  }
+  for (int i = 0; i < 3 * n; ++i) {
+    const double x = source.x[i];
+    if (!std::isfinite(x) || std::abs(x) > std::numeric_limits<float>::max()) {
+      invalid("vertex " + std::to_string(i / 3) + " has a coordinate that is not a finite float");
+    }
+  }
+  const bool all_used = std::all_of(used.begin(), used.end(), [](char u) { return u != 0; });
+  engine::Mesh compacted;
+  if (!all_used) {
+    compacted = source;
+    engine::compact_vertices(compacted);
+  }
+  const engine::Mesh& mesh = all_used ? source : compacted;
+
+  FrameGeometry g;
+  g.num_vertices = mesh.num_vertices();
+  g.num_faces = mesh.num_faces();
+  g.positions.resize(3 * static_cast<std::size_t>(g.num_vertices));
+  for (std::size_t i = 0; i < g.positions.size(); ++i) {
+    g.positions[i] = static_cast<float>(mesh.x[static_cast<Eigen::Index>(i)]);
+  }
+  // Bounds of the float values actually stored: the validator compares min/max to the data.
+  for (int c = 0; c < 3; ++c) {
+    g.min[c] = std::numeric_limits<float>::max();
+    g.max[c] = std::numeric_limits<float>::lowest();
+  }
+  for (int i = 0; i < g.num_vertices; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      g.min[c] = std::min(g.min[c], g.positions[3 * i + c]);
+      g.max[c] = std::max(g.max[c], g.positions[3 * i + c]);
+    }
+  }
+  g.indices.reserve(3 * static_cast<std::size_t>(g.num_faces));
+  for (const engine::Face& f : mesh.faces) {
+    for (int v : f) g.indices.push_back(static_cast<std::uint32_t>(v));
+  }
+  g.normals = vertex_normals(mesh);
+  g.curvature = frame_curvature(mesh);
+  return g;
+}
+
+// nlohmann -> tinygltf::Value. Integers that fit in int stay integers (iteration counts);
+// everything else is a double, and non-finite numbers become null, never NaN text.
+tinygltf::Value to_value(const json& j) {
+  switch (j.type()) {
+    case json::value_t::boolean:
+      return tinygltf::Value(j.get<bool>());
+    case json::value_t::number_integer:
+    case json::value_t::number_unsigned: {
+      if (j.is_number_unsigned() ? j.get<std::uint64_t>() <= std::numeric_limits<int>::max()
+                                 : (j.get<std::int64_t>() >= std::numeric_limits<int>::min() &&
+                                    j.get<std::int64_t>() <= std::numeric_limits<int>::max())) {
+        return tinygltf::Value(j.get<int>());
+      }
+      return tinygltf::Value(j.get<double>());
+    }
+    case json::value_t::number_float: {
+      const double x = j.get<double>();
+      return std::isfinite(x) ? tinygltf::Value(x) : tinygltf::Value();
+    }
+    case json::value_t::string:
+      return tinygltf::Value(j.get<std::string>());
+    case json::value_t::array: {
+      tinygltf::Value::Array a;
+      a.reserve(j.size());
+      for (const json& e : j) a.push_back(to_value(e));
+      return tinygltf::Value(std::move(a));
+    }
+    case json::value_t::object: {
+      tinygltf::Value::Object o;
+      for (const auto& item : j.items()) o.emplace(item.key(), to_value(item.value()));
+      return tinygltf::Value(std::move(o));
+    }
+    default:
+      return tinygltf::Value();
+  }
+}
+
+// tinygltf writes an empty object as null, and a null "extras" is invalid glTF; nested empty
+// objects are dropped for the same reason.
+json without_empty_objects(const json& j) {
+  if (j.is_object()) {
+    json out = json::object();
+    for (const auto& item : j.items()) {
+      json v = without_empty_objects(item.value());
+      if (!(v.is_object() && v.empty())) out[item.key()] = std::move(v);
+    }
+    return out;
+  }
+  if (j.is_array()) {
+    json out = json::array();
+    // An empty object inside an array cannot be dropped without shifting indices: keep a null.
+    for (const json& e : j) {
+      json v = without_empty_objects(e);
+      out.push_back(v.is_object() && v.empty() ? json(nullptr) : std::move(v));
+    }
+    return out;
+  }
+  return j;
+}
+
+// Scene, node, mesh and material each get a name (tinygltf writes a property-less object as
+// null, which loaders reject); the asset names its generator.
+tinygltf::Model skeleton(const json& extras) {
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "Plateau";
+
+  tinygltf::Material material;
+  material.name = "surface";
+  material.doubleSided = true;  // open films are seen from both sides
+  material.pbrMetallicRoughness.baseColorFactor = {0.72, 0.78, 0.86, 1.0};
+  material.pbrMetallicRoughness.metallicFactor = 0.0;
+  material.pbrMetallicRoughness.roughnessFactor = 0.55;
+  model.materials.push_back(material);
+
+  tinygltf::Node node;
+  node.name = "surface";
+  node.mesh = 0;
+  model.nodes.push_back(node);
+
+  tinygltf::Scene scene;
+  scene.name = "plateau";
+  scene.nodes = {0};
+  if (extras.is_object()) {
+    const json cleaned = without_empty_objects(extras);
+    if (!cleaned.empty()) scene.extras = to_value(cleaned);
+  }
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+  return model;
+}
+
+tinygltf::Accessor accessor(int buffer_view, int component_type, int type, std::size_t count) {
+  tinygltf::Accessor a;
+  a.bufferView = buffer_view;
+  a.componentType = component_type;
+  a.type = type;
+  a.count = count;
+  return a;
+}
+
+int index_component_type(int num_vertices) {
+  return num_vertices <= 65535 ? TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT
+                               : TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+}
+
+std::string write_glb(const tinygltf::Model& model) {
+  tinygltf::TinyGLTF writer;
+  std::ostringstream out;
+  if (!writer.WriteGltfSceneToStream(&model, out, /*prettyPrint=*/false, /*writeBinary=*/true)) {
+    throw engine::Error("frame: tinygltf could not write the .glb");
+  }
+  return out.str();
+}
+
+tinygltf::Primitive primitive_base() {
+  tinygltf::Primitive p;
+  p.mode = TINYGLTF_MODE_TRIANGLES;  // tinygltf always writes mode; -1 would be invalid
+  p.material = 0;
+  return p;
+}
+
+std::string encode_plain(const FrameGeometry& g, const json& extras) {
+  tinygltf::Model model = skeleton(extras);
+  const std::size_t n = static_cast<std::size_t>(g.num_vertices);
+  const bool short_indices = index_component_type(g.num_vertices) ==
+                             TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+  const std::size_t index_bytes = (short_indices ? 2 : 4) * g.indices.size();
+
+  tinygltf::Buffer buffer;
+  // Every view starts on a 4-byte boundary (glTF requires alignment to the component size).
+  const auto aligned = [](std::size_t x) { return (x + 3) & ~std::size_t{3}; };
+  const std::size_t pos_offset = 0;
+  const std::size_t nrm_offset = pos_offset + 12 * n;
+  const std::size_t crv_offset = nrm_offset + 12 * n;
+  const std::size_t idx_offset = aligned(crv_offset + 4 * n);
+  buffer.data.assign(idx_offset + index_bytes, 0);
+  std::memcpy(buffer.data.data() + pos_offset, g.positions.data(), 12 * n);
+  std::memcpy(buffer.data.data() + nrm_offset, g.normals.data(), 12 * n);
+  std::memcpy(buffer.data.data() + crv_offset, g.curvature.data(), 4 * n);
+  if (short_indices) {
+    std::vector<std::uint16_t> small(g.indices.begin(), g.indices.end());
+    std::memcpy(buffer.data.data() + idx_offset, small.data(), index_bytes);
+  } else {
+    std::memcpy(buffer.data.data() + idx_offset, g.indices.data(), index_bytes);
+  }
+  model.buffers.push_back(std::move(buffer));
+
+  const auto view = [&model](std::size_t offset, std::size_t length, int target) {
+    tinygltf::BufferView v;
+    v.buffer = 0;
+    v.byteOffset = offset;
+    v.byteLength = length;
+    v.target = target;
+    model.bufferViews.push_back(v);
+    return static_cast<int>(model.bufferViews.size() - 1);
+  };
+  const int pos_view = view(pos_offset, 12 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int nrm_view = view(nrm_offset, 12 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int crv_view = view(crv_offset, 4 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int idx_view = view(idx_offset, index_bytes, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+
+  tinygltf::Accessor pos =
+      accessor(pos_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n);
+  pos.minValues = {g.min[0], g.min[1], g.min[2]};
+  pos.maxValues = {g.max[0], g.max[1], g.max[2]};
+  model.accessors.push_back(pos);
+  model.accessors.push_back(
+      accessor(nrm_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n));
+  model.accessors.push_back(
+      accessor(crv_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, n));
+  model.accessors.push_back(accessor(idx_view, index_component_type(g.num_vertices),
+                                     TINYGLTF_TYPE_SCALAR, g.indices.size()));
+
+  tinygltf::Primitive prim = primitive_base();
+  prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
+  prim.indices = 3;
+  tinygltf::Mesh mesh;
+  mesh.name = "surface";
+  mesh.primitives.push_back(std::move(prim));
+  model.meshes.push_back(std::move(mesh));
+  return write_glb(model);
+}
+
+// Adds a float attribute with one value per point (identity mapping: point i is vertex i).
+int add_attribute(draco::Mesh* mesh, draco::GeometryAttribute::Type type, int components,
+                  const std::vector<float>& values) {
+  draco::GeometryAttribute ga;
+  ga.Init(type, nullptr, static_cast<std::uint8_t>(components), draco::DT_FLOAT32, false,
+          sizeof(float) * static_cast<std::size_t>(components), 0);
+  const int id = mesh->AddAttribute(ga, /*identity_mapping=*/true, mesh->num_points());
+  draco::PointAttribute* att = mesh->attribute(id);
+  const std::size_t n = mesh->num_points();
+  // The attribute's buffer is tightly packed floats: one copy instead of N calls.
+  std::memcpy(att->buffer()->data(), values.data(),
+              n * static_cast<std::size_t>(components) * sizeof(float));
+  (void)n;
+  return id;
+}
+
+std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, const json& extras) {
+  draco::Mesh dm;
+  dm.set_num_points(static_cast<draco::PointIndex::ValueType>(g.num_vertices));
+  dm.SetNumFaces(static_cast<std::size_t>(g.num_faces));
+  for (int f = 0; f < g.num_faces; ++f) {
+    draco::Mesh::Face face;
+    for (int c = 0; c < 3; ++c) face[c] = draco::PointIndex(g.indices[3 * f + c]);
+    dm.SetFace(draco::FaceIndex(static_cast<std::uint32_t>(f)), face);
+  }
+  const int pos_id = add_attribute(&dm, draco::GeometryAttribute::POSITION, 3, g.positions);
+  const int nrm_id = add_attribute(&dm, draco::GeometryAttribute::NORMAL, 3, g.normals);
+  const int crv_id = add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.curvature);
+
+  draco::Encoder encoder;
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.position_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, options.normal_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::GENERIC, options.generic_bits);
+  encoder.SetSpeedOptions(options.encoder_speed, options.encoder_speed);
+  // Edgebreaker may split non-manifold vertices into several points; the accessor counts must
+  // be what the decoder produces, so the encoder reports them.
+  encoder.SetTrackEncodedProperties(true);
+  draco::EncoderBuffer out;
+  const draco::Status status = encoder.EncodeMeshToBuffer(dm, &out);
+  if (!status.ok()) throw engine::Error("frame: Draco encoding failed: " + status.error_msg_string());
+  const std::size_t points = encoder.num_encoded_points();
+  const std::size_t faces = encoder.num_encoded_faces();
+
+  tinygltf::Model model = skeleton(extras);
+  tinygltf::Buffer buffer;
+  buffer.data.assign(out.data(), out.data() + out.size());
+  model.buffers.push_back(std::move(buffer));
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = 0;
+  view.byteLength = out.size();
+  model.bufferViews.push_back(view);
+
+  // Accessors without a bufferView: the extension supplies their data.
+  const int points_int = static_cast<int>(std::min<std::size_t>(
+      points, static_cast<std::size_t>(std::numeric_limits<int>::max())));
+  tinygltf::Accessor pos =
+      accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, points);
+  pos.minValues = {g.min[0], g.min[1], g.min[2]};
+  pos.maxValues = {g.max[0], g.max[1], g.max[2]};
+  model.accessors.push_back(pos);
+  model.accessors.push_back(accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, points));
+  model.accessors.push_back(
+      accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, points));
+  model.accessors.push_back(
+      accessor(-1, index_component_type(points_int), TINYGLTF_TYPE_SCALAR, 3 * faces));
+
+  tinygltf::Value::Object attributes;
+  attributes.emplace("POSITION", tinygltf::Value(static_cast<int>(dm.attribute(pos_id)->unique_id())));
+  attributes.emplace("NORMAL", tinygltf::Value(static_cast<int>(dm.attribute(nrm_id)->unique_id())));
+  attributes.emplace(kCurvatureAttribute,
+                     tinygltf::Value(static_cast<int>(dm.attribute(crv_id)->unique_id())));
+  tinygltf::Value::Object draco_ext;
+  draco_ext.emplace("bufferView", tinygltf::Value(0));
+  draco_ext.emplace("attributes", tinygltf::Value(std::move(attributes)));
+
+  tinygltf::Primitive prim = primitive_base();
+  prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
+  prim.indices = 3;
+  prim.extensions.emplace(kDracoExtension, tinygltf::Value(std::move(draco_ext)));
+  tinygltf::Mesh mesh;
+  mesh.name = "surface";
+  mesh.primitives.push_back(std::move(prim));
+  model.meshes.push_back(std::move(mesh));
+  model.extensionsUsed = {kDracoExtension};
+  model.extensionsRequired = {kDracoExtension};
+  return write_glb(model);
+}
+
+json number(double x) {
+  return std::isfinite(x) ? json(x) : json(nullptr);
+}
+
+}  // namespace
+
+std::vector<float> vertex_normals(const engine::Mesh& mesh) {
+  const int n = mesh.num_vertices();
+  std::vector<engine::Vec3> sum(static_cast<std::size_t>(n), engine::Vec3::Zero());
+  for (const engine::Face& f : mesh.faces) {
+    const engine::Vec3 a = mesh.point(f[0]);
+    // The cross product's length is twice the area: area weighting for free.
+    const engine::Vec3 w = (mesh.point(f[1]) - a).cross(mesh.point(f[2]) - a);
+    for (int v : f) sum[static_cast<std::size_t>(v)] += w;
+  }
+  std::vector<float> out(3 * static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const engine::Vec3& s = sum[static_cast<std::size_t>(i)];
+    const double scale = s.cwiseAbs().maxCoeff();
+    // Rescaling first keeps tiny meshes (areas near underflow) from losing their normals.
+    engine::Vec3 u = scale > 0.0 && std::isfinite(scale) ? engine::Vec3(s / scale) : engine::Vec3::Zero();
+    const double len = u.norm();
+    if (!(len > 0.0) || !std::isfinite(len)) {
+      u = engine::Vec3(0, 0, 1);
+    } else {
+      u /= len;
+    }
+    for (int c = 0; c < 3; ++c) out[3 * static_cast<std::size_t>(i) + c] = static_cast<float>(u[c]);
+  }
+  return out;
+}
+
+std::vector<float> frame_curvature(const engine::Mesh& mesh) {
+  const engine::Topology topo = engine::build_topology(mesh);
+  std::vector<double> h = engine::mean_curvature(mesh, topo);
+  const std::size_t n = h.size();
+  std::vector<std::vector<int>> neighbours(n);
+  for (const auto& e : topo.edges) {
+    neighbours[static_cast<std::size_t>(e[0])].push_back(e[1]);
+    neighbours[static_cast<std::size_t>(e[1])].push_back(e[0]);
+  }
+  // Breadth-first from the finite values, one ring per layer, so each missing value is the mean
+  // of neighbours known before its layer (never of values filled in the same pass).
+  std::vector<char> known(n, 0);
+  for (std::size_t i = 0; i < n; ++i) known[i] = std::isfinite(h[i]) ? 1 : 0;
+  std::vector<int> frontier;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (known[i]) continue;
+    for (int j : neighbours[i]) {
+      if (known[static_cast<std::size_t>(j)]) {
+        frontier.push_back(static_cast<int>(i));
+        break;
+      }
+    }
+  }
+  std::vector<char> queued(n, 0);
+  for (int v : frontier) queued[static_cast<std::size_t>(v)] = 1;
+  while (!frontier.empty()) {
+    std::vector<double> values(frontier.size(), 0.0);
+    for (std::size_t k = 0; k < frontier.size(); ++k) {
+      double total = 0.0;
+      int count = 0;
+      for (int j : neighbours[static_cast<std::size_t>(frontier[k])]) {
+        if (known[static_cast<std::size_t>(j)]) {
+          total += h[static_cast<std::size_t>(j)];
+          ++count;
+        }
+      }
+      values[k] = count > 0 ? total / count : 0.0;
+    }
+    std::vector<int> next;
+    for (std::size_t k = 0; k < frontier.size(); ++k) {
+      const std::size_t v = static_cast<std::size_t>(frontier[k]);
+      h[v] = values[k];
+      known[v] = 1;
+    }
+    for (int v : frontier) {
+      for (int j : neighbours[static_cast<std::size_t>(v)]) {
+        const std::size_t u = static_cast<std::size_t>(j);
+        if (!known[u] && !queued[u]) {
+          queued[u] = 1;
+          next.push_back(j);
+        }
+      }
+    }
+    frontier = std::move(next);
+  }
+  std::vector<float> out(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = known[i] ? static_cast<float>(h[i]) : 0.0f;
+    out[i] = std::isfinite(x) ? x : 0.0f;  // a huge double may overflow float
+  }
+  return out;
+}
+
+std::string encode_mesh_glb(const engine::Mesh& mesh, const FrameOptions& options,
+                            const json& extras) {
+  check_options(options);
+  const FrameGeometry g = prepare(mesh);
+  return options.format == FrameFormat::Draco ? encode_draco(g, options, extras)
+                                              : encode_plain(g, extras);
+}
+
+json frame_extras(const engine::IterationStatus& status) {
+  return {{"protocol", kProtocolVersion},
+          {"iteration", status.iteration},
+          {"energy", number(status.energy)},
+          {"area", number(status.area)},
+          {"volume", number(status.volume)},
+          {"t", number(status.t)},
+          {"pressure", number(status.pressure)},
+          {"grad_norm", number(status.grad_norm)},
+          {"vertices", status.vertices},
+          {"faces", status.faces},
+          {"flips", status.flips},
+          {"seconds", number(status.seconds)}};
+}
+
+std::string encode_frame(const engine::Mesh& mesh, const engine::IterationStatus& status,
+                         const FrameOptions& options) {
+  return encode_mesh_glb(mesh, options, frame_extras(status));
+}
+
+}  // namespace plateau::protocol

@@ -1,0 +1,114 @@
+// Batch jobs: a bounded FIFO queue, a fixed pool of worker threads, SQLite records and result
+// files under the data directory, so jobs and results survive a restart.
+#pragma once
+#include "plateau/engine/problem.hpp"
+#include "plateau/engine/solver.hpp"
+#include "plateau/protocol/messages.hpp"
+#include "plateau/server/job_store.hpp"
+#include "plateau/server/metrics.hpp"
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace plateau::server {
+
+struct JobLimits {
+  int workers = 1;           ///< worker threads, each running one job at a time
+  int max_queued = 64;       ///< queued (not yet running) jobs; one more gives 429
+  int max_vertices = 200000; ///< per problem (check_vertex_limit)
+  int omp_threads = 1;       ///< OpenMP threads per worker (the engine's face loops)
+};
+
+/// A job as GET shows it: the stored row, plus the solver's latest metrics while it runs.
+struct JobView {
+  StoredJob job;
+  std::optional<engine::IterationStatus> live;
+};
+
+/// Owns the job queue and the workers. Thread-safe; every public call is short except stop().
+class JobManager {
+ public:
+  /// Opens (or creates) DATA/jobs.sqlite and DATA/results/; throws StoreError or
+  /// std::filesystem::filesystem_error when the directory is unusable.
+  JobManager(const std::filesystem::path& data_dir, JobLimits limits, Metrics& metrics);
+  /// Stops and joins the workers (as stop()).
+  ~JobManager();
+  JobManager(const JobManager&) = delete;
+  JobManager& operator=(const JobManager&) = delete;
+
+  /// Queues the jobs a previous process left queued or running, then starts the workers.
+  void start();
+  /// Interrupts running jobs, which stay queued in the database for the next start, and joins
+  /// every worker. Idempotent.
+  void stop();
+
+  /// Stores and queues a validated problem (`problem_text` is the document as submitted, kept
+  /// so a restart loses nothing). Throws ApiError 429 (code limit) when the queue is full and
+  /// ApiError 413 over the vertex limit.
+  StoredJob submit(const std::string& problem_text, const engine::Problem& problem,
+                   protocol::ExportFormat format);
+
+  /// The job, or nothing for an unknown id.
+  std::optional<JobView> get(const std::string& id) const;
+  /// Jobs newest first (limit in [1, 1000]); `state` filters.
+  std::vector<JobView> list(std::optional<protocol::JobState> state, int limit, int offset) const;
+
+  /// Cancels a queued or running job (a cancelled one is returned as it is). Throws ApiError 404
+  /// for an unknown id and 409 (bad_state) for a job that already finished.
+  StoredJob cancel(const std::string& id);
+  /// Deletes a finished or cancelled job's record and files. Throws ApiError 404 / 409 (a job
+  /// that is queued or running must be cancelled first).
+  void remove(const std::string& id);
+
+  /// The job's result as a file in `format`, converted from the stored mesh on first use.
+  /// Throws ApiError 404 (unknown job) or 409 (no result: not finished, failed or cancelled).
+  std::filesystem::path result_file(const std::string& id, protocol::ExportFormat format);
+
+  /// Jobs per state name, every state present.
+  std::map<std::string, int> counts() const;
+  /// Seconds a client should wait after a 429: the expected time until a queue slot frees.
+  int retry_after_seconds() const;
+  const JobLimits& limits() const { return limits_; }
+
+ private:
+  struct Running {
+    std::atomic<bool> cancel{false};
+    bool user_cancelled = false;  // guarded by JobManager::mutex_
+    std::mutex mutex;             // guards status
+    engine::IterationStatus status;
+    bool has_status = false;
+  };
+
+  void worker_main();
+  void run_job(const std::string& id, Running& running);
+  void finish(StoredJob& job, Running& running);
+  std::string new_id();
+
+  std::filesystem::path data_dir_;
+  std::filesystem::path results_dir_;
+  JobLimits limits_;
+  Metrics& metrics_;
+  JobStore store_;
+
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::string> queue_;
+  std::map<std::string, std::shared_ptr<Running>> running_;
+  std::vector<std::thread> workers_;
+  bool stopping_ = false;
+  bool started_ = false;
+  double mean_job_seconds_ = 0.0;  // moving average of finished jobs, for Retry-After
+  std::mt19937_64 random_;
+};
+
+}  // namespace plateau::server

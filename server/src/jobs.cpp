@@ -1,0 +1,381 @@
+#include "plateau/server/jobs.hpp"
+
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/initial.hpp"
+#include "plateau/engine/io.hpp"
+#include "plateau/protocol/frame.hpp"
+#include "plateau/protocol/problem_json.hpp"
+#include "plateau/protocol/report_json.hpp"
+#include "plateau/server/api_error.hpp"
+#include "plateau/server/cli.hpp"
+
+#include <omp.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+namespace plateau::server {
+namespace {
+
+namespace fs = std::filesystem;
+using protocol::ExportFormat;
+using protocol::JobState;
+
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+bool finished(JobState state) {
+  return state == JobState::Done || state == JobState::Failed || state == JobState::Cancelled;
+}
+
+std::string read_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot open " + path.string());
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// Write-then-rename, so a reader (or a restart after a crash) never sees half a file. The
+// temporary name carries the thread id: two requests converting the same result do not collide.
+void write_file_atomically(const fs::path& path, const std::string& bytes) {
+  std::ostringstream suffix;
+  suffix << ".partial-" << std::this_thread::get_id();
+  const fs::path partial = path.string() + suffix.str();
+  {
+    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
+    out << bytes;
+    out.close();
+    if (!out) {
+      std::error_code ignored;
+      fs::remove(partial, ignored);
+      throw std::runtime_error("cannot write " + partial.string());
+    }
+  }
+  fs::rename(partial, path);
+}
+
+std::string export_bytes(const engine::Mesh& mesh, ExportFormat format) {
+  switch (format) {
+    case ExportFormat::Glb: {
+      protocol::FrameOptions options;
+      options.format = protocol::FrameFormat::Glb;  // a download: readable without a decoder
+      return protocol::encode_mesh_glb(mesh, options);
+    }
+    case ExportFormat::Obj: return engine::write_mesh_string(mesh, engine::MeshFormat::Obj);
+    case ExportFormat::Off: return engine::write_mesh_string(mesh, engine::MeshFormat::Off);
+    case ExportFormat::Ply: return engine::write_mesh_string(mesh, engine::MeshFormat::Ply);
+    case ExportFormat::Stl: return engine::write_mesh_string(mesh, engine::MeshFormat::Stl);
+  }
+  throw std::logic_error("unknown export format");
+}
+
+double progress_of(const engine::IterationStatus& s, int max_iterations) {
+  if (max_iterations <= 0) return 0.0;
+  return std::clamp(static_cast<double>(s.iteration) / max_iterations, 0.0, 1.0);
+}
+
+}  // namespace
+
+JobManager::JobManager(const fs::path& data_dir, JobLimits limits, Metrics& metrics)
+    : data_dir_(data_dir),
+      results_dir_(data_dir / "results"),
+      limits_(limits),
+      metrics_(metrics),
+      store_((fs::create_directories(results_dir_), data_dir / "jobs.sqlite")),
+      random_(std::random_device{}()) {
+  limits_.workers = std::max(1, limits_.workers);
+  limits_.max_queued = std::max(0, limits_.max_queued);
+  limits_.omp_threads = std::max(1, limits_.omp_threads);
+}
+
+JobManager::~JobManager() { stop(); }
+
+void JobManager::start() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (started_) return;
+  started_ = true;
+  // A job left running died with the previous process: it starts over from its problem.
+  for (StoredJob& job : store_.unfinished()) {
+    if (job.state == JobState::Running) {
+      job.state = JobState::Queued;
+      job.progress = 0.0;
+      job.updated_ms = now_ms();
+      store_.update(job);
+    }
+    queue_.push_back(job.id);
+  }
+  if (!queue_.empty()) spdlog::info("jobs: {} unfinished job(s) queued again", queue_.size());
+  for (int i = 0; i < limits_.workers; ++i) workers_.emplace_back([this] { worker_main(); });
+}
+
+void JobManager::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_) return;
+    stopping_ = true;
+    for (auto& [id, running] : running_) running->cancel.store(true);
+  }
+  wake_.notify_all();
+  for (std::thread& t : workers_) t.join();
+  workers_.clear();
+}
+
+std::string JobManager::new_id() {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string id;
+  for (int i = 0; i < 16; ++i) id += kDigits[random_() & 15];
+  return id;
+}
+
+StoredJob JobManager::submit(const std::string& problem_text, const engine::Problem& problem,
+                             ExportFormat format) {
+  check_vertex_limit(problem, limits_.max_vertices, "");
+  std::unique_lock<std::mutex> lock(mutex_);
+  if (stopping_) throw ApiError(503, protocol::kErrorLimit, "the server is shutting down");
+  if (static_cast<int>(queue_.size()) >= limits_.max_queued) {
+    metrics_.jobs_rejected.fetch_add(1, std::memory_order_relaxed);
+    throw ApiError(429, protocol::kErrorLimit,
+                   "the job queue is full (" + std::to_string(queue_.size()) +
+                       " queued); retry later");
+  }
+  StoredJob job;
+  do {
+    job.id = new_id();
+  } while (store_.find(job.id));
+  job.state = JobState::Queued;
+  job.problem = problem_text;
+  job.format = protocol::to_string(format);
+  job.created_ms = job.updated_ms = now_ms();
+  job.seq = store_.insert(job);
+  queue_.push_back(job.id);
+  metrics_.jobs_submitted.fetch_add(1, std::memory_order_relaxed);
+  lock.unlock();
+  wake_.notify_one();
+  job.problem.clear();
+  return job;
+}
+
+std::optional<JobView> JobManager::get(const std::string& id) const {
+  std::optional<StoredJob> job = store_.find(id);
+  if (!job) return std::nullopt;
+  job->problem.clear();  // can be 64 MiB; GET never shows it
+  JobView view{std::move(*job), std::nullopt};
+  std::shared_ptr<Running> running;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = running_.find(id);
+    if (it != running_.end()) running = it->second;
+  }
+  if (running && view.job.state == JobState::Running) {
+    std::lock_guard<std::mutex> lock(running->mutex);
+    if (running->has_status) {
+      view.live = running->status;
+      view.job.progress = view.job.progress;  // the stored value is replaced below
+    }
+  }
+  return view;
+}
+
+std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
+                                      int offset) const {
+  std::vector<JobView> views;
+  for (StoredJob& job : store_.list(state, std::clamp(limit, 1, 1000), std::max(0, offset))) {
+    views.push_back({std::move(job), std::nullopt});
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (JobView& v : views) {
+    const auto it = running_.find(v.job.id);
+    if (it == running_.end() || v.job.state != JobState::Running) continue;
+    std::lock_guard<std::mutex> status_lock(it->second->mutex);
+    if (it->second->has_status) v.live = it->second->status;
+  }
+  return views;
+}
+
+StoredJob JobManager::cancel(const std::string& id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::optional<StoredJob> job = store_.find(id);
+  if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
+  job->problem.clear();
+  if (job->state == JobState::Cancelled) return *job;
+  if (finished(job->state)) {
+    throw ApiError(409, protocol::kErrorBadState,
+                   std::string("the job is already ") + protocol::to_string(job->state) +
+                       "; DELETE with ?purge=true removes it");
+  }
+  const auto queued = std::find(queue_.begin(), queue_.end(), id);
+  if (queued != queue_.end()) queue_.erase(queued);
+  const auto running = running_.find(id);
+  if (running != running_.end()) {
+    // The worker sees the flag after its current iteration and keeps the state cancelled.
+    running->second->user_cancelled = true;
+    running->second->cancel.store(true);
+  }
+  job->state = JobState::Cancelled;
+  job->updated_ms = now_ms();
+  store_.update(*job);
+  spdlog::info("job {}: cancelled", id);
+  return *job;
+}
+
+void JobManager::remove(const std::string& id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::optional<StoredJob> job = store_.find(id);
+  if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
+  if (!finished(job->state) || running_.count(id)) {
+    throw ApiError(409, protocol::kErrorBadState,
+                   std::string("the job is ") + protocol::to_string(job->state) +
+                       "; cancel it (DELETE without purge) before removing it");
+  }
+  store_.remove(id);
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(results_dir_, ec)) {
+    if (entry.path().stem() == id) fs::remove(entry.path(), ec);
+  }
+  spdlog::info("job {}: removed", id);
+}
+
+fs::path JobManager::result_file(const std::string& id, ExportFormat format) {
+  const std::optional<StoredJob> job = store_.find(id);
+  if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
+  if (job->result.empty()) {
+    throw ApiError(409, protocol::kErrorBadState,
+                   std::string("the job is ") + protocol::to_string(job->state) +
+                       " and has no result");
+  }
+  const fs::path canonical = results_dir_ / job->result;
+  const fs::path wanted = results_dir_ / (id + "." + protocol::to_string(format));
+  std::error_code ec;
+  if (fs::exists(wanted, ec)) return wanted;
+  // Converted on first request and kept beside the canonical OBJ (exact coordinates).
+  const engine::Mesh mesh =
+      engine::read_mesh_string(read_file(canonical), engine::MeshFormat::Obj, job->result);
+  write_file_atomically(wanted, export_bytes(mesh, format));
+  return wanted;
+}
+
+std::map<std::string, int> JobManager::counts() const { return store_.count_by_state(); }
+
+int JobManager::retry_after_seconds() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  // One finished job frees one slot; with no history yet assume a small job's few seconds.
+  const double mean = mean_job_seconds_ > 0.0 ? mean_job_seconds_ : 5.0;
+  const double wait = std::ceil(mean / limits_.workers);
+  return static_cast<int>(std::clamp(wait, 1.0, 3600.0));
+}
+
+void JobManager::worker_main() {
+  // Parallelism comes from the workers and sessions; nested OpenMP teams would oversubscribe.
+  omp_set_num_threads(limits_.omp_threads);
+  for (;;) {
+    std::string id;
+    std::shared_ptr<Running> running;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (stopping_) return;
+      id = queue_.front();
+      queue_.pop_front();
+      running = std::make_shared<Running>();
+      running_[id] = running;
+    }
+    try {
+      run_job(id, *running);
+    } catch (const std::exception& e) {
+      // Only the store can throw here (disk full, database removed): the job stays as the
+      // database has it and the worker lives on.
+      spdlog::error("job {}: {}", id, e.what());
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_.erase(id);
+  }
+}
+
+void JobManager::run_job(const std::string& id, Running& running) {
+  std::optional<StoredJob> found = store_.find(id);
+  if (!found || finished(found->state)) return;
+  StoredJob job = std::move(*found);
+  const std::string problem_text = std::move(job.problem);
+  job.problem.clear();
+  job.state = JobState::Running;
+  job.progress = 0.0;
+  job.updated_ms = now_ms();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (running.user_cancelled) return;  // cancelled between the pop and here
+    store_.update(job);
+  }
+  spdlog::info("job {}: running", id);
+  const auto started = std::chrono::steady_clock::now();
+
+  engine::SolveResult result;
+  bool solved = false;
+  try {
+    const engine::Problem problem = protocol::parse_problem_text(problem_text);
+    check_vertex_limit(problem, limits_.max_vertices, "");
+    engine::Solver solver(engine::build_initial_model(problem), problem);
+    const engine::Observer observer = [&](const engine::Model&, const engine::IterationStatus& s) {
+      metrics_.add_iteration();
+      std::lock_guard<std::mutex> lock(running.mutex);
+      running.status = s;
+      running.has_status = true;
+    };
+    result = solver.run(observer, &running.cancel);
+    job.progress = progress_of(result.status, problem.max_iterations);
+    solved = true;
+  } catch (const ApiError& e) {
+    job.state = JobState::Failed;
+    job.error = e.error();
+  } catch (const std::exception& e) {
+    job.state = JobState::Failed;
+    job.error = protocol::make_error(e);
+  }
+
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (solved && result.reason == engine::StopReason::Cancelled && !running.user_cancelled &&
+      stopping_) {
+    // Interrupted by shutdown: the row stays "running" and the next start runs it again.
+    spdlog::info("job {}: interrupted by shutdown; queued for the next start", id);
+    return;
+  }
+  if (solved) {
+    protocol::ReportExtras extras;
+    extras.version = version();
+    job.report = protocol::make_report(result, extras);
+    if (running.user_cancelled) {
+      job.state = JobState::Cancelled;
+    } else {
+      job.result = id + ".obj";
+      write_file_atomically(results_dir_ / job.result,
+                            engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj));
+      if (result.reason == engine::StopReason::NumericalFailure) {
+        job.state = JobState::Failed;  // the last good state is still served as the result
+        job.error = protocol::ErrorMessage{protocol::kErrorInternal, result.message, ""};
+      } else {
+        job.state = JobState::Done;
+        job.progress = 1.0;
+      }
+    }
+  } else if (running.user_cancelled) {
+    job.state = JobState::Cancelled;
+  }
+  job.updated_ms = now_ms();
+  store_.update(job);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  mean_job_seconds_ = mean_job_seconds_ > 0.0 ? 0.8 * mean_job_seconds_ + 0.2 * seconds : seconds;
+  spdlog::info("job {}: {} after {:.2f} s{}{}", id, protocol::to_string(job.state), seconds,
+               solved ? std::string(" (") + engine::to_string(result.reason) + ")" : "",
+               job.error ? ": " + job.error->message : "");
+}
+
+}  // namespace plateau::server

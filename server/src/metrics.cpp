@@ -1,0 +1,94 @@
+#include "plateau/server/metrics.hpp"
+
+#include <cstdio>
+#include <sstream>
+
+namespace plateau::server {
+
+void Metrics::sample(Clock::time_point now) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  samples_[next_] = {now, solver_iterations.load(std::memory_order_relaxed)};
+  next_ = (next_ + 1) % kSamples;
+  if (count_ < kSamples) ++count_;
+}
+
+double Metrics::iterations_per_second(Clock::time_point now) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (count_ < 2) return 0.0;
+  // Oldest sample in the ring against the live counter: a rate over the whole window, which
+  // smooths the per-second jitter of solver rounds and flip passes.
+  const std::size_t oldest = count_ < kSamples ? 0 : next_;
+  const Sample& s = samples_[oldest];
+  const double dt = std::chrono::duration<double>(now - s.time).count();
+  if (!(dt > 0.0)) return 0.0;
+  const std::uint64_t total = solver_iterations.load(std::memory_order_relaxed);
+  return static_cast<double>(total - s.iterations) / dt;
+}
+
+namespace {
+
+void metric(std::ostringstream& os, const char* name, const char* type, const char* help) {
+  os << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n';
+}
+
+std::string number(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+}  // namespace
+
+std::string render_prometheus(const Metrics& m, const MetricsGauges& g,
+                              const std::string& version) {
+  std::ostringstream os;
+  const auto counter = [&](const char* name, const char* help,
+                           const std::atomic<std::uint64_t>& value) {
+    metric(os, name, "counter", help);
+    os << name << ' ' << value.load(std::memory_order_relaxed) << '\n';
+  };
+  const auto gauge = [&](const char* name, const char* help, double value) {
+    metric(os, name, "gauge", help);
+    os << name << ' ' << number(value) << '\n';
+  };
+
+  metric(os, "plateau_build_info", "gauge", "Version of the running server.");
+  os << "plateau_build_info{version=\"" << version << "\"} 1\n";
+  gauge("plateau_sessions", "WebSocket sessions holding an engine thread (active or stopping).",
+        g.sessions);
+  gauge("plateau_sessions_stopping", "Sessions whose client left and whose threads are joining.",
+        g.sessions_stopping);
+  gauge("plateau_sessions_max", "Cap on concurrent sessions (--max-sessions).", g.max_sessions);
+  counter("plateau_sessions_opened_total", "Sessions accepted.", m.sessions_opened);
+  counter("plateau_sessions_rejected_total", "Connections refused: session cap or Origin.",
+          m.sessions_rejected);
+  counter("plateau_sessions_idle_closed_total", "Sessions closed by the idle timeout.",
+          m.sessions_idle_closed);
+  counter("plateau_ws_messages_received_total", "Client messages received over WebSocket.",
+          m.ws_messages_received);
+  counter("plateau_frames_sent_total", "Mesh frames sent to session clients.", m.frames_sent);
+  counter("plateau_frames_skipped_total",
+          "Frames replaced in a session mailbox by a newer one before they could be sent.",
+          m.frames_skipped);
+  counter("plateau_frame_bytes_sent_total", "Bytes of mesh frames sent.", m.frame_bytes_sent);
+
+  metric(os, "plateau_jobs", "gauge", "Batch jobs by state.");
+  for (const auto& [state, count] : g.jobs_by_state) {
+    os << "plateau_jobs{state=\"" << state << "\"} " << count << '\n';
+  }
+  gauge("plateau_jobs_queue_max", "Cap on queued jobs (--max-queued-jobs).", g.max_queued_jobs);
+  gauge("plateau_job_workers", "Worker threads running batch jobs (--workers).", g.workers);
+  counter("plateau_jobs_submitted_total", "Jobs accepted by POST /api/v1/jobs.", m.jobs_submitted);
+  counter("plateau_jobs_rejected_total", "Jobs refused with 429 because the queue was full.",
+          m.jobs_rejected);
+
+  counter("plateau_solver_iterations_total", "L-BFGS iterations over all sessions and jobs.",
+          m.solver_iterations);
+  gauge("plateau_solver_iterations_per_second",
+        "Solver iterations per second over all sessions and jobs, last ~10 s.",
+        m.iterations_per_second(Metrics::Clock::now()));
+  counter("plateau_http_requests_total", "HTTP requests answered.", m.http_requests);
+  return os.str();
+}
+
+}  // namespace plateau::server
