@@ -8,15 +8,28 @@ find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 include(GNUInstallDirs)
 
+# The protocol's schemas compiled in (GET /api/v1/schemas/..., components of openapi.json),
+# regenerated whenever a schema file changes.
+set(PLATEAU_SCHEMA_DIR "${PROJECT_SOURCE_DIR}/protocol/schema")
+file(GLOB PLATEAU_SCHEMA_FILES CONFIGURE_DEPENDS "${PLATEAU_SCHEMA_DIR}/*.schema.json")
+set(PLATEAU_SCHEMAS_CPP "${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_schemas.cpp")
+add_custom_command(
+  OUTPUT "${PLATEAU_SCHEMAS_CPP}"
+  COMMAND ${CMAKE_COMMAND} -DSCHEMA_DIR=${PLATEAU_SCHEMA_DIR} -DOUTPUT=${PLATEAU_SCHEMAS_CPP}
+          -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_schemas.cmake"
+  DEPENDS ${PLATEAU_SCHEMA_FILES} "${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_schemas.cmake"
+  COMMENT "Embedding protocol schemas"
+  VERBATIM)
+
 add_library(plateau_server
   src/cli.cpp
   src/cli_solve.cpp
   src/cli_serve.cpp
   src/api_error.cpp
   src/metrics.cpp
+  src/origin.cpp
   src/job_store.cpp
   src/jobs.cpp
-  src/warm_start.cpp
   src/session.cpp
   src/session_registry.cpp
   src/http_api.cpp
@@ -25,6 +38,7 @@ add_library(plateau_server
   src/ws_server.cpp
   src/ws_client.cpp
   src/server.cpp
+  "${PLATEAU_SCHEMAS_CPP}"
 )
 add_library(plateau::server ALIAS plateau_server)
 target_include_directories(plateau_server PUBLIC include PRIVATE src)

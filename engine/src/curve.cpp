@@ -55,7 +55,33 @@ Curve Curve::polyline(std::vector<Vec3> points) {
     area += (c.points_[i] - c.center_).cross(c.points_[(i + 1) % n] - c.center_);
   c.normal_ = area.norm() > 0.0 ? Vec3(area.normalized()) : Vec3::UnitZ();
   c.radius_ = c.cumulative_[n] / kTwoPi;
+  const double cos_limit = std::cos(kFeatureTurnDeg * kTwoPi / 360.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 in = (c.points_[i] - c.points_[(i + n - 1) % n]).normalized();
+    const Vec3 out = (c.points_[(i + 1) % n] - c.points_[i]).normalized();
+    if (in.dot(out) < cos_limit) c.features_.push_back(static_cast<int>(i));
+  }
   return c;
+}
+
+bool Curve::kink_at(const Vec3& p, Vec3& forward, Vec3& backward) const {
+  if (kind_ == Kind::Circle) return false;
+  const std::size_t n = points_.size();
+  const double target = parameter_of(p) * cumulative_.back();
+  const double eps = 1e-9 * cumulative_.back();
+  const auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
+  std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, n - 1);
+  if (cumulative_[i + 1] - target <= eps) i = (i + 1) % n;
+  else if (target - cumulative_[i] > eps) return false;
+  forward = (points_[(i + 1) % n] - points_[i]).normalized();
+  backward = (points_[(i + n - 1) % n] - points_[i]).normalized();
+  return true;
+}
+
+int Curve::feature_at(const Vec3& p, double tolerance) const {
+  for (int i : features_)
+    if ((points_[i] - p).norm() <= tolerance) return i;
+  return -1;
 }
 
 double Curve::length() const {
@@ -114,8 +140,17 @@ Vec3 Curve::tangent_at(const Vec3& p) const {
   }
   const double target = parameter_of(p) * cumulative_.back();
   const auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
-  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, points_.size() - 1);
-  return (points_[(i + 1) % points_.size()] - points_[i]).normalized();
+  const std::size_t n = points_.size();
+  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, n - 1);
+  const Vec3 along = (points_[(i + 1) % n] - points_[i]).normalized();
+  // At a polyline vertex the direction is one-sided; use the mean of the two so that a vertex
+  // sitting on a (mild) corner is not stuck with a tangent that only lets it move one way.
+  const double eps = 1e-9 * cumulative_.back();
+  if (target - cumulative_[i] <= eps)
+    return (along + (points_[i] - points_[(i + n - 1) % n]).normalized()).normalized();
+  if (cumulative_[i + 1] - target <= eps)
+    return (along + (points_[(i + 2) % n] - points_[(i + 1) % n]).normalized()).normalized();
+  return along;
 }
 
 }  // namespace plateau::engine

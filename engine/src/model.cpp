@@ -71,6 +71,20 @@ void reorder_spatially(Model& model) {
   });
 }
 
+int pin_feature_corners(Model& model) {
+  int pinned = 0;
+  for (int v = 0; v < model.mesh.num_vertices(); ++v) {
+    VertexConstraint& c = model.constraints[v];
+    if (c.kind != VertexKind::OnCurve) continue;
+    const Curve& curve = model.curves[c.curve];
+    if (curve.feature_at(model.mesh.point(v), 1e-9 * curve.length()) >= 0) {
+      c.kind = VertexKind::Pinned;
+      ++pinned;
+    }
+  }
+  return pinned;
+}
+
 void check_model(const Model& model) {
   const Mesh& mesh = model.mesh;
   const int n = mesh.num_vertices();

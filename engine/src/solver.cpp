@@ -79,6 +79,8 @@ class CmcObjective final : public optim::ProjectedProblem {
     g_vol_.resize(n3);
     q_.resize(n3);
     tangents_.resize(n3);
+    forward_.resize(n3);
+    backward_.resize(n3);
   }
 
   double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
@@ -118,7 +120,7 @@ class CmcObjective final : public optim::ProjectedProblem {
 
   void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
     refresh_tangents(x);
-    project_vertices(g);
+    project(g, Mode::GradientCone);
     if (volume_constraint_) {
       ensure_volume_gradient(x);
       q_ = g_vol_;
@@ -202,22 +204,63 @@ class CmcObjective final : public optim::ProjectedProblem {
  private:
   void refresh_tangents(const Eigen::VectorXd& x) {
     const int n = static_cast<int>(x.size() / 3);
+    kink_.assign(n, 0);
     for (int v = 0; v < n; ++v) {
       const VertexConstraint& c = model_.constraints[v];
-      if (c.kind == VertexKind::OnCurve)
-        tangents_.segment<3>(3 * v) = model_.curves[c.curve].tangent_at(x.segment<3>(3 * v));
+      if (c.kind != VertexKind::OnCurve) continue;
+      const Curve& curve = model_.curves[c.curve];
+      const Vec3 p = x.segment<3>(3 * v);
+      tangents_.segment<3>(3 * v) = curve.tangent_at(p);
+      Vec3 fw, bw;
+      if (curve.kink_at(p, fw, bw)) {
+        kink_[v] = 1;
+        forward_.segment<3>(3 * v) = fw;
+        backward_.segment<3>(3 * v) = bw;
+      }
     }
   }
 
-  void project_vertices(Eigen::VectorXd& g) const {
+  // Gradients: a vertex on a polyline kink can move only along one of two rays, so its
+  // projected gradient is that of the tangent cone (zero when both rays go uphill: a KKT
+  // point), not of a tangent line; elsewhere on a curve it is the tangential part.
+  enum class Mode { Linear, GradientCone, DirectionCone };
+  // Tangent-line projection: for linear uses (volume gradients, least-squares estimates).
+  void project_vertices(Eigen::VectorXd& g) const { project(g, Mode::Linear); }
+
+  void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) override {
+    refresh_tangents(x);
+    project(d, Mode::DirectionCone);
+    if (volume_constraint_) {
+      ensure_volume_gradient(x);
+      q_ = g_vol_;
+      project(q_, Mode::Linear);
+      const double qq = q_.squaredNorm();
+      if (qq > 0.0) d.noalias() -= (d.dot(q_) / qq) * q_;
+    }
+  }
+
+  void project(Eigen::VectorXd& g, Mode mode) const {
     const int n = static_cast<int>(g.size() / 3);
     for (int v = 0; v < n; ++v) {
       const VertexConstraint& c = model_.constraints[v];
       if (c.kind == VertexKind::Pinned) {
         g.segment<3>(3 * v).setZero();
       } else if (c.kind == VertexKind::OnCurve) {
-        const Vec3 tan = tangents_.segment<3>(3 * v);
-        g.segment<3>(3 * v) = tan.dot(g.segment<3>(3 * v)) * tan;
+        const Vec3 gv = g.segment<3>(3 * v);
+        if (mode != Mode::Linear && !kink_.empty() && kink_[v]) {
+          const Vec3 fw = forward_.segment<3>(3 * v), bw = backward_.segment<3>(3 * v);
+          // Rate of change along each ray: for a direction, how far it moves that way; for a
+          // gradient, the slope (negative = downhill).
+          const double a = gv.dot(fw), b = gv.dot(bw);
+          if (mode == Mode::DirectionCone) {
+            g.segment<3>(3 * v) = (a >= b ? std::max(a, 0.0) * fw : std::max(b, 0.0) * bw);
+          } else {
+            g.segment<3>(3 * v) = (a <= b ? std::min(a, 0.0) * fw : std::min(b, 0.0) * bw);
+          }
+        } else {
+          const Vec3 tan = tangents_.segment<3>(3 * v);
+          g.segment<3>(3 * v) = tan.dot(gv) * tan;
+        }
       }
     }
   }
@@ -247,7 +290,8 @@ class CmcObjective final : public optim::ProjectedProblem {
   double t_;
   Eigen::VectorXd pinned_;
   double step_cap_;
-  Eigen::VectorXd g_ecvt_, g_vol_, q_, tangents_, evaluated_at_, ge_, gv_;
+  Eigen::VectorXd g_ecvt_, g_vol_, q_, tangents_, forward_, backward_, evaluated_at_, ge_, gv_;
+  std::vector<char> kink_;
   energy::EnergyValues values_;
   double scale_ = 1.0;
   std::vector<std::array<int, 2>> sliding_edges_;
@@ -271,6 +315,7 @@ Solver::Solver(Model model, const Problem& problem, SolverOptions options)
     : model_(std::move(model)), problem_(problem), options_(options) {
   check_model(model_);
   if (model_.mesh.num_faces() == 0) throw InvalidInput("mesh", "has no faces");
+  pin_feature_corners(model_);
   if (problem_.control.kind == Control::Kind::T) t_ = problem_.control.value;
 }
 

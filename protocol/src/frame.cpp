@@ -332,6 +332,18 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
   encoder.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, options.normal_bits);
   encoder.SetAttributeQuantization(draco::GeometryAttribute::GENERIC, options.generic_bits);
   encoder.SetSpeedOptions(options.encoder_speed, options.encoder_speed);
+  // Our normals are area-weighted vertex normals, which is what Draco's geometric normal
+  // predictor computes from the decoded positions: the residuals nearly vanish (about 5 KB
+  // instead of 11 KB at 10k vertices). Draco picks it by itself only below speed 4, and
+  // speed 10 (sequential encoding) has no mesh predictors at all.
+  if (options.encoder_speed < 10) {
+    const draco::Status normal_status = encoder.SetAttributePredictionScheme(
+        draco::GeometryAttribute::NORMAL, draco::MESH_PREDICTION_GEOMETRIC_NORMAL);
+    if (!normal_status.ok()) {
+      throw engine::Error("frame: Draco rejected the normal predictor: " +
+                          normal_status.error_msg_string());
+    }
+  }
   // Edgebreaker may split non-manifold vertices into several points; the accessor counts must
   // be what the decoder produces, so the encoder reports them.
   encoder.SetTrackEncodedProperties(true);

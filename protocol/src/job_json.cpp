@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <ctime>
+#include <limits>
 
 namespace plateau::protocol {
 namespace {
@@ -18,12 +19,18 @@ using detail::check_fields;
 using detail::fail;
 using detail::read_enum;
 using detail::read_finite;
+using detail::read_int;
+using detail::read_number_or_null;
 using detail::read_name;
 using detail::read_string;
 using detail::require_member;
 using detail::require_object;
 
 constexpr std::size_t kMaxJobIdLength = 64;
+
+json number(double x) {
+  return std::isfinite(x) ? json(x) : json(nullptr);
+}
 
 bool valid_job_id(const std::string& id) {
   if (id.empty() || id.size() > kMaxJobIdLength) return false;
@@ -176,13 +183,24 @@ json job_record_json(const JobRecord& job) {
   } else {
     doc["error"] = nullptr;
   }
+  if (job.status) {
+    const engine::IterationStatus& st = *job.status;
+    doc["status"] = {{"iteration", st.iteration}, {"round", st.round},
+                     {"energy", number(st.energy)}, {"area", number(st.area)},
+                     {"volume", number(st.volume)}, {"t", number(st.t)},
+                     {"pressure", number(st.pressure)}, {"grad_norm", number(st.grad_norm)},
+                     {"flips", st.flips}, {"vertices", st.vertices},
+                     {"faces", st.faces}, {"seconds", number(st.seconds)}};
+  } else {
+    doc["status"] = nullptr;
+  }
   return doc;
 }
 
 JobRecord parse_job_record(const json& doc) {
   if (!doc.is_object()) fail("", "expected a JSON object");
-  check_fields(doc, "",
-               {"id", "state", "progress", "created", "updated", "url", "report", "error"});
+  check_fields(doc, "", {"id", "state", "progress", "created", "updated", "url", "report",
+                         "error", "status"});
   JobRecord job;
   job.id = read_string(require_member(doc, "", "id", "a job id"), "/id");
   if (!valid_job_id(job.id)) fail("/id", "expected 1 to 64 characters from [A-Za-z0-9_-]");
@@ -205,6 +223,34 @@ JobRecord parse_job_record(const json& doc) {
     e.pointer =
         read_string(require_member(error, "/error", "pointer", "a string"), "/error/pointer");
     job.error = e;
+  }
+  if (doc.contains("status") && !doc["status"].is_null()) {
+    const json& st = require_object(doc["status"], "/status");
+    check_fields(st, "/status",
+                 {"iteration", "round", "energy", "area", "volume", "t", "pressure", "grad_norm",
+                  "flips", "vertices", "faces", "seconds"});
+    const auto count = [&st](const char* name) {
+      return read_int(require_member(st, "/status", name, "a non-negative integer"),
+                      std::string("/status/") + name, 0, std::numeric_limits<int>::max());
+    };
+    const auto metric = [&st](const char* name) {
+      return read_number_or_null(require_member(st, "/status", name, "a number or null"),
+                                 std::string("/status/") + name);
+    };
+    engine::IterationStatus s;
+    s.iteration = count("iteration");
+    s.round = count("round");
+    s.energy = metric("energy");
+    s.area = metric("area");
+    s.volume = metric("volume");
+    s.t = metric("t");
+    s.pressure = metric("pressure");
+    s.grad_norm = metric("grad_norm");
+    s.flips = count("flips");
+    s.vertices = count("vertices");
+    s.faces = count("faces");
+    s.seconds = metric("seconds");
+    job.status = s;
   }
   if (job.state == JobState::Done && !job.report.is_object()) {
     fail("/report", "expected a report object for a job that is done");

@@ -38,6 +38,8 @@ const char* version() {
 const std::vector<Subcommand>& subcommands() {
   static const std::vector<Subcommand> kTable = {
       {"solve", "solve a problem file; write the mesh and a report", &run_solve},
+      {"serve", "serve the web client, batch jobs and live sessions over HTTP/WebSocket",
+       &run_serve},
   };
   return kTable;
 }

@@ -83,6 +83,12 @@ double progress_of(const engine::IterationStatus& s, int max_iterations) {
   return std::clamp(static_cast<double>(s.iteration) / max_iterations, 0.0, 1.0);
 }
 
+// Creates DATA/ and DATA/results/ (before the store opens its file there) and names the database.
+fs::path prepare_data_dir(const fs::path& data_dir) {
+  fs::create_directories(data_dir / "results");
+  return data_dir / "jobs.sqlite";
+}
+
 }  // namespace
 
 JobManager::JobManager(const fs::path& data_dir, JobLimits limits, Metrics& metrics)
@@ -90,7 +96,7 @@ JobManager::JobManager(const fs::path& data_dir, JobLimits limits, Metrics& metr
       results_dir_(data_dir / "results"),
       limits_(limits),
       metrics_(metrics),
-      store_((fs::create_directories(results_dir_), data_dir / "jobs.sqlite")),
+      store_(prepare_data_dir(data_dir)),
       random_(std::random_device{}()) {
   limits_.workers = std::max(1, limits_.workers);
   limits_.max_queued = std::max(0, limits_.max_queued);
@@ -179,7 +185,7 @@ std::optional<JobView> JobManager::get(const std::string& id) const {
     std::lock_guard<std::mutex> lock(running->mutex);
     if (running->has_status) {
       view.live = running->status;
-      view.job.progress = view.job.progress;  // the stored value is replaced below
+      view.job.progress = progress_of(running->status, running->max_iterations);
     }
   }
   return view;
@@ -196,7 +202,9 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
     const auto it = running_.find(v.job.id);
     if (it == running_.end() || v.job.state != JobState::Running) continue;
     std::lock_guard<std::mutex> status_lock(it->second->mutex);
-    if (it->second->has_status) v.live = it->second->status;
+    if (!it->second->has_status) continue;
+    v.live = it->second->status;
+    v.job.progress = progress_of(it->second->status, it->second->max_iterations);
   }
   return views;
 }
@@ -322,6 +330,10 @@ void JobManager::run_job(const std::string& id, Running& running) {
   try {
     const engine::Problem problem = protocol::parse_problem_text(problem_text);
     check_vertex_limit(problem, limits_.max_vertices, "");
+    {
+      std::lock_guard<std::mutex> lock(running.mutex);
+      running.max_iterations = problem.max_iterations;
+    }
     engine::Solver solver(engine::build_initial_model(problem), problem);
     const engine::Observer observer = [&](const engine::Model&, const engine::IterationStatus& s) {
       metrics_.add_iteration();
@@ -340,33 +352,41 @@ void JobManager::run_job(const std::string& id, Running& running) {
     job.error = protocol::make_error(e);
   }
 
-  std::lock_guard<std::mutex> lock(mutex_);
-  if (solved && result.reason == engine::StopReason::Cancelled && !running.user_cancelled &&
-      stopping_) {
-    // Interrupted by shutdown: the row stays "running" and the next start runs it again.
-    spdlog::info("job {}: interrupted by shutdown; queued for the next start", id);
-    return;
-  }
+  // The report and the mesh file are written before taking the lock: both can take a while
+  // for a large mesh and GET must not wait for them.
+  std::string result_name;
   if (solved) {
     protocol::ReportExtras extras;
     extras.version = version();
     job.report = protocol::make_report(result, extras);
-    if (running.user_cancelled) {
-      job.state = JobState::Cancelled;
-    } else {
-      job.result = id + ".obj";
-      write_file_atomically(results_dir_ / job.result,
+    if (result.reason != engine::StopReason::Cancelled) {
+      result_name = id + ".obj";
+      write_file_atomically(results_dir_ / result_name,
                             engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj));
-      if (result.reason == engine::StopReason::NumericalFailure) {
-        job.state = JobState::Failed;  // the last good state is still served as the result
-        job.error = protocol::ErrorMessage{protocol::kErrorInternal, result.message, ""};
-      } else {
-        job.state = JobState::Done;
-        job.progress = 1.0;
-      }
     }
-  } else if (running.user_cancelled) {
+  }
+
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (running.user_cancelled) {
     job.state = JobState::Cancelled;
+    job.error.reset();
+    if (!result_name.empty()) {
+      std::error_code ignored;
+      fs::remove(results_dir_ / result_name, ignored);
+    }
+  } else if (solved && result.reason == engine::StopReason::Cancelled) {
+    // Interrupted by shutdown: the row stays "running" and the next start runs it again.
+    spdlog::info("job {}: interrupted by shutdown; queued for the next start", id);
+    return;
+  } else if (solved) {
+    job.result = result_name;
+    if (result.reason == engine::StopReason::NumericalFailure) {
+      job.state = JobState::Failed;  // the last good state is still served as the result
+      job.error = protocol::ErrorMessage{protocol::kErrorInternal, result.message, ""};
+    } else {
+      job.state = JobState::Done;
+      job.progress = 1.0;
+    }
   }
   job.updated_ms = now_ms();
   store_.update(job);

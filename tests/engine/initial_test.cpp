@@ -8,7 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
+#include <cstdint>
 #include <random>
 #include <string>
 #include <vector>
@@ -63,26 +63,30 @@ void check_triangulation(const std::vector<double>& xy, const std::vector<Face>&
   std::vector<char> used(n, 0);
   long double area = 0.0;
   int not_ccw = 0;
-  std::map<std::pair<int, int>, int> half;
+  std::vector<std::uint64_t> half;  // directed edges a -> b as (a << 32) | b
+  auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+  };
   for (const Face& f : faces) {
     const long double c = cross2(xy, f[0], f[1], f[2]);
     if (!(c > 0)) ++not_ccw;
     area += c / 2;
     for (int k = 0; k < 3; ++k) {
       used[f[k]] = 1;
-      ++half[{f[k], f[(k + 1) % 3]}];
+      half.push_back(key(f[k], f[(k + 1) % 3]));
     }
   }
   CHECK(not_ccw == 0);
   CHECK(std::count(used.begin(), used.end(), 1) == n);
   const long double hull_area = polygon_area(xy, hull);
   CHECK(static_cast<double>(std::abs(area - hull_area)) <= 1e-9 * static_cast<double>(hull_area));
-  int repeated = 0, unmatched = 0;
-  for (const auto& [e, count] : half) {
-    if (count != 1) ++repeated;
-    if (!half.count({e.second, e.first})) ++unmatched;
+  std::sort(half.begin(), half.end());
+  CHECK(std::adjacent_find(half.begin(), half.end()) == half.end());  // no directed edge twice
+  int unmatched = 0;
+  for (std::uint64_t e : half) {
+    const std::uint64_t twin = (e << 32) | (e >> 32);
+    unmatched += !std::binary_search(half.begin(), half.end(), twin);
   }
-  CHECK(repeated == 0);
   CHECK(unmatched == static_cast<int>(hull.size()));  // the hull edges, once each
 }
 

@@ -3,6 +3,7 @@
 
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
+#include "plateau/engine/warm_start.hpp"
 
 #include "support/solver_cases.hpp"
 #include "support/test_meshes.hpp"
@@ -228,5 +229,86 @@ TEST_CASE("solver: rings beyond the critical separation split into two flat disk
     CHECK(std::abs(r.status.area - 2 * kPi) / (2 * kPi) <= 5e-3);
     CHECK(r.status.topology_events >= 1);
     CHECK(r.status.components == 2);
+  }
+}
+
+TEST_CASE("solver: rings pulled apart with warm starts stay a catenoid, then pinch off") {
+  // METHOD.md section 7: the smooth critical separation / radius is 1.3255; the ECVT energy
+  // holds the catenoid a little longer (neck radius about 0.6 at 1.30-1.35) and pinches by 1.45.
+  const auto rings = [](double d) {
+    return std::vector<Curve>{Curve::circle(Vec3(0, 0, d / 2), Vec3::UnitZ(), 1.0),
+                              Curve::circle(Vec3(0, 0, -d / 2), Vec3::UnitZ(), 1.0)};
+  };
+  Problem problem;
+  problem.boundaries = rings(1.0);
+  problem.vertices = 600;
+  Model model = build_initial_model(problem);
+  double split_at = 0.0;
+  for (double d = 1.0; d <= 1.6001; d += 0.05) {
+    problem.boundaries = rings(d);
+    model = with_boundaries(model, problem.boundaries);
+    Solver solver(model, problem);
+    const SolveResult r = solver.run();
+    CHECK(r.converged());
+    model = r.model;
+    const int components = build_topology(model.mesh).components;
+    const double ref = catenoid_area_for_separation(d);
+    MESSAGE("d " << d << " components " << components << " area " << r.status.area
+                 << " catenoid " << ref << " its " << r.status.iteration << " "
+                 << r.status.seconds << " s");
+    if (components == 2) {
+      split_at = d;
+      break;
+    }
+    CAPTURE(d);
+    if (d < 1.25) CHECK(std::abs(r.status.area - ref) / ref <= 1e-3);
+  }
+  MESSAGE("split at separation / radius " << split_at);
+  CHECK(split_at >= 1.30);
+  CHECK(split_at <= 1.45);
+}
+
+TEST_CASE("solver: the sqrt(F_ECVT) variant makes t proportional to H") {
+  // METHOD.md section 4: stationarity of sqrt(F_ECVT) - t F_Vol with F_ECVT ~ rho sigma A^2 gives
+  // t = (2/3) sqrt(rho sigma) H: at a fixed t the mean curvature is the same whatever the size
+  // of the boundary (with F_ECVT - t F_Vol it would scale as 1 / size^2). Like pressure control
+  // it has no stable closed sphere, so test caps on circles of radius 1 and 1.5.
+  const double t = 0.06;
+  double p_small = 0.0;
+  for (double radius : {1.0, 1.5}) {
+    Problem problem;
+    problem.boundaries = {Curve::circle(Vec3::Zero(), Vec3::UnitZ(), radius)};
+    problem.vertices = 800;
+    problem.energy = EnergyForm::SqrtEcvt;
+    problem.control = {Control::Kind::T, t};
+    Solver solver(build_initial_model(problem), problem);
+    const SolveResult r = solver.run();
+    CAPTURE(radius);
+    REQUIRE(r.converged());
+    const double rho = r.status.ecvt / (kSigma * r.status.area * r.status.area);
+    MESSAGE("sqrt form, circle radius " << radius << ": measured p " << r.pressure_measured
+                                        << ", 3 t / sqrt(rho sigma) = "
+                                        << 3 * t / std::sqrt(rho * kSigma));
+    CHECK(r.pressure_measured == doctest::Approx(3 * t / std::sqrt(rho * kSigma)).epsilon(0.08));
+    if (radius == 1.0) p_small = r.pressure_measured;
+    else CHECK(r.pressure_measured == doctest::Approx(p_small).epsilon(0.03));
+  }
+}
+
+TEST_CASE("solver: pressure control gives p = 2H independent of the vertex count") {
+  // A cap on the unit circle at p = 1 lies on a sphere of radius 2 (small branch: h = 2 - sqrt 3).
+  const double h = 2.0 - std::sqrt(3.0);
+  const double ref_volume = kPi * h * (3 + h * h) / 6;
+  for (int n : {300, 1200}) {
+    Problem problem = cap_problem(1.0, n);
+    problem.control = {Control::Kind::Pressure, 1.0};
+    Solver solver(build_initial_model(problem), problem);
+    const SolveResult r = solver.run();
+    CAPTURE(n);
+    CHECK(r.converged());
+    MESSAGE("p=1 cap N " << r.status.vertices << ": volume " << r.status.volume << " (analytic "
+                         << ref_volume << ") measured p " << r.pressure_measured);
+    CHECK(r.status.volume == doctest::Approx(ref_volume).epsilon(0.02));
+    CHECK(r.pressure_measured == doctest::Approx(1.0).epsilon(0.02));
   }
 }

@@ -79,3 +79,22 @@ double max_distance_to_cap_sphere(const engine::Mesh& mesh, double volume) {
 }
 
 }  // namespace plateau::test
+
+namespace plateau::test {
+double catenoid_area_for_separation(double d) {
+  // g(c) = c cosh(d / 2c) - 1: the stable branch is the larger root; bisect between the
+  // minimiser of g (where the two branches meet) and c = 1.
+  const auto g = [d](double c) { return c * std::cosh(d / (2 * c)) - 1.0; };
+  double lo = 1e-3, hi = 1.0;
+  // The minimum of c cosh(d/2c) lies at d/2c = 1.19968 (x tanh x = 1).
+  const double c_min = d / (2 * 1.1996786402577338);
+  if (g(c_min) > 0) return std::nan("");
+  lo = c_min;
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (g(mid) > 0 ? hi : lo) = mid;
+  }
+  const double c = 0.5 * (lo + hi);
+  return kPi * c * (d + c * std::sinh(d / c));
+}
+}  // namespace plateau::test

@@ -21,3 +21,10 @@ double cap_area(double volume);
 double max_distance_to_cap_sphere(const engine::Mesh& mesh, double volume);
 
 }  // namespace plateau::test
+
+namespace plateau::test {
+/// Area of the stable catenoid spanning two coaxial unit rings at separation d (d < 1.3255):
+/// r = c cosh(z / c) with c cosh(d / 2c) = 1 on the larger-c branch; pi c (d + c sinh(d / c)).
+/// Returns NaN beyond the critical separation.
+double catenoid_area_for_separation(double d);
+}  // namespace plateau::test

@@ -142,52 +142,74 @@ void harmonic_relax(Mesh& mesh, const std::vector<double>& uv, const std::vector
     if (!fixed[v]) unknown[v] = m++;
   }
   if (m == 0) return;
-  std::vector<Eigen::Triplet<double>> cot;
-  cot.reserve(6 * mesh.faces.size());
+  // Half cotangent weights per (edge, face), merged by sorting: lighter than triplet assembly,
+  // which matters at two million vertices.
+  std::vector<std::pair<std::uint64_t, double>> half;
+  half.reserve(3 * mesh.faces.size());
   for (const Face& f : mesh.faces) {
     for (int k = 0; k < 3; ++k) {
       const int i = f[k], j = f[(k + 1) % 3], o = f[(k + 2) % 3];
+      if (unknown[i] < 0 && unknown[j] < 0) continue;  // no equation uses a fixed-fixed edge
       const double ax = uv[2 * i] - uv[2 * o], ay = uv[2 * i + 1] - uv[2 * o + 1];
       const double bx = uv[2 * j] - uv[2 * o], by = uv[2 * j + 1] - uv[2 * o + 1];
       const double cross = std::abs(ax * by - ay * bx);
       const double w = 0.5 * (ax * bx + ay * by) / std::max(cross, 1e-300);
-      cot.emplace_back(std::min(i, j), std::max(i, j), w);
+      const auto lo = static_cast<std::uint64_t>(std::min(i, j));
+      const auto hi = static_cast<std::uint64_t>(std::max(i, j));
+      half.emplace_back((lo << 32) | hi, w);
     }
   }
-  Eigen::SparseMatrix<double> weights(n, n);
-  weights.setFromTriplets(cot.begin(), cot.end());  // sums the two halves of interior edges
+  std::sort(half.begin(), half.end(),
+            [](const auto& p, const auto& q) { return p.first < q.first; });
+  std::size_t edges = 0;
+  for (std::size_t k = 0; k < half.size(); ++edges) {
+    std::size_t l = k;
+    double w = 0.0;
+    for (; l < half.size() && half[l].first == half[k].first; ++l) w += half[l].second;
+    half[edges] = {half[k].first, w};
+    k = l;
+  }
+  half.resize(edges);
 
-  std::vector<Eigen::Triplet<double>> system;
-  system.reserve(4 * static_cast<std::size_t>(weights.nonZeros()));
+  Eigen::VectorXi per_column = Eigen::VectorXi::Ones(m);  // the diagonal
+  for (const auto& [key, w] : half) {
+    const int ui = unknown[key >> 32], uj = unknown[key & 0xffffffffu];
+    if (ui >= 0 && uj >= 0) {
+      ++per_column[ui];
+      ++per_column[uj];
+    }
+  }
+  Eigen::SparseMatrix<double> a(m, m);
+  a.reserve(per_column);
+  Eigen::VectorXd diagonal = Eigen::VectorXd::Zero(m);
   Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(m, 3);
+  for (const auto& [key, raw] : half) {
+    const int i = static_cast<int>(key >> 32), j = static_cast<int>(key & 0xffffffffu);
+    // Rounding can leave a cocircular pair slightly negative; a tiny floor keeps the graph
+    // connected so the system stays positive definite.
+    const double w = std::max(raw, 1e-6);
+    const int ui = unknown[i], uj = unknown[j];
+    if (ui >= 0) diagonal[ui] += w;
+    if (uj >= 0) diagonal[uj] += w;
+    if (ui >= 0 && uj >= 0) {
+      a.insert(ui, uj) = -w;
+      a.insert(uj, ui) = -w;
+    } else if (ui >= 0) {
+      rhs.row(ui) += w * mesh.point(j).transpose();
+    } else {
+      rhs.row(uj) += w * mesh.point(i).transpose();
+    }
+  }
+  half = {};
+  for (int u = 0; u < m; ++u) a.insert(u, u) = diagonal[u];
+  a.makeCompressed();
   Eigen::MatrixXd guess(m, 3);
   for (int v = 0; v < n; ++v) {
     if (unknown[v] >= 0) guess.row(unknown[v]) = mesh.point(v).transpose();
   }
-  for (int col = 0; col < weights.outerSize(); ++col) {
-    for (Eigen::SparseMatrix<double>::InnerIterator it(weights, col); it; ++it) {
-      const int i = static_cast<int>(it.row()), j = static_cast<int>(it.col());
-      // Rounding can leave a cocircular pair slightly negative; a tiny floor keeps the graph
-      // connected so the system stays positive definite.
-      const double w = std::max(it.value(), 1e-6);
-      const int ui = unknown[i], uj = unknown[j];
-      if (ui >= 0) system.emplace_back(ui, ui, w);
-      if (uj >= 0) system.emplace_back(uj, uj, w);
-      if (ui >= 0 && uj >= 0) {
-        system.emplace_back(ui, uj, -w);
-        system.emplace_back(uj, ui, -w);
-      } else if (ui >= 0) {
-        rhs.row(ui) += w * mesh.point(j).transpose();
-      } else if (uj >= 0) {
-        rhs.row(uj) += w * mesh.point(i).transpose();
-      }
-    }
-  }
-  Eigen::SparseMatrix<double> a(m, m);
-  a.setFromTriplets(system.begin(), system.end());
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
   cg.setTolerance(1e-10);
-  // CG on a mesh Laplacian needs O(sqrt(m)) iterations; the radial guess is already smooth.
+  // CG on a mesh Laplacian needs O(sqrt(m)) iterations; the first guess is already smooth.
   cg.setMaxIterations(std::max(500, 20 * static_cast<int>(std::sqrt(static_cast<double>(m)))));
   cg.compute(a);
   const Eigen::MatrixXd solution = cg.solveWithGuess(rhs, guess);
@@ -213,24 +235,14 @@ struct LoopSamples {
   std::vector<Vec3> points;   // curve.point_at(param)
 };
 
-// Constraints, curves and the right-hand-rule orientation shared by both disk constructions.
-Model finish_disk(const Problem& problem, Mesh mesh, int nb) {
-  Model model;
-  model.mesh = std::move(mesh);
-  // The faces' vector area equals the loop's, so its sign against the curve normal decides.
-  if (vector_area(model.mesh).dot(problem.boundaries[0].normal()) < 0.0) flip_all(model.mesh);
-  model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
-  for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
-  model.curves = problem.boundaries;
-  return model;
-}
-
 // The disk as a graph over the loop's mean plane: samples inside the projected loop, Delaunay,
-// the triangles outside dropped, heights harmonic. Nothing can fold, even over a non-convex loop
-// (an L-shaped frame), which no map from a round parameter disk guarantees. Returns false when
-// the projection does not carry a disk whose boundary is exactly the sampled loop (it crosses
-// itself, or Delaunay misses a boundary edge at a narrow neck).
-bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng, Mesh& out) {
+// the triangles outside dropped; build_disk then solves the heights. Nothing can fold, even over
+// a non-convex loop (an L-shaped frame), which no map from a round parameter disk guarantees.
+// Fills the mesh (in the plane) and its plane coordinates, or returns false when the projection
+// does not carry a disk bounded by exactly the sampled loop (it crosses itself, or Delaunay
+// misses a boundary edge at a narrow neck).
+bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng, Mesh& out,
+                 std::vector<double>& out_uv) {
   const Curve& curve = problem.boundaries[0];
   const int nb = static_cast<int>(loop.points.size());
   const Vec3 c = curve.center(), normal = curve.normal();
@@ -247,7 +259,7 @@ bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_6
   // Half a boundary spacing of clearance keeps interior samples off the boundary edges, so each
   // edge's diametral circle stays empty and Delaunay keeps it.
   const double margin = 0.5 * perimeter / nb;
-  const detail::PolygonIndex polygon(uv, 2.0 * margin);
+  const detail::PolygonIndex polygon(uv, margin);
   detail::PlanarDomain domain;
   domain.x0 = domain.x1 = uv[0];
   domain.y0 = domain.y1 = uv[1];
@@ -258,9 +270,7 @@ bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_6
     domain.y1 = std::max(domain.y1, uv[2 * k + 1]);
   }
   domain.x1 += 1e-9 * (domain.x1 - domain.x0);  // the domain is half-open in x
-  domain.inside = [&polygon, margin](double x, double y) {
-    return polygon.inside(x, y) && !polygon.near(x, y, margin);
-  };
+  domain.inside = [&polygon](double x, double y) { return polygon.interior(x, y); };
   const std::vector<double> interior =
       sample_interior(domain, std::max(area - perimeter * margin, 0.5 * area),
                       problem.vertices - nb, uv, problem.sampling, rng);
@@ -294,53 +304,46 @@ bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_6
       }
     }
   }
-  std::vector<Face> faces;
-  for (std::size_t f = 0; f < all.size(); ++f) {
-    if (!outside[f]) faces.push_back(all[f]);
-  }
-
+  // The kept triangles form a disk bounded by the sampled loop exactly when their boundary
+  // edges are the loop's edges k -> k + 1, each once, and they use every vertex: the boundary
+  // of a union of triangles of a planar triangulation that is one cycle through distinct
+  // vertices is a simple polygon, and the union is its inside.
   const int nv = static_cast<int>(uv.size() / 2);
-  std::vector<Vec3> points(nv);
-  std::vector<char> fixed(nv, 0);
-  for (int v = 0; v < nv; ++v) {
-    if (v < nb) {
-      points[v] = loop.points[v];
-      fixed[v] = 1;
-    } else {
-      points[v] = c + uv[2 * v] * e1 + uv[2 * v + 1] * e2;
+  int boundary_edges = 0;
+  std::vector<char> used(nv, 0);
+  std::vector<Face> faces;
+  faces.reserve(all.size());
+  for (std::size_t f = 0; f < all.size(); ++f) {
+    if (outside[f]) continue;
+    faces.push_back(all[f]);
+    for (int k = 0; k < 3; ++k) {
+      used[all[f][k]] = 1;
+      const int g = across[f][k];
+      if (g >= 0 && !outside[g]) continue;
+      const int a = all[f][(k + 1) % 3], b = all[f][(k + 2) % 3];
+      if (a >= nb || b != (a + 1) % nb) return false;
+      ++boundary_edges;
     }
   }
-  Mesh mesh = to_mesh(points, std::move(faces));
-  // A disk whose only boundary is the sampled loop, in order, using every vertex.
-  const Topology topo = build_topology(mesh);
-  if (topo.components != 1 || topo.non_manifold_edges != 0 || topo.non_manifold_vertices != 0 ||
-      topo.boundary_loops.size() != 1 || static_cast<int>(topo.boundary_loops[0].size()) != nb ||
-      nv - topo.num_edges() + mesh.num_faces() != 1) {
-    return false;
+  if (boundary_edges != nb || std::count(used.begin(), used.end(), 1) != nv) return false;
+
+  std::vector<Vec3> points(nv);
+  for (int v = 0; v < nv; ++v) {
+    points[v] = v < nb ? loop.points[v] : Vec3(c + uv[2 * v] * e1 + uv[2 * v + 1] * e2);
   }
-  std::vector<char> used(nv, 0);
-  for (const Face& f : mesh.faces) {
-    for (int v : f) used[v] = 1;
-  }
-  if (std::count(used.begin(), used.end(), 1) != nv) return false;
-  const std::vector<int>& b = topo.boundary_loops[0];
-  for (int k = 0; k < nb; ++k) {
-    if (b[k] >= nb || b[(k + 1) % nb] != (b[k] + 1) % nb) return false;
-  }
-  // In-plane coordinates are linear, so the cotangent-harmonic solve keeps them and only
-  // solves the heights.
-  harmonic_relax(mesh, uv, fixed);
-  out = std::move(mesh);
+  out = to_mesh(points, std::move(faces));
+  out_uv = std::move(uv);
   return true;
 }
 
-// The disk mapped from the unit parameter disk (boundary angle 2 pi s): radial map from the
-// curve's centre as the first guess, then the harmonic extension. Used for loops whose
-// projection onto their mean plane crosses itself; it cannot fold over convex loops only.
-Mesh parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng) {
+// The disk mapped from the unit parameter disk (boundary angle 2 pi s), radially from the
+// curve's centre as a first guess for the harmonic extension. Only for loops whose projection
+// onto their mean plane crosses itself: it is fold-free over convex planar loops alone.
+void parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng,
+                    Mesh& out, std::vector<double>& uv) {
   const Curve& curve = problem.boundaries[0];
   const int nb = static_cast<int>(loop.points.size());
-  std::vector<double> uv;
+  uv.clear();
   for (double s : loop.param) uv.insert(uv.end(), {std::cos(kTwoPi * s), std::sin(kTwoPi * s)});
   // Half a boundary spacing of clearance keeps interior samples inside the boundary polygon.
   const double rmax = 1.0 - 0.5 * kTwoPi / nb;
@@ -351,23 +354,16 @@ Mesh parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt1993
   const std::vector<double> interior =
       sample_interior(domain, kPi * rmax * rmax, problem.vertices - nb, uv, problem.sampling, rng);
   uv.insert(uv.end(), interior.begin(), interior.end());
-  std::vector<Face> faces = delaunay_2d(uv);
   const int nv = static_cast<int>(uv.size() / 2);
   std::vector<Vec3> points(nv);
-  std::vector<char> fixed(nv, 0);
   const Vec3 c = curve.center();
   for (int v = 0; v < nv; ++v) {
-    if (v < nb) {
-      points[v] = loop.points[v];
-      fixed[v] = 1;
-    } else {
-      const double x = uv[2 * v], y = uv[2 * v + 1];
-      points[v] = c + std::hypot(x, y) * (curve.point_at(std::atan2(y, x) / kTwoPi) - c);
-    }
+    const double x = uv[2 * v], y = uv[2 * v + 1];
+    points[v] = v < nb
+                    ? loop.points[v]
+                    : Vec3(c + std::hypot(x, y) * (curve.point_at(std::atan2(y, x) / kTwoPi) - c));
   }
-  Mesh mesh = to_mesh(points, std::move(faces));
-  harmonic_relax(mesh, uv, fixed);
-  return mesh;
+  out = to_mesh(points, delaunay_2d(uv));
 }
 
 Model build_disk(const Problem& problem, std::mt19937_64& rng) {
@@ -381,8 +377,21 @@ Model build_disk(const Problem& problem, std::mt19937_64& rng) {
     loop.points.push_back(curve.point_at(loop.param.back()));
   }
   Mesh mesh;
-  if (!planar_disk(problem, loop, rng, mesh)) mesh = parameter_disk(problem, loop, rng);
-  return finish_disk(problem, std::move(mesh), nb);
+  std::vector<double> uv;
+  if (!planar_disk(problem, loop, rng, mesh, uv)) parameter_disk(problem, loop, rng, mesh, uv);
+  std::vector<char> fixed(mesh.num_vertices(), 0);
+  std::fill(fixed.begin(), fixed.begin() + nb, 1);
+  // Over the mean plane the in-plane coordinates are linear, so this solves only the heights;
+  // from the parameter disk it replaces the radial first guess.
+  harmonic_relax(mesh, uv, fixed);
+  Model model;
+  model.mesh = std::move(mesh);
+  // The faces' vector area equals the loop's, so its sign against the curve normal decides.
+  if (vector_area(model.mesh).dot(curve.normal()) < 0.0) flip_all(model.mesh);
+  model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
+  for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
+  model.curves = problem.boundaries;
+  return model;
 }
 
 // The direction (+1 or -1) and phase of loop b's parameter that best match loop a's:

@@ -119,102 +119,51 @@ bool admit(const PlanarDomain& d, double& x, double y) {
   return d.inside(x, y);
 }
 
-// Open-addressing hash from 3D cell keys to the head of a point chain: a dense grid over the
-// sphere's bounding cube would need (2/cell)^3 cells, most of them empty.
-class CellHash {
- public:
-  explicit CellHash(std::size_t expected) {
-    std::size_t cap = 64;
-    while (cap < 4 * expected) cap *= 2;
-    keys_.assign(cap, kEmpty);
-    vals_.assign(cap, -1);
-  }
-
-  int find(std::uint64_t key) const {
-    for (std::size_t i = slot(key);; i = (i + 1) & (keys_.size() - 1)) {
-      if (keys_[i] == key) return vals_[i];
-      if (keys_[i] == kEmpty) return -1;
-    }
-  }
-
-  // Sets the value for key and returns the previous one (-1 if none).
-  int exchange(std::uint64_t key, int value) {
-    if (2 * (used_ + 1) > keys_.size()) rehash();
-    for (std::size_t i = slot(key);; i = (i + 1) & (keys_.size() - 1)) {
-      if (keys_[i] == key) {
-        const int old = vals_[i];
-        vals_[i] = value;
-        return old;
-      }
-      if (keys_[i] == kEmpty) {
-        keys_[i] = key;
-        vals_[i] = value;
-        ++used_;
-        return -1;
-      }
-    }
-  }
-
- private:
-  static constexpr std::uint64_t kEmpty = std::numeric_limits<std::uint64_t>::max();
-
-  std::size_t slot(std::uint64_t key) const {
-    return static_cast<std::size_t>((key * 0x9e3779b97f4a7c15ULL) >> 20) & (keys_.size() - 1);
-  }
-
-  void rehash() {
-    std::vector<std::uint64_t> keys;
-    std::vector<int> vals;
-    keys.swap(keys_);
-    vals.swap(vals_);
-    keys_.assign(2 * keys.size(), kEmpty);
-    vals_.assign(2 * keys.size(), -1);
-    used_ = 0;
-    for (std::size_t i = 0; i < keys.size(); ++i) {
-      if (keys[i] != kEmpty) exchange(keys[i], vals[i]);
-    }
-  }
-
-  std::vector<std::uint64_t> keys_;
-  std::vector<int> vals_;
-  std::size_t used_ = 0;
-};
-
-// Points on (or near) the unit sphere in a hashed grid of cubes of side `cell`.
+// Points on the unit sphere in six dense 2D grids, one per cap where an axis dominates (the
+// faces of the cube map). Caps overlap by twice the query radius, so every point within the
+// radius of a query lies in the query's own cap; projected distances there are no larger than
+// chords, so a 3 x 3 block of cells at least the radius wide holds them all. Dense 2D grids stay
+// small where a dense 3D grid over the bounding cube would be mostly empty.
 class SphereGrid {
  public:
-  SphereGrid(double cell, std::size_t expected) : cell_(cell), hash_(expected) {}
+  SphereGrid(double cell, double query_radius) : r_(query_radius) {
+    g_ = std::clamp(static_cast<int>(std::floor(2.0 / std::max(cell, query_radius))), 1, 8192);
+    cell_ = 2.0 / g_;
+    head_.assign(6 * static_cast<std::size_t>(g_) * g_, -1);
+  }
 
   void add(const Eigen::Vector3d& p) {
     const int id = static_cast<int>(pts_.size());
     pts_.push_back(p);
-    next_.push_back(hash_.exchange(key(index(p.x()), index(p.y()), index(p.z())), id));
+    for (int cap = 0; cap < 6; ++cap) {
+      const int a = cap / 2;
+      const double height = cap % 2 == 0 ? p[a] : -p[a];
+      const double u = p[(a + 1) % 3], v = p[(a + 2) % 3];
+      if (height < std::max(std::abs(u), std::abs(v)) - 2.0 * r_) continue;
+      const std::size_t c = slot(cap, index(u), index(v));
+      node_point_.push_back(id);
+      node_next_.push_back(head_[c]);
+      head_[c] = static_cast<int>(node_point_.size()) - 1;
+    }
   }
 
-  // True when no stored point lies closer than r (r <= cell). Neighbour cells farther than r
-  // from p are skipped: on average that leaves about a third of the 27.
-  bool clear_of(const Eigen::Vector3d& p, double r) const {
-    int base[3];
-    double lo[3], hi[3];  // distance from p to its cell's lower and upper faces, per axis
-    for (int a = 0; a < 3; ++a) {
-      const double t = (p[a] + 2.0) / cell_;
-      base[a] = static_cast<int>(std::floor(t));
-      lo[a] = (t - base[a]) * cell_;
-      hi[a] = cell_ - lo[a];
+  // True when no stored point lies closer than the query radius.
+  bool clear_of(const Eigen::Vector3d& p) const {
+    int a = 0;
+    for (int k = 1; k < 3; ++k) {
+      if (std::abs(p[k]) > std::abs(p[a])) a = k;
     }
-    const double r2 = r * r;
-    for (int dx = -1; dx <= 1; ++dx) {
-      const double gx = dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.0);
-      for (int dy = -1; dy <= 1; ++dy) {
-        const double gy = dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.0);
-        if (gx * gx + gy * gy >= r2) continue;
-        for (int dz = -1; dz <= 1; ++dz) {
-          const double gz = dz < 0 ? lo[2] : (dz > 0 ? hi[2] : 0.0);
-          if (gx * gx + gy * gy + gz * gz >= r2) continue;
-          for (int k = hash_.find(key(base[0] + dx, base[1] + dy, base[2] + dz)); k >= 0;
-               k = next_[k]) {
-            if ((pts_[k] - p).squaredNorm() < r2) return false;
-          }
+    const int cap = 2 * a + (p[a] < 0.0 ? 1 : 0);
+    const int iu = index(p[(a + 1) % 3]), iv = index(p[(a + 2) % 3]);
+    const double r2 = r_ * r_;
+    for (int du = -1; du <= 1; ++du) {
+      const int ju = iu + du;
+      if (ju < 0 || ju >= g_) continue;
+      for (int dv = -1; dv <= 1; ++dv) {
+        const int jv = iv + dv;
+        if (jv < 0 || jv >= g_) continue;
+        for (int k = head_[slot(cap, ju, jv)]; k >= 0; k = node_next_[k]) {
+          if ((pts_[node_point_[k]] - p).squaredNorm() < r2) return false;
         }
       }
     }
@@ -229,16 +178,18 @@ class SphereGrid {
   }
 
  private:
-  int index(double c) const { return static_cast<int>(std::floor((c + 2.0) / cell_)); }
-  static std::uint64_t key(int i, int j, int k) {
-    return (static_cast<std::uint64_t>(i + 1) << 42) | (static_cast<std::uint64_t>(j + 1) << 21) |
-           static_cast<std::uint64_t>(k + 1);
+  int index(double c) const {
+    return std::clamp(static_cast<int>(std::floor((c + 1.0) / cell_)), 0, g_ - 1);
+  }
+  std::size_t slot(int cap, int i, int j) const {
+    return (static_cast<std::size_t>(cap) * g_ + i) * g_ + j;
   }
 
-  double cell_;
-  CellHash hash_;
+  double r_;
+  int g_ = 1;
+  double cell_ = 2.0;
+  std::vector<int> head_, node_point_, node_next_;
   std::vector<Eigen::Vector3d> pts_;
-  std::vector<int> next_;
 };
 
 Eigen::Vector3d random_unit(std::mt19937_64& rng) {
@@ -253,17 +204,20 @@ Eigen::Vector3d random_unit(std::mt19937_64& rng) {
 
 }  // namespace
 
-PolygonIndex::PolygonIndex(std::vector<double> polygon, double band)
-    : p_(std::move(polygon)), n_(static_cast<int>(p_.size() / 2)) {
+PolygonIndex::PolygonIndex(std::vector<double> polygon, double clearance)
+    : p_(std::move(polygon)), n_(static_cast<int>(p_.size() / 2)), clearance_(clearance) {
   if (n_ < 3) return;
-  double y1 = p_[1];
+  double x0 = p_[0], x1 = p_[0], y1 = p_[1];
   y0_ = p_[1];
   for (int i = 0; i < n_; ++i) {
+    x0 = std::min(x0, p_[2 * i]);
+    x1 = std::max(x1, p_[2 * i]);
     y0_ = std::min(y0_, p_[2 * i + 1]);
     y1 = std::max(y1, p_[2 * i + 1]);
   }
-  // At most about n_ bands: a finer split only duplicates segments.
-  band_ = std::max(band, (y1 - y0_) / n_);
+  // Bands at least the clearance high (a near query then reads at most three), and at most
+  // about n_ of them: a finer split only duplicates segments.
+  band_ = std::max(clearance_, (y1 - y0_) / n_);
   if (!(band_ > 0.0)) band_ = 1.0;
   bands_.resize(static_cast<std::size_t>((y1 - y0_) / band_) + 1);
   for (int i = 0; i < n_; ++i) {
@@ -271,6 +225,57 @@ PolygonIndex::PolygonIndex(std::vector<double> polygon, double band)
     const int lo = band_of(std::min(p_[2 * i + 1], p_[2 * j + 1]));
     const int hi = band_of(std::max(p_[2 * i + 1], p_[2 * j + 1]));
     for (int b = lo; b <= hi; ++b) bands_[b].push_back(i);
+  }
+
+  // Raster with cells about the clearance wide (capped at 4096^2): a cell within clearance plus
+  // its diagonal of a segment is kNear; the others take the parity at their centre row by row.
+  const double extent = std::max(x1 - x0, y1 - y0_);
+  cell_ = std::max(clearance_, extent / 4096.0);
+  if (!(cell_ > 0.0)) return;
+  gx0_ = x0 - cell_;
+  gy0_ = y0_ - cell_;
+  gnx_ = static_cast<int>((x1 - gx0_) / cell_) + 2;
+  gny_ = static_cast<int>((y1 - gy0_) / cell_) + 2;
+  raster_.assign(static_cast<std::size_t>(gnx_) * gny_, kOut);
+  const double reach = clearance_ + cell_ * std::sqrt(2.0);
+  for (int i = 0; i < n_; ++i) {
+    const int j = (i + 1) % n_;
+    const int cx0 =
+        std::max(0, static_cast<int>((std::min(p_[2 * i], p_[2 * j]) - reach - gx0_) / cell_));
+    const int cx1 = std::min(
+        gnx_ - 1, static_cast<int>((std::max(p_[2 * i], p_[2 * j]) + reach - gx0_) / cell_));
+    const int cy0 = std::max(
+        0, static_cast<int>((std::min(p_[2 * i + 1], p_[2 * j + 1]) - reach - gy0_) / cell_));
+    const int cy1 =
+        std::min(gny_ - 1,
+                 static_cast<int>((std::max(p_[2 * i + 1], p_[2 * j + 1]) + reach - gy0_) / cell_));
+    for (int cy = cy0; cy <= cy1; ++cy) {
+      for (int cx = cx0; cx <= cx1; ++cx) {
+        const double mx = gx0_ + (cx + 0.5) * cell_, my = gy0_ + (cy + 0.5) * cell_;
+        const double r = clearance_ + 0.5 * cell_ * std::sqrt(2.0);
+        if (distance2(i, mx, my) < r * r) raster_[static_cast<std::size_t>(cy) * gnx_ + cx] = kNear;
+      }
+    }
+  }
+  std::vector<double> crossings;
+  for (int cy = 0; cy < gny_; ++cy) {
+    const double y = gy0_ + (cy + 0.5) * cell_;
+    crossings.clear();
+    if (y >= y0_ && y <= y1) {
+      for (int i : bands_[band_of(y)]) {
+        const int j = (i + 1) % n_;
+        const double ax = p_[2 * i], ay = p_[2 * i + 1], bx = p_[2 * j], by = p_[2 * j + 1];
+        if ((ay > y) != (by > y)) crossings.push_back(ax + (y - ay) * (bx - ax) / (by - ay));
+      }
+    }
+    std::sort(crossings.begin(), crossings.end());
+    std::size_t passed = 0;
+    for (int cx = 0; cx < gnx_; ++cx) {
+      const double x = gx0_ + (cx + 0.5) * cell_;
+      while (passed < crossings.size() && crossings[passed] <= x) ++passed;
+      Cell& c = raster_[static_cast<std::size_t>(cy) * gnx_ + cx];
+      if (c != kNear) c = (crossings.size() - passed) % 2 == 1 ? kIn : kOut;
+    }
   }
 }
 
@@ -300,8 +305,8 @@ double PolygonIndex::distance2(int i, double x, double y) const {
   return dx * dx + dy * dy;
 }
 
-bool PolygonIndex::near(double x, double y, double d) const {
-  if (bands_.empty()) return false;
+bool PolygonIndex::near(double x, double y) const {
+  const double d = clearance_;
   const int lo = band_of(y - d), hi = band_of(y + d);
   for (int b = lo; b <= hi; ++b) {
     for (int i : bands_[b]) {
@@ -309,6 +314,18 @@ bool PolygonIndex::near(double x, double y, double d) const {
     }
   }
   return false;
+}
+
+bool PolygonIndex::interior(double x, double y) const {
+  if (bands_.empty()) return false;
+  if (!raster_.empty()) {
+    const int cx = static_cast<int>(std::floor((x - gx0_) / cell_));
+    const int cy = static_cast<int>(std::floor((y - gy0_) / cell_));
+    if (cx < 0 || cy < 0 || cx >= gnx_ || cy >= gny_) return false;
+    const Cell c = raster_[static_cast<std::size_t>(cy) * gnx_ + cx];
+    if (c != kNear) return c == kIn;
+  }
+  return inside(x, y) && !near(x, y);
 }
 
 std::vector<double> poisson_disk_2d(const PlanarDomain& domain, double radius,
@@ -382,8 +399,7 @@ std::vector<double> random_points_2d(const PlanarDomain& domain, int count, doub
 std::vector<double> poisson_disk_on_sphere(double radius, std::mt19937_64& rng) {
   if (!(radius > 0.0)) throw InvalidInput("radius", "must be positive");
   const double r = std::min(radius, 1.9);
-  const auto expected = static_cast<std::size_t>(4.0 * kPi / (r * r)) + 16;
-  SphereGrid grid(r, expected);
+  SphereGrid grid(r, r);
   std::vector<Eigen::Vector3d> pts;
   std::vector<int> active;
   pts.push_back(random_unit(rng));
@@ -408,7 +424,7 @@ std::vector<double> poisson_disk_on_sphere(double radius, std::mt19937_64& rng) 
       const double inv = 1.0 / std::sqrt(n2);
       const Eigen::Vector3d q =
           (std::cos(phi) * p + (std::sin(phi) * inv) * (ca * t1 + sa * t2)).normalized();
-      if (!grid.clear_of(q, r)) continue;
+      if (!grid.clear_of(q)) continue;
       active.push_back(static_cast<int>(pts.size()));
       pts.push_back(q);
       grid.add(q);
@@ -423,13 +439,14 @@ std::vector<double> poisson_disk_on_sphere(double radius, std::mt19937_64& rng) 
 }
 
 std::vector<double> random_points_on_sphere(int count, double min_distance, std::mt19937_64& rng) {
-  const double cell = std::clamp(min_distance, 1e-5, 1.9);  // keys hold 21 bits per axis
-  SphereGrid grid(cell, static_cast<std::size_t>(std::max(count, 16)));
+  // Cells near the mean spacing keep the grids small when the rejection distance is tiny.
+  const double spacing = std::sqrt(4.0 * kPi / std::max(count, 1));
+  SphereGrid grid(std::max(min_distance, spacing), min_distance);
   int accepted = 0;
   const long long max_attempts = 200LL * count + 10000;
   for (long long attempt = 0; attempt < max_attempts && accepted < count; ++attempt) {
     const Eigen::Vector3d q = random_unit(rng);
-    if (!grid.clear_of(q, std::min(min_distance, cell))) continue;
+    if (!grid.clear_of(q)) continue;
     grid.add(q);
     ++accepted;
   }

@@ -20,25 +20,31 @@ struct PlanarDomain {
   std::function<bool(double, double)> inside = [](double, double) { return true; };
 };
 
-/// A simple polygon (x, y interleaved, closed implicitly) with segments bucketed by horizontal
-/// bands, so point-in-polygon and near-boundary queries touch a few segments, not all.
+/// A simple polygon (x, y interleaved, closed implicitly) and a clearance: answers whether a
+/// point lies inside and at least the clearance away from every edge. A raster of cells answers
+/// most queries at once; segments bucketed by horizontal bands answer the rest.
 class PolygonIndex {
  public:
-  /// `band` is the band height; queries are fastest with band >= their distance.
-  PolygonIndex(std::vector<double> polygon, double band);
+  PolygonIndex(std::vector<double> polygon, double clearance);
   /// Crossing parity of a ray toward +x.
   bool inside(double x, double y) const;
-  /// Whether some segment passes closer than d to (x, y).
-  bool near(double x, double y, double d) const;
+  /// Inside and no edge closer than the clearance.
+  bool interior(double x, double y) const;
 
  private:
+  enum Cell : std::uint8_t { kOut, kIn, kNear };
   int band_of(double y) const;
+  bool near(double x, double y) const;
   double distance2(int segment, double x, double y) const;
 
   std::vector<double> p_;
   int n_ = 0;
+  double clearance_ = 0.0;
   double y0_ = 0.0, band_ = 1.0;
   std::vector<std::vector<int>> bands_;  // segment i runs from point i to point i + 1
+  double gx0_ = 0.0, gy0_ = 0.0, cell_ = 1.0;
+  int gnx_ = 0, gny_ = 0;
+  std::vector<Cell> raster_;
 };
 
 /// Bridson's Poisson-disk sampling (30 candidates per active point, background grid): new points

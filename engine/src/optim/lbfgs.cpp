@@ -56,7 +56,7 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
       q_.noalias() += (alpha_[j] - beta) * s_.col(j);
     }
     d_ = -q_;
-    problem.project_gradient(x, d_);
+    problem.project_direction(x, d_);
     double slope = g_.dot(d_);
     if (!(slope < 0.0) || !d_.allFinite()) {  // not a descent direction: restart with -g
       d_ = -g_;

@@ -17,6 +17,11 @@ class ProjectedProblem {
   virtual double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) = 0;
   /// Projects g onto the tangent space of the constraints at x.
   virtual void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) = 0;
+  /// Projects a search direction onto the feasible directions at x. Differs from the gradient
+  /// projection only where the constraint set has a kink (a tangent cone, not a space).
+  virtual void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) {
+    project_gradient(x, d);
+  }
   /// Moves x back onto the constraint set; false if that failed.
   virtual bool retract(Eigen::VectorXd& x) = 0;
   /// Largest step length allowed for a displacement direction d (keeps steps below a fraction

@@ -11,8 +11,8 @@ struct DensityOptions {
   int target_vertex_count = 0;      ///< N, used when target_edge_length is 0 (h from the area)
   double split_ratio = 4.0 / 3.0;   ///< split edges longer than split_ratio * h
   double collapse_ratio = 4.0 / 5.0;  ///< collapse edges shorter than collapse_ratio * h
-  double max_change_fraction = 0.1;   ///< at most this share of N splits, and of N collapses,
-                                      ///< per call, so the count changes progressively
+  double max_change_fraction = 0.1;   ///< splits + collapses per call <= this share of N
+                                      ///< (at least 1), so the count changes progressively
   double max_normal_turn_degrees = 60.0;  ///< a collapse may turn no remaining face more
   double min_face_quality = 0.1;  ///< 4 sqrt(3) area / sum of squared edges (1 = equilateral)
                                   ///< of every face a collapse or a boundary split creates
@@ -33,8 +33,8 @@ struct DensityReport {
 /// unless vertices > 0 and the area is positive.
 double target_edge_length_for_count(const Mesh& mesh, int vertices);
 
-/// Splits edges longer than split_ratio * h (longest first) and then collapses edges shorter
-/// than collapse_ratio * h (shortest first), each at most max_change_fraction * N times, keeping
+/// Splits edges longer than split_ratio * h (longest first), then collapses edges shorter than
+/// collapse_ratio * h (shortest first), max_change_fraction * N operations in all, keeping
 /// the mesh a 2-manifold of unchanged Euler characteristic and boundary loops with per-face
 /// orientation preserved; faceless vertices are removed and constraints renumbered with the
 /// vertices. Rules:
@@ -50,8 +50,9 @@ double target_edge_length_for_count(const Mesh& mesh, int vertices);
 ///    vertex stays where it is, except that two Free vertices meet at their midpoint;
 ///  - vertices on an edge with more than two faces, or whose faces form several fans, are never
 ///    collapsed, and such edges are never split, so Plateau borders pass through unchanged.
-/// New vertices are appended (reorder_spatially restores memory locality if wanted).
-/// O(N log N). Throws InvalidInput for an invalid model (check_model) or options.
+/// New vertices are appended (reorder_spatially restores memory locality if wanted). A call that
+/// changes nothing leaves the model untouched, faceless vertices included. O(N log N). Throws
+/// InvalidInput for an invalid model (check_model) or options.
 DensityReport adjust_density(Model& model, const DensityOptions& options);
 
 }  // namespace plateau::engine::remesh

@@ -32,6 +32,16 @@ class Curve {
   Vec3 tangent_at(const Vec3& p) const;
   /// The cone apex that closes a surface spanning this loop for the volume functional.
   const Vec3& anchor() const { return center_; }
+  /// Polyline points where the curve turns by more than kFeatureTurnDeg: sharp corners that a
+  /// sliding boundary must keep a vertex on (a square frame keeps its corners). Empty for circles.
+  const std::vector<int>& feature_corners() const { return features_; }
+  /// True when p sits on a polyline point (within 1e-9 of the length): there the curve has two
+  /// one-sided unit directions, forward (along the curve) and backward.
+  bool kink_at(const Vec3& p, Vec3& forward, Vec3& backward) const;
+  /// Index of the feature corner within `tolerance` of p, or -1.
+  int feature_at(const Vec3& p, double tolerance) const;
+
+  static constexpr double kFeatureTurnDeg = 30.0;
 
  private:
   Kind kind_ = Kind::Circle;
@@ -41,6 +51,7 @@ class Curve {
   double radius_ = 1.0;
   std::vector<Vec3> points_;
   std::vector<double> cumulative_;  // polyline arc length at each point, cumulative_[0] = 0
+  std::vector<int> features_;
 };
 
 }  // namespace plateau::engine

@@ -23,6 +23,11 @@ struct Model {
 /// twice as fast). Positions, faces and constraints are permuted together.
 void reorder_spatially(Model& model);
 
+/// Pins the sliding boundary vertices that sit on a feature corner of their curve (a polyline
+/// corner sharper than Curve::kFeatureTurnDeg): sliding away would cut the corner off. Returns
+/// how many were pinned.
+int pin_feature_corners(Model& model);
+
 /// Throws InvalidInput naming the element at fault unless every position is finite, every face
 /// indexes existing distinct vertices, and constraints/curves are consistent with the mesh.
 void check_model(const Model& model);

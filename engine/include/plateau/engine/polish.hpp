@@ -22,9 +22,9 @@ struct PolishOptions {
   int max_iterations = 3000;    ///< L-BFGS iterations over all passes
   int lbfgs_memory = 10;
   /// Stop when the dimensionless residual (PolishResult::residual * sqrt(area)) is below this.
-  double tolerance = 1e-8;
-  /// Angle guard: no step may make a triangle's smallest angle fall below
-  /// min(pre-polish minimum, max(min_angle_floor_deg, pre-polish minimum - max_angle_drop_deg)).
+  double tolerance = 1e-5;
+  /// Angle guard, a hard constraint on every step: the smallest angle of the mesh may fall by at
+  /// most max_angle_drop_deg, and not below min_angle_floor_deg if it started above it.
   double min_angle_floor_deg = 30.0;
   double max_angle_drop_deg = 5.0;
   double max_step_edges = 0.1;          ///< largest normal move per L-BFGS step, in mean edges
@@ -64,10 +64,11 @@ struct PolishResult {
 ///    A^2 only as N grows, METHOD.md 4), and fixed-pressure area minimisation has no minimum past
 ///    a cap's hemisphere or for a closed bubble, where a t-run is stable; holding the volume is
 ///    stable on the whole branch and keeps the state's volume. The multiplier is reported.
-/// Pinned and curve-sliding vertices stay where they are (normal motion would leave the curve).
-/// Preconditions: check_model passes; the model is a 2-manifold sheet (every edge on at most two
-/// faces). Throws InvalidInput for an unusable model, NumericalFailure if no finite state is found
-/// (the model is then left unchanged).
+/// Pinned and curve-sliding vertices stay where they are: normal motion would leave the curve, and
+/// tangential motion lets the area drag them into slivers (measured: it only hits the angle guard).
+/// Vertices on boundary or non-manifold edges are held too. Allocates per pass, not per
+/// iteration; the assembly runs on all cores. Precondition: check_model passes. Throws
+/// InvalidInput (model left unchanged) for an unusable model or a non-finite area gradient.
 PolishResult polish(Model& model, const Control& control, const PolishOptions& options = {});
 
 }  // namespace plateau::engine

@@ -36,4 +36,8 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
 /// Installs a SIGINT/SIGTERM handler for the run that stops the solver after its iteration.
 int run_solve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
+/// `plateau serve [--host H] [--port N] [--ws-port N] [--data DIR] [--web DIR] [limits]`: runs
+/// the HTTP and WebSocket server until SIGINT/SIGTERM, then shuts down cleanly (exit 0).
+int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+
 }  // namespace plateau::server

@@ -87,11 +87,11 @@ class JobManager {
     std::mutex mutex;             // guards status
     engine::IterationStatus status;
     bool has_status = false;
+    int max_iterations = 0;
   };
 
   void worker_main();
   void run_job(const std::string& id, Running& running);
-  void finish(StoredJob& job, Running& running);
   std::string new_id();
 
   std::filesystem::path data_dir_;

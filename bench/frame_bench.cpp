@@ -1,0 +1,151 @@
+// Frame benchmark (issue 4): bytes and encode time per frame at 1k, 10k and 100k vertices,
+// Draco-compressed .glb against the uncompressed .glb, on catenoid meshes as a session streams
+// them (the initial Poisson-disk mesh, and after a few hundred solver iterations).
+// Prints markdown tables.
+//
+//   build/bench/plateau_bench_frame [--quick]
+#include "plateau/engine/initial.hpp"
+#include "plateau/engine/quality.hpp"
+#include "plateau/engine/solver.hpp"
+#include "plateau/protocol/frame.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+using namespace plateau;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+engine::Problem catenoid(int vertices, int iterations) {
+  engine::Problem p;
+  const double r = std::cosh(0.6);
+  p.boundaries = {engine::Curve::circle(engine::Vec3(0, 0, 0.6), engine::Vec3::UnitZ(), r),
+                  engine::Curve::circle(engine::Vec3(0, 0, -0.6), engine::Vec3::UnitZ(), r)};
+  p.vertices = vertices;
+  p.control = {engine::Control::Kind::T, 0.0};
+  p.max_iterations = iterations;
+  return p;
+}
+
+struct Sample {
+  std::size_t bytes = 0;
+  double median_ms = 0.0;
+  double min_ms = 0.0;
+};
+
+// Median and minimum over repeated encodes: the machine is shared, the minimum is the cost
+// without interference, the median what a session sees.
+Sample time_encode(const engine::Mesh& mesh, const protocol::FrameOptions& options,
+                   const nlohmann::json& extras, int reps) {
+  std::vector<double> ms;
+  Sample s;
+  for (int k = 0; k < reps; ++k) {
+    const auto t0 = Clock::now();
+    const std::string glb = protocol::encode_mesh_glb(mesh, options, extras);
+    ms.push_back(ms_since(t0));
+    s.bytes = glb.size();
+  }
+  std::sort(ms.begin(), ms.end());
+  s.median_ms = ms[ms.size() / 2];
+  s.min_ms = ms.front();
+  return s;
+}
+
+// Time of the per-frame geometry work alone (topology, cotangent curvature, normals), which
+// both formats pay.
+double time_attributes(const engine::Mesh& mesh, int reps) {
+  std::vector<double> ms;
+  for (int k = 0; k < reps; ++k) {
+    const auto t0 = Clock::now();
+    const std::vector<float> n = protocol::vertex_normals(mesh);
+    const std::vector<float> h = protocol::frame_curvature(mesh);
+    ms.push_back(ms_since(t0));
+    if (n.empty() || h.empty()) std::printf("?");
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+struct Config {
+  const char* name;
+  protocol::FrameOptions options;
+};
+
+std::vector<Config> configs() {
+  protocol::FrameOptions draco;  // the defaults: 14/10/10 bits, speed 5
+  protocol::FrameOptions compact;
+  compact.position_bits = 11;
+  compact.normal_bits = 8;
+  compact.generic_bits = 6;
+  protocol::FrameOptions fast = draco;
+  fast.encoder_speed = 7;
+  protocol::FrameOptions plain;
+  plain.format = protocol::FrameFormat::Glb;
+  return {{"draco 14/10/10 s5 (default)", draco},
+          {"draco 14/10/10 s7", fast},
+          {"draco 11/8/6 s5", compact},
+          {"plain glb", plain}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  const std::vector<int> sizes = quick ? std::vector<int>{1000, 10000}
+                                       : std::vector<int>{1000, 10000, 100000};
+  const int relax_iterations = quick ? 50 : 300;
+
+  std::printf("## Frame encoding (catenoid between rings at z = +-0.6)\n\n");
+  std::printf("Draco columns: position/normal/curvature quantisation bits, encoder speed. "
+              "Times: median (min) of repeated encodes, including normals and curvature.\n\n");
+  std::printf("| mesh | vertices | faces | format | bytes | bytes/vertex | encode ms | "
+              "vs plain |\n");
+  std::printf("|---|---:|---:|---|---:|---:|---:|---:|\n");
+  for (int n : sizes) {
+    for (int stage = 0; stage < 2; ++stage) {
+      // Relaxing 100k vertices takes minutes; the initial mesh stands for it.
+      if (stage == 1 && n > 10000) continue;
+      engine::Model model = engine::build_initial_model(catenoid(n, relax_iterations));
+      engine::IterationStatus status;
+      if (stage == 1) {
+        engine::Solver solver(model, catenoid(n, relax_iterations));
+        const engine::SolveResult result = solver.run();
+        model = result.model;
+        status = result.status;
+      }
+      const engine::Mesh& mesh = model.mesh;
+      status.vertices = mesh.num_vertices();
+      status.faces = mesh.num_faces();
+      const nlohmann::json extras = protocol::frame_extras(status);
+      const int reps = n >= 100000 ? 5 : n >= 10000 ? 15 : 50;
+      const char* label = stage == 0 ? "initial" : "relaxed";
+      std::vector<std::pair<std::string, Sample>> rows;
+      std::size_t plain_bytes = 1;
+      for (const Config& c : configs()) {
+        const Sample s = time_encode(mesh, c.options, extras, reps);
+        if (c.options.format == protocol::FrameFormat::Glb) plain_bytes = s.bytes;
+        rows.emplace_back(c.name, s);
+      }
+      for (const auto& [name, s] : rows) {
+        std::printf("| %s | %d | %d | %s | %zu | %.2f | %.2f (%.2f) | %.1f%% |\n", label,
+                    mesh.num_vertices(), mesh.num_faces(), name.c_str(), s.bytes,
+                    static_cast<double>(s.bytes) / mesh.num_vertices(), s.median_ms, s.min_ms,
+                    100.0 * static_cast<double>(s.bytes) / static_cast<double>(plain_bytes));
+      }
+      std::printf("| %s | %d | %d | (normals + curvature alone) | | | %.2f | |\n", label,
+                  mesh.num_vertices(), mesh.num_faces(), time_attributes(mesh, reps));
+    }
+  }
+  return 0;
+}

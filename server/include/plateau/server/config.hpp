@@ -1,0 +1,35 @@
+// Settings of `plateau serve`: addresses, directories and the limits that keep one process safe
+// for many users.
+#pragma once
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace plateau::server {
+
+struct ServerConfig {
+  std::string host = "127.0.0.1";  ///< address both listeners bind to
+  int port = 8080;                 ///< HTTP; 0 picks a free port
+  int ws_port = 8081;              ///< WebSocket; 0 picks a free port
+  std::filesystem::path data_dir = "plateau-data";  ///< jobs.sqlite and results/
+  std::filesystem::path web_dir;   ///< static web client; empty: none (built-in index page)
+
+  int max_sessions = 16;            ///< concurrent WebSocket sessions
+  int max_queued_jobs = 64;         ///< jobs waiting for a worker; one more gives 429
+  int max_vertices = 200000;        ///< per problem, jobs and sessions alike
+  std::size_t max_message_bytes = std::size_t{16} << 20;  ///< HTTP body / WebSocket message
+  double idle_timeout_seconds = 600;  ///< close a silent session whose solver is not running
+  int workers = 1;                  ///< batch-job worker threads
+  double frame_rate = 30.0;         ///< frames per second per session, at most
+  std::vector<std::string> allow_origins;  ///< extra allowed Origin values ("*": any)
+  int http_threads = 8;             ///< httplib worker threads (keep-alive connections hold one)
+  int job_omp_threads = 0;          ///< OpenMP threads per job worker; 0: cores / workers
+};
+
+/// The static web client directory to serve when --web is not given: the installed
+/// share/plateau/web beside the executable, else the source tree's web/ (builds run in place),
+/// else empty when neither exists.
+std::filesystem::path default_web_dir();
+
+}  // namespace plateau::server

@@ -1,0 +1,200 @@
+// `plateau serve`: the HTTP and WebSocket server until SIGINT or SIGTERM (issue 5).
+#include "plateau/server/cli.hpp"
+#include "plateau/server/server.hpp"
+
+#include <signal.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <ostream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace plateau::server {
+namespace {
+
+const char* const kServeUsage =
+    "Usage: plateau serve [options]\n"
+    "\n"
+    "Serves the web client, the REST batch-job API and live WebSocket sessions until SIGINT or\n"
+    "SIGTERM, then closes every session, interrupts running jobs (they run again at the next\n"
+    "start) and exits 0.\n"
+    "\n"
+    "Options:\n"
+    "  --host ADDR             address to bind (default 127.0.0.1; 0.0.0.0 for all)\n"
+    "  --port N                HTTP port (default 8080; 0 picks a free one)\n"
+    "  --ws-port N             WebSocket port (default 8081; 0 picks a free one)\n"
+    "  --data DIR              job database and results (default ./plateau-data)\n"
+    "  --web DIR               static web client (default: the installed or source web/)\n"
+    "  --max-sessions N        concurrent live sessions (default 16)\n"
+    "  --max-queued-jobs N     jobs waiting for a worker before 429 (default 64)\n"
+    "  --max-vertices N        vertices per problem (default 200000)\n"
+    "  --max-message-bytes N   largest HTTP body or WebSocket message (default 16777216)\n"
+    "  --idle-timeout S        close a silent session whose solver is idle (default 600)\n"
+    "  --workers N             batch-job worker threads (default 1)\n"
+    "  --frame-rate F          frames per second per session, at most (default 30)\n"
+    "  --allow-origin ORIGIN   also accept WebSocket pages from ORIGIN (repeatable; * = any)\n"
+    "  --http-threads N        HTTP worker threads (default 8)\n"
+    "  --log-level LEVEL       debug, info, warn or error (default info)\n"
+    "  -h, --help              show this help\n";
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+template <typename T>
+T parse_number(const std::string& option, const std::string& text, T lo, T hi) {
+  T value{};
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+  if (text.empty() || ec != std::errc() || ptr != end || !(value >= lo) || !(value <= hi)) {
+    throw UsageError(option + ": expected a number in [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "], got '" + text + "'");
+  }
+  return value;
+}
+
+struct ServeArgs {
+  ServerConfig config;
+  bool web_given = false;
+  spdlog::level::level_enum log_level = spdlog::level::info;
+  bool help = false;
+};
+
+ServeArgs parse_args(const std::vector<std::string>& args) {
+  ServeArgs out;
+  ServerConfig& c = out.config;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::string arg = args[i];
+    std::optional<std::string> inline_value;
+    if (arg.rfind("--", 0) == 0 && arg.find('=') != std::string::npos) {
+      inline_value = arg.substr(arg.find('=') + 1);
+      arg = arg.substr(0, arg.find('='));
+    }
+    auto value = [&]() -> std::string {
+      if (inline_value) return *inline_value;
+      if (i + 1 >= args.size()) throw UsageError(arg + ": missing value");
+      return args[++i];
+    };
+    if (arg == "-h" || arg == "--help") {
+      if (inline_value) throw UsageError(arg + ": takes no value");
+      out.help = true;
+    } else if (arg == "--host") {
+      c.host = value();
+      if (c.host.empty()) throw UsageError("--host: expected an address");
+    } else if (arg == "--port") {
+      c.port = parse_number<int>(arg, value(), 0, 65535);
+    } else if (arg == "--ws-port") {
+      c.ws_port = parse_number<int>(arg, value(), 0, 65535);
+    } else if (arg == "--data") {
+      c.data_dir = value();
+      if (c.data_dir.empty()) throw UsageError("--data: expected a directory");
+    } else if (arg == "--web") {
+      c.web_dir = value();
+      out.web_given = true;
+    } else if (arg == "--max-sessions") {
+      c.max_sessions = parse_number<int>(arg, value(), 0, 100000);
+    } else if (arg == "--max-queued-jobs") {
+      c.max_queued_jobs = parse_number<int>(arg, value(), 0, 1000000);
+    } else if (arg == "--max-vertices") {
+      c.max_vertices = parse_number<int>(arg, value(), 20, 2000000);
+    } else if (arg == "--max-message-bytes") {
+      c.max_message_bytes = parse_number<std::size_t>(arg, value(), 1024, std::size_t{1} << 30);
+    } else if (arg == "--idle-timeout") {
+      c.idle_timeout_seconds = parse_number<double>(arg, value(), 0.0, 1e7);
+    } else if (arg == "--workers") {
+      c.workers = parse_number<int>(arg, value(), 1, 256);
+    } else if (arg == "--frame-rate") {
+      c.frame_rate = parse_number<double>(arg, value(), 0.1, 240.0);
+    } else if (arg == "--allow-origin") {
+      c.allow_origins.push_back(value());
+    } else if (arg == "--http-threads") {
+      c.http_threads = parse_number<int>(arg, value(), 2, 1024);
+    } else if (arg == "--log-level") {
+      const std::string level = value();
+      if (level == "debug") out.log_level = spdlog::level::debug;
+      else if (level == "info") out.log_level = spdlog::level::info;
+      else if (level == "warn") out.log_level = spdlog::level::warn;
+      else if (level == "error") out.log_level = spdlog::level::err;
+      else throw UsageError("--log-level: expected debug, info, warn or error, got '" + level + "'");
+    } else {
+      throw UsageError("unknown argument '" + args[i] + "'");
+    }
+  }
+  return out;
+}
+
+// SIGINT and SIGTERM blocked in this thread for its lifetime, so every thread the server
+// starts inherits the mask and the signal is taken only by sigwait() here: no handler, no
+// global flag.
+class BlockedSignals {
+ public:
+  BlockedSignals() {
+    sigemptyset(&set_);
+    sigaddset(&set_, SIGINT);
+    sigaddset(&set_, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &set_, &previous_);
+  }
+  ~BlockedSignals() { pthread_sigmask(SIG_SETMASK, &previous_, nullptr); }
+  BlockedSignals(const BlockedSignals&) = delete;
+  BlockedSignals& operator=(const BlockedSignals&) = delete;
+
+  int wait() const {
+    int signal = 0;
+    while (sigwait(&set_, &signal) != 0) {
+    }
+    return signal;
+  }
+
+ private:
+  sigset_t set_;
+  sigset_t previous_;
+};
+
+}  // namespace
+
+int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  ServeArgs parsed;
+  try {
+    parsed = parse_args(args);
+  } catch (const UsageError& e) {
+    err << "plateau serve: " << e.what() << "\n\n" << kServeUsage;
+    return kExitBadInput;
+  }
+  if (parsed.help) {
+    out << kServeUsage;
+    return kExitOk;
+  }
+  if (!parsed.web_given) parsed.config.web_dir = default_web_dir();
+
+  // Logs go to stderr: one line per request and per session event.
+  auto logger = std::make_shared<spdlog::logger>(
+      "plateau", std::make_shared<spdlog::sinks::stderr_color_sink_mt>());
+  logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  logger->set_level(parsed.log_level);
+  logger->flush_on(spdlog::level::info);
+  spdlog::set_default_logger(logger);
+  // A client that vanishes mid-write must cost an error code, never the process.
+  ::signal(SIGPIPE, SIG_IGN);
+
+  BlockedSignals signals;
+  Server server(parsed.config);
+  try {
+    server.start();
+  } catch (const std::exception& e) {
+    err << "plateau: " << e.what() << "\n";
+    return kExitFailure;
+  }
+  const int signal = signals.wait();
+  spdlog::info("plateau: {} received, shutting down", signal == SIGINT ? "SIGINT" : "SIGTERM");
+  server.stop();
+  return kExitOk;
+}
+
+}  // namespace plateau::server

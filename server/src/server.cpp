@@ -1,0 +1,127 @@
+#include "plateau/server/server.hpp"
+
+#include "http_server.hpp"
+#include "plateau/server/http_api.hpp"
+#include "plateau/server/jobs.hpp"
+#include "plateau/server/session_registry.hpp"
+#include "ws_server.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+
+namespace plateau::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr auto kHousekeepingInterval = std::chrono::milliseconds(200);
+constexpr auto kMetricsSampleInterval = std::chrono::seconds(1);
+
+std::string url_host(const std::string& host) {
+  if (host == "0.0.0.0" || host == "::" || host.empty()) return "127.0.0.1";
+  if (host.find(':') != std::string::npos) return "[" + host + "]";
+  return host;
+}
+
+}  // namespace
+
+fs::path default_web_dir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path installed = exe.parent_path().parent_path() / PLATEAU_WEB_INSTALL_SUBDIR;
+    if (fs::is_directory(installed, ec)) return installed;
+  }
+  const fs::path source = PLATEAU_WEB_SOURCE_DIR;
+  if (fs::is_directory(source, ec)) return source;
+  return {};
+}
+
+Server::Server(ServerConfig config) : config_(std::move(config)) {}
+
+Server::~Server() { stop(); }
+
+void Server::start() {
+  try {
+    const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    JobLimits job_limits;
+    job_limits.workers = std::max(1, config_.workers);
+    job_limits.max_queued = config_.max_queued_jobs;
+    job_limits.max_vertices = config_.max_vertices;
+    job_limits.omp_threads = config_.job_omp_threads > 0
+                                 ? config_.job_omp_threads
+                                 : std::max(1, cores / job_limits.workers);
+    jobs_ = std::make_unique<JobManager>(config_.data_dir, job_limits, metrics_);
+
+    SessionLimits session_limits;
+    session_limits.max_vertices = config_.max_vertices;
+    session_limits.max_frame_rate = config_.frame_rate;
+    // Sessions run side by side: one core each, so many sessions do not fight over teams.
+    session_limits.omp_threads = 1;
+    sessions_ = std::make_unique<SessionRegistry>(config_.max_sessions, session_limits, metrics_);
+
+    api_ = std::make_unique<Api>(config_, *jobs_, *sessions_, metrics_);
+    http_ = std::make_unique<HttpServer>(config_, *api_);
+    http_port_ = http_->bind();
+    ws_ = std::make_unique<WsServer>(config_, *sessions_, metrics_);
+    ws_port_ = ws_->bind(http_port_);
+    api_->set_endpoints({http_port_, ws_port_});
+
+    jobs_->start();
+    ws_->start();
+    http_->start();
+    housekeeping_ = std::thread([this] { housekeeping_main(); });
+  } catch (...) {
+    stop();
+    throw;
+  }
+  spdlog::info("plateau {}: http://{}:{}/ and ws://{}:{}/, data in {}, web client {}",
+               PLATEAU_VERSION, config_.host, http_port_, config_.host, ws_port_,
+               config_.data_dir.string(),
+               config_.web_dir.empty() ? "none (API index at /)" : config_.web_dir.string());
+}
+
+void Server::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_) return;
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (housekeeping_.joinable()) housekeeping_.join();
+  // Outside in: no new requests or connections, then the sessions, then the jobs.
+  if (http_) http_->stop();
+  if (ws_) ws_->stop();
+  if (sessions_) sessions_->stop_all();
+  if (jobs_) jobs_->stop();
+  spdlog::info("plateau: stopped");
+}
+
+std::string Server::http_url() const {
+  return "http://" + url_host(config_.host) + ":" + std::to_string(http_port_);
+}
+
+std::string Server::ws_url() const {
+  return "ws://" + url_host(config_.host) + ":" + std::to_string(ws_port_) + "/";
+}
+
+void Server::housekeeping_main() {
+  const std::chrono::duration<double> idle(config_.idle_timeout_seconds);
+  auto next_sample = std::chrono::steady_clock::now();
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stopping_) {
+    lock.unlock();
+    const auto now = std::chrono::steady_clock::now();
+    sessions_->reap(now, idle);
+    if (now >= next_sample) {
+      metrics_.sample(now);
+      next_sample = now + kMetricsSampleInterval;
+    }
+    lock.lock();
+    wake_.wait_for(lock, kHousekeepingInterval, [&] { return stopping_; });
+  }
+}
+
+}  // namespace plateau::server

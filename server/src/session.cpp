@@ -1,0 +1,596 @@
+#include "plateau/server/session.hpp"
+
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/initial.hpp"
+#include "plateau/engine/solver.hpp"
+#include "plateau/engine/warm_start.hpp"
+#include "plateau/protocol/frame.hpp"
+#include "plateau/protocol/messages.hpp"
+#include "plateau/protocol/report_json.hpp"
+#include "plateau/server/api_error.hpp"
+#include "plateau/server/cli.hpp"
+
+#include <omp.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <utility>
+#include <variant>
+
+namespace plateau::server {
+namespace {
+
+using protocol::SessionState;
+using Clock = Session::Clock;
+
+// WebSocket close code for "internal error" (RFC 6455 section 7.4.1).
+constexpr std::uint16_t kCloseInternalError = 1011;
+// A frame is sent only when nothing else is waiting in the transport's queue, so at most one
+// frame is being written and one queued behind it: a slow client costs two frames of memory.
+constexpr std::size_t kMaxPendingBytes = 0;
+constexpr auto kDrainPoll = std::chrono::milliseconds(5);
+
+std::int64_t unix_micros() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// A copy of the surface taken by the engine thread, encoded and sent by the sender thread.
+struct FrameSnapshot {
+  engine::Mesh mesh;
+  engine::IterationStatus status;
+  SessionState state = SessionState::Running;
+  protocol::FrameFormat format = protocol::FrameFormat::Draco;
+  std::int64_t posted_us = 0;
+};
+
+// Everything waiting to go to the client: ordered text messages and the one frame slot. Items
+// carry a sequence number so a done or an export never overtakes the frame posted before it.
+class Outbox {
+ public:
+  struct Item {
+    std::optional<FrameSnapshot> frame;
+    std::string text;
+  };
+
+  // Replaces the frame in the slot (counting the replaced one as skipped).
+  void post_frame(FrameSnapshot frame, Metrics& metrics) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (frame_) metrics.frames_skipped.fetch_add(1, std::memory_order_relaxed);
+      frame_ = std::move(frame);
+      frame_seq_ = next_seq_++;
+    }
+    cv_.notify_one();
+  }
+
+  void post_text(std::string text) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      texts_.emplace_back(next_seq_++, std::move(text));
+    }
+    cv_.notify_one();
+  }
+
+  // Blocks until an item may be sent or the outbox is closed (then nothing). A frame waits
+  // while the transport still holds earlier bytes; text messages are small and never wait.
+  std::optional<Item> next(const SessionSink& sink) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (;;) {
+      if (closed_) return std::nullopt;
+      const bool frame_first = frame_ && (texts_.empty() || frame_seq_ < texts_.front().first);
+      if (frame_first) {
+        if (sink.pending_bytes() <= kMaxPendingBytes) {
+          Item item{std::move(frame_), {}};
+          frame_.reset();
+          return item;
+        }
+        cv_.wait_for(lock, kDrainPoll);
+        continue;
+      }
+      if (!texts_.empty()) {
+        Item item{std::nullopt, std::move(texts_.front().second)};
+        texts_.pop_front();
+        return item;
+      }
+      cv_.wait(lock);
+    }
+  }
+
+  void close() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      closed_ = true;
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<std::pair<std::uint64_t, std::string>> texts_;
+  std::optional<FrameSnapshot> frame_;
+  std::uint64_t frame_seq_ = 0;
+  std::uint64_t next_seq_ = 0;
+  bool closed_ = false;
+};
+
+std::string encode(const protocol::ServerMessage& message) {
+  return protocol::to_json(message).dump();
+}
+
+}  // namespace
+
+class Session::Impl {
+ public:
+  Impl(std::string id, std::shared_ptr<SessionSink> sink, SessionLimits limits, Metrics& metrics)
+      : id_(std::move(id)), sink_(std::move(sink)), limits_(limits), metrics_(metrics) {
+    touch();
+    engine_thread_ = std::thread([this] { engine_main(); });
+    sender_thread_ = std::thread([this] { sender_main(); });
+  }
+
+  ~Impl() {
+    request_stop();
+    join();
+  }
+
+  const std::string& id() const { return id_; }
+
+  bool post(std::string text) {
+    touch();
+    {
+      std::lock_guard<std::mutex> lock(inbox_mutex_);
+      if (inbox_.size() >= limits_.max_pending_messages) return false;
+      inbox_.push_back(std::move(text));
+      inbox_waiting_.store(true, std::memory_order_release);
+    }
+    inbox_cv_.notify_one();
+    return true;
+  }
+
+  void request_stop() {
+    {
+      std::lock_guard<std::mutex> lock(inbox_mutex_);
+      stop_.store(true);
+    }
+    cancel_run_.store(true);
+    inbox_cv_.notify_all();
+    outbox_.close();
+  }
+
+  void join() {
+    std::lock_guard<std::mutex> lock(join_mutex_);
+    if (engine_thread_.joinable()) engine_thread_.join();
+    if (sender_thread_.joinable()) sender_thread_.join();
+  }
+
+  bool stop_requested() const { return stop_.load(); }
+
+  Clock::time_point last_activity() const {
+    return Clock::time_point(Clock::duration(last_activity_.load(std::memory_order_relaxed)));
+  }
+
+  bool solving() const { return solving_.load(std::memory_order_relaxed); }
+
+ private:
+  void touch() {
+    last_activity_.store(Clock::now().time_since_epoch().count(), std::memory_order_relaxed);
+  }
+
+  // ------------------------------------------------------------------------------------------
+  // Engine thread: the only thread that touches problem_, model_ and the solver.
+
+  void engine_main() {
+    omp_set_num_threads(limits_.omp_threads);
+    try {
+      while (!stop_.load()) {
+        if (run_pending_ && !paused_) {
+          run_solver();
+          continue;
+        }
+        if (model_changed_ && has_model_) {
+          // Held by a pause with a new surface (set_vertices while paused): show it anyway.
+          post_frame(model_, paused_ ? SessionState::Paused : SessionState::Stopped, true);
+        }
+        model_changed_ = false;
+        wait_for_messages();
+        drain();
+      }
+    } catch (const std::exception& e) {
+      // Out of memory or a bug: this session ends, the server and other sessions do not.
+      spdlog::error("session {}: engine thread failed: {}", id_, e.what());
+      send_error({protocol::kErrorInternal, e.what(), ""});
+      sink_->close(kCloseInternalError, "internal error");
+    }
+    solving_.store(false);
+  }
+
+  void wait_for_messages() {
+    std::unique_lock<std::mutex> lock(inbox_mutex_);
+    inbox_cv_.wait(lock, [&] { return stop_.load() || !inbox_.empty(); });
+  }
+
+  void drain() {
+    std::deque<std::string> messages;
+    {
+      std::lock_guard<std::mutex> lock(inbox_mutex_);
+      messages.swap(inbox_);
+      inbox_waiting_.store(false, std::memory_order_release);
+    }
+    for (std::string& text : messages) {
+      if (stop_.load()) return;
+      handle(text);
+    }
+  }
+
+  void run_solver() {
+    run_pending_ = false;
+    restart_ = false;
+    stop_run_ = false;
+    cancel_run_.store(stop_.load());
+    model_changed_ = false;
+    run_base_ = status_.iteration;
+    run_surgeries_ = 0;
+    post_frame(model_, SessionState::Running, false);
+    engine::SolveResult result;
+    solving_.store(true);
+    try {
+      engine::Solver solver(model_, problem_);
+      result = solver.run([this](const engine::Model& m,
+                                 const engine::IterationStatus& s) { on_iteration(m, s); },
+                          &cancel_run_);
+    } catch (const std::exception& e) {
+      solving_.store(false);
+      live_ = nullptr;
+      spdlog::warn("session {}: solver failed: {}", id_, e.what());
+      send_error(protocol::make_error(e));
+      finished_ = true;
+      return;
+    }
+    solving_.store(false);
+    live_ = nullptr;
+    if (stop_.load()) return;
+    if (restart_) {
+      run_pending_ = true;  // a handler already replaced model_ / problem_
+      return;
+    }
+    model_ = std::move(result.model);
+    update_status(result.status);
+    result.status = status_;
+    finish(result);
+  }
+
+  // Sends the last frame, the converged event and done for a run that ended.
+  void finish(engine::SolveResult& result) {
+    finished_ = true;
+    const bool converged = result.reason == engine::StopReason::Converged;
+    post_frame(model_, converged ? SessionState::Converged : SessionState::Stopped, true);
+    if (converged) {
+      protocol::EventMessage event{protocol::kEventConverged, result.message,
+                                   {{"iteration", status_.iteration}}};
+      outbox_.post_text(encode(event));
+    }
+    protocol::ReportExtras extras;
+    extras.version = version();
+    protocol::DoneMessage done{engine::to_string(result.reason), result.message,
+                               protocol::make_report(result, extras)};
+    outbox_.post_text(encode(done));
+    spdlog::info("session {}: done ({}) after {} iterations", id_, done.reason,
+                 status_.iteration);
+  }
+
+  void on_iteration(const engine::Model& model, const engine::IterationStatus& s) {
+    metrics_.add_iteration();
+    live_ = &model;
+    update_status(s);
+    if (s.topology_events > run_surgeries_) {
+      // The solver cut a neck or closed a hole: the client's picture changes shape.
+      run_surgeries_ = s.topology_events;
+      send_event(protocol::kEventTopologyChange,
+                 "the surface now has " + std::to_string(s.components) + " component(s)",
+                 {{"components", s.components}, {"iteration", status_.iteration}});
+    }
+    if (steps_left_ > 0 && --steps_left_ == 0) paused_ = true;
+    if (inbox_waiting_.load(std::memory_order_acquire)) drain();
+    if (!paused_) post_frame(model, SessionState::Running, false);
+    if (paused_ && !restart_ && !stop_run_ && !stop_.load()) {
+      solving_.store(false);
+      post_frame(model, SessionState::Paused, true);
+      spdlog::info("session {}: paused at iteration {}", id_, status_.iteration);
+      while (paused_ && !restart_ && !stop_run_ && !stop_.load()) {
+        wait_for_messages();
+        drain();
+      }
+      solving_.store(true);
+    }
+    if (restart_ || stop_run_ || stop_.load()) cancel_run_.store(true);
+  }
+
+  void update_status(const engine::IterationStatus& s) {
+    status_ = s;
+    status_.iteration = run_base_ + s.iteration;
+    status_.seconds = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  }
+
+  const engine::Model& current_model() const { return live_ ? *live_ : model_; }
+
+  // Queues a copy of the surface; routine frames at most at the frame rate, forced ones
+  // (pause, end of a run) always, since they carry a state change the client must see.
+  void post_frame(const engine::Model& model, SessionState state, bool force) {
+    const Clock::time_point now = Clock::now();
+    if (!force && now < next_frame_) return;
+    next_frame_ = now + frame_interval_;
+    FrameSnapshot frame;
+    frame.mesh = model.mesh;
+    frame.status = status_;
+    frame.status.vertices = model.mesh.num_vertices();
+    frame.status.faces = model.mesh.num_faces();
+    frame.state = state;
+    frame.format = options_.frame_format;
+    frame.posted_us = unix_micros();
+    outbox_.post_frame(std::move(frame), metrics_);
+  }
+
+  void send_error(const protocol::ErrorMessage& error) {
+    spdlog::info("session {}: error {} at '{}': {}", id_, error.code, error.pointer,
+                 error.message);
+    outbox_.post_text(encode(error));
+  }
+
+  void send_event(const char* kind, const std::string& message, nlohmann::json data) {
+    outbox_.post_text(encode(protocol::EventMessage{kind, message, std::move(data)}));
+  }
+
+  void require_started(const char* what) const {
+    if (!has_model_) {
+      throw ApiError(409, protocol::kErrorBadState,
+                     std::string(what) + " needs a session that was started (send start first)",
+                     "/type");
+    }
+  }
+
+  // Replaces the surface (and problem) the next run starts from; a running solver is ended so
+  // the change takes effect after the current iteration.
+  void replace(engine::Model model) {
+    model_ = std::move(model);
+    has_model_ = true;
+    model_changed_ = true;
+    run_pending_ = true;
+    finished_ = false;
+    if (live_) restart_ = true;
+  }
+
+  void handle(const std::string& text) {
+    protocol::ClientMessage message;
+    try {
+      message = protocol::parse_client_message(text);
+    } catch (const std::exception& e) {
+      send_error(protocol::make_error(e));
+      return;
+    }
+    try {
+      std::visit([&](auto& m) { apply(m); }, message);
+    } catch (const ApiError& e) {
+      send_error(e.error());
+    } catch (const std::exception& e) {
+      protocol::ErrorMessage error = protocol::make_error(e);
+      // Problem fields named by the engine sit under "problem" in a start message.
+      if (std::holds_alternative<protocol::StartMessage>(message)) error = prefixed(error, "/problem");
+      send_error(error);
+    }
+  }
+
+  void apply(protocol::StartMessage& m) {
+    check_vertex_limit(m.problem, limits_.max_vertices, "/problem");
+    engine::Model model = engine::build_initial_model(m.problem);
+    problem_ = std::move(m.problem);
+    options_ = m.options;
+    const double rate = std::min(limits_.max_frame_rate, options_.max_frame_rate);
+    frame_interval_ = std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(1.0 / std::max(rate, 1e-3)));
+    next_frame_ = Clock::time_point();
+    status_ = engine::IterationStatus{};
+    run_base_ = 0;
+    started_at_ = Clock::now();
+    paused_ = false;
+    steps_left_ = 0;
+    replace(std::move(model));
+    spdlog::info("session {}: start, {} vertices, {} faces, {:.0f} frames/s", id_,
+                 model_.mesh.num_vertices(), model_.mesh.num_faces(), rate);
+    send_event(protocol::kEventStarted, "solving",
+               {{"vertices", model_.mesh.num_vertices()}, {"faces", model_.mesh.num_faces()}});
+  }
+
+  void apply(protocol::SetControlMessage& m) {
+    require_started("set_control");
+    engine::Model current = current_model();
+    problem_.control = m.control;
+    spdlog::debug("session {}: set_control {}", id_, protocol::control_to_json(m.control).dump());
+    replace(std::move(current));
+  }
+
+  void apply(protocol::SetBoundariesMessage& m) {
+    require_started("set_boundaries");
+    engine::Model moved;
+    if (m.warm_start) {
+      moved = engine::with_boundaries(current_model(), m.boundaries);
+      problem_.boundaries = m.boundaries;
+      send_event(protocol::kEventWarmStart, "the surface follows the new boundary",
+                 {{"iteration", status_.iteration}});
+    } else {
+      engine::Problem problem = problem_;
+      problem.boundaries = m.boundaries;
+      moved = engine::build_initial_model(problem);
+      problem_ = std::move(problem);
+    }
+    spdlog::debug("session {}: set_boundaries ({} curves, warm start {})", id_,
+                  m.boundaries.size(), m.warm_start);
+    replace(std::move(moved));
+  }
+
+  void apply(protocol::SetVerticesMessage& m) {
+    require_started("set_vertices");
+    if (problem_.initial.kind == engine::InitialSpec::Kind::Mesh) {
+      throw ApiError(400, protocol::kErrorInvalidInput,
+                     "the initial surface is the client's mesh; its vertex count is fixed",
+                     "/vertices");
+    }
+    engine::Problem problem = problem_;
+    problem.vertices = m.vertices;
+    check_vertex_limit(problem, limits_.max_vertices, "");
+    engine::Model model = engine::build_initial_model(problem);
+    problem_ = std::move(problem);
+    spdlog::info("session {}: set_vertices {} -> {} vertices", id_, m.vertices,
+                 model.mesh.num_vertices());
+    send_event(protocol::kEventVertexCountChange, "a new initial surface",
+               {{"vertices", model.mesh.num_vertices()}, {"faces", model.mesh.num_faces()}});
+    replace(std::move(model));
+  }
+
+  void apply(protocol::PauseMessage&) {
+    require_started("pause");
+    paused_ = true;
+    steps_left_ = 0;
+  }
+
+  void apply(protocol::ResumeMessage&) {
+    require_started("resume");
+    paused_ = false;
+    steps_left_ = 0;
+    spdlog::info("session {}: resume", id_);
+    if (finished_ && !live_) run_pending_ = true;  // continue from the final surface
+  }
+
+  void apply(protocol::StepMessage& m) {
+    require_started("step");
+    paused_ = false;
+    steps_left_ = m.count;
+    if (finished_ && !live_) run_pending_ = true;
+  }
+
+  void apply(protocol::StopMessage&) {
+    require_started("stop");
+    spdlog::info("session {}: stop", id_);
+    if (live_) {
+      stop_run_ = true;
+      return;
+    }
+    if (!run_pending_) {
+      throw ApiError(409, protocol::kErrorBadState, "nothing is running (the run has ended)",
+                     "/type");
+    }
+    // A run waiting behind a pause never started: end it with the surface as it stands.
+    run_pending_ = false;
+    paused_ = false;
+    engine::SolveResult result;
+    result.model = model_;
+    result.status = status_;
+    result.reason = engine::StopReason::Cancelled;
+    result.message = "stopped before the run resumed";
+    finish(result);
+  }
+
+  void apply(protocol::ExportMessage& m) {
+    require_started("export");
+    spdlog::info("session {}: export {}", id_, protocol::to_string(m.format));
+    outbox_.post_text(encode(protocol::make_export_result(current_model().mesh, m.format)));
+  }
+
+  // ------------------------------------------------------------------------------------------
+  // Sender thread: encodes frames and writes everything to the sink in order.
+
+  void sender_main() {
+    try {
+      while (std::optional<Outbox::Item> item = outbox_.next(*sink_)) {
+        if (!item->frame) {
+          sink_->send_text(item->text);
+          continue;
+        }
+        const FrameSnapshot& f = *item->frame;
+        const protocol::StatusMessage status = protocol::make_status(f.status, f.mesh, f.state);
+        protocol::FrameOptions options;
+        options.format = f.format;
+        nlohmann::json extras = protocol::frame_extras(f.status);
+        // When the engine posted the frame (Unix microseconds): clients measure latency.
+        extras["posted_us"] = f.posted_us;
+        std::string glb;
+        try {
+          glb = protocol::encode_mesh_glb(f.mesh, options, extras);
+        } catch (const std::exception& e) {
+          spdlog::warn("session {}: frame not encodable: {}", id_, e.what());
+          continue;
+        }
+        if (!sink_->send_text(encode(status)) || !sink_->send_binary(glb)) continue;
+        metrics_.frames_sent.fetch_add(1, std::memory_order_relaxed);
+        metrics_.frame_bytes_sent.fetch_add(glb.size(), std::memory_order_relaxed);
+      }
+    } catch (const std::exception& e) {
+      spdlog::error("session {}: sender failed: {}", id_, e.what());
+      sink_->close(kCloseInternalError, "internal error");
+    }
+  }
+
+  const std::string id_;
+  const std::shared_ptr<SessionSink> sink_;
+  const SessionLimits limits_;
+  Metrics& metrics_;
+
+  // Shared between the network thread and the engine thread.
+  std::mutex inbox_mutex_;
+  std::condition_variable inbox_cv_;
+  std::deque<std::string> inbox_;
+  std::atomic<bool> inbox_waiting_{false};  // lets on_iteration skip the lock when empty
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> cancel_run_{false};
+  std::atomic<bool> solving_{false};
+  std::atomic<Clock::rep> last_activity_{0};
+  Outbox outbox_;
+
+  // Engine thread only.
+  engine::Problem problem_;
+  engine::Model model_;
+  bool has_model_ = false;
+  const engine::Model* live_ = nullptr;  // the running solver's model, during on_iteration
+  engine::IterationStatus status_;
+  protocol::SessionOptions options_;
+  Clock::duration frame_interval_ = std::chrono::milliseconds(33);
+  Clock::time_point next_frame_;
+  Clock::time_point started_at_ = Clock::now();
+  int run_base_ = 0;        // iterations of earlier runs of this start (cumulative counter)
+  int steps_left_ = 0;      // > 0: pause after this many more iterations
+  int run_surgeries_ = 0;   // topology events of the current run already reported
+  bool run_pending_ = false;
+  bool paused_ = false;
+  bool restart_ = false;    // the model or problem changed: end this run, start another
+  bool stop_run_ = false;   // the client sent stop
+  bool finished_ = false;   // the last run ended (done was sent)
+  bool model_changed_ = false;
+
+  std::mutex join_mutex_;
+  std::thread engine_thread_;
+  std::thread sender_thread_;
+};
+
+Session::Session(std::string id, std::shared_ptr<SessionSink> sink, SessionLimits limits,
+                 Metrics& metrics)
+    : impl_(std::make_unique<Impl>(std::move(id), std::move(sink), limits, metrics)) {}
+
+Session::~Session() = default;
+
+const std::string& Session::id() const { return impl_->id(); }
+bool Session::post(std::string text) { return impl_->post(std::move(text)); }
+void Session::request_stop() { impl_->request_stop(); }
+void Session::join() { impl_->join(); }
+bool Session::stop_requested() const { return impl_->stop_requested(); }
+Session::Clock::time_point Session::last_activity() const { return impl_->last_activity(); }
+bool Session::solving() const { return impl_->solving(); }
+
+}  // namespace plateau::server
