@@ -5,9 +5,11 @@ add_library(plateau_engine
   src/energy/ecvt_stencil.cpp
   src/energy/objective.cpp
   src/remesh/flips.cpp
+  src/remesh/density.cpp
   src/optim/lbfgs.cpp
   src/solver.cpp
   src/warm_start.cpp
+  src/polish.cpp
   src/io.cpp
   src/quality.cpp
   src/initial/delaunay2d.cpp

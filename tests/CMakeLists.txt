@@ -11,6 +11,8 @@ add_executable(plateau_tests
   engine/energy_objective_test.cpp
   engine/remesh_flips_test.cpp
   engine/remesh_surgery_test.cpp
+  engine/remesh_density_test.cpp
+  engine/polish_test.cpp
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/solver_test.cpp

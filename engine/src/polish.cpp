@@ -262,7 +262,9 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   for (int f = 0; f < mesh.num_faces(); ++f) {
     const Face& t = mesh.faces[f];
     const Vec3 a = mesh.point(t[0]);
-    if (!((mesh.point(t[1]) - a).cross(mesh.point(t[2]) - a).squaredNorm() > 0.0))
+    const Vec3 u = mesh.point(t[1]) - a, v = mesh.point(t[2]) - a;
+    // Relative test: a face whose area is round-off of its edge lengths is degenerate.
+    if (!(u.cross(v).norm() > 1e-12 * (u.squaredNorm() + v.squaredNorm())))
       throw InvalidInput("face " + std::to_string(f), "has zero area");
   }
 

@@ -192,7 +192,9 @@ TEST_CASE("polish: the angle guard holds the smallest angle") {
   MESSAGE("guarded: min angle " << p.min_angle_before_deg << " -> " << p.min_angle_after_deg
                                 << " floor " << p.angle_floor_deg << ", " << p.message);
   CHECK(p.angle_floor_deg == p.min_angle_before_deg);
-  CHECK(p.min_angle_after_deg >= p.angle_floor_deg);
+  // The guard tests angles with a slack of 1e-7 degrees for round-off between its cosine test
+  // and angle_stats (polish.cpp, kAngleSlackDeg).
+  CHECK(p.min_angle_after_deg >= p.angle_floor_deg - 1e-7);
   CHECK(model.mesh.x.allFinite());
   CHECK(p.area_after <= p.area_before);
 }
