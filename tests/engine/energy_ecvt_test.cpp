@@ -59,6 +59,33 @@ TEST_CASE("energy: ECVT triangle gradient matches finite differences on acute tr
   }
 }
 
+TEST_CASE("energy: the acute closed form agrees with the general fan decomposition") {
+  // ecvt_triangle takes a closed form on acute triangles (ecvt_stencil.cpp); the general path
+  // integrates the corner regions of corner_moments by fans. Both must agree to round-off,
+  // including right triangles, where the circumcentre sits on the hypotenuse.
+  std::mt19937_64 rng(21);
+  int compared = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const double apex = trial < 20 ? 90.0 : 60.0 + 30.0 * trial / 300.0;
+    const auto p = triangle_with_angle(apex, rng);
+    const double da = (p[1] - p[0]).dot(p[2] - p[0]), db = (p[2] - p[1]).dot(p[0] - p[1]),
+                 dc = (p[0] - p[2]).dot(p[1] - p[2]);
+    if (da < 0 || db < 0 || dc < 0) continue;
+    ++compared;
+    const TriangleEnergy fast = ecvt_triangle(p[0], p[1], p[2]);
+    const TriangleEnergy general = ecvt_triangle_general(p[0], p[1], p[2]);
+    const CornerMoments m = corner_moments(p[0], p[1], p[2]);
+    CAPTURE(trial);
+    CHECK(fast.energy == doctest::Approx(general.energy).epsilon(1e-12));
+    CHECK(ecvt_triangle_energy(p[0], p[1], p[2]) == doctest::Approx(general.energy).epsilon(1e-12));
+    CHECK(fast.energy == doctest::Approx(m.second[0] + m.second[1] + m.second[2]).epsilon(1e-12));
+    double scale = 0.0;
+    for (const Vec3& g : general.grad) scale = std::max(scale, g.norm());
+    for (int k = 0; k < 3; ++k) CHECK((fast.grad[k] - general.grad[k]).norm() <= 1e-12 * scale);
+  }
+  CHECK(compared >= 150);
+}
+
 TEST_CASE("energy: ECVT triangle gradient matches finite differences on obtuse triangles") {
   std::mt19937_64 rng(12);
   for (int trial = 0; trial < 300; ++trial) {

@@ -87,12 +87,66 @@ CornerMoments corner_moments(const Vec3& a, const Vec3& b, const Vec3& c) {
   return moments_with_normal(a, b, c, cr, cr.normalized());
 }
 
+namespace {
+
+// Acute (or right) triangle: every corner region is the kite (p, M_px, O, M_py), and the fan
+// formulas simplify because the circumcentre O projects onto each edge at its midpoint:
+// |O - p|^2 = R^2 and (M_px - p).(O - p) = |x - p|^2 / 4, so the half-kite (p, M_px, O) has
+// area h = n.((x - p) x (O - p)) / 4, first moment (h / 3)((x - p) / 2 + (O - p)) and second
+// moment (h / 6)(|x - p|^2 / 2 + R^2). Its edge weights are all L^3 / 24 (no obtuse angle), so
+// K nu = (L^2 / 24) (e x n) needs no edge length. Same values as the general path to round-off
+// (tests/engine/energy_ecvt_test.cpp), at a third of the cost.
+void ecvt_acute(const Vec3* p[3], const Vec3& cr, const Vec3& n, double& energy,
+                std::array<Vec3, 3>* grad) {
+  const Vec3 e[3] = {*p[1] - *p[0], *p[2] - *p[1], *p[0] - *p[2]};  // e[k] = p[k+1] - p[k]
+  const double l2[3] = {e[0].squaredNorm(), e[1].squaredNorm(), e[2].squaredNorm()};
+  const double inv = 1.0 / (2.0 * cr.squaredNorm());
+  // O - p[0] from the standard formula with e0 = b - a and -e2 = c - a.
+  const Vec3 oa = (l2[0] * (-e[2]).cross(cr) + l2[2] * cr.cross(e[0])) * inv;
+  const Vec3 o[3] = {oa, oa - e[0], oa + e[2]};  // O - p[k]
+  const double r2 = oa.squaredNorm();
+  // Half-kite on edge k (between p[k] and p[k+1]): the same area from either end.
+  double h[3];
+  for (int k = 0; k < 3; ++k) h[k] = 0.25 * n.dot(e[k].cross(o[k]));
+  energy = 0.0;
+  for (int k = 0; k < 3; ++k) energy += (h[k] / 3.0) * (0.5 * l2[k] + r2);  // two halves per edge
+  if (!grad) return;
+  for (int k = 0; k < 3; ++k) {
+    const int kp = (k + 2) % 3;  // edge kp runs from p[kp] to p[k]
+    // Corner k: half-kites on edge k (toward p[k+1]) and on edge kp (toward p[k-1]).
+    const Vec3 first = (h[k] / 3.0) * (0.5 * e[k] + o[k]) + (h[kp] / 3.0) * (-0.5 * e[kp] + o[k]);
+    (*grad)[k] = -2.0 * first + (l2[k] / 24.0) * e[k].cross(n) + (l2[kp] / 24.0) * e[kp].cross(n);
+  }
+}
+
+}  // namespace
+
+TriangleEnergy ecvt_triangle(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 cr = (b - a).cross(c - a);
+  const Vec3 n = cr.normalized();
+  if ((b - a).dot(c - a) >= 0.0 && (c - b).dot(a - b) >= 0.0 && (a - c).dot(b - c) >= 0.0) {
+    const Vec3* p[3] = {&a, &b, &c};
+    TriangleEnergy out;
+    ecvt_acute(p, cr, n, out.energy, &out.grad);
+    return out;
+  }
+  return ecvt_triangle_general(a, b, c);
+}
+
 double ecvt_triangle_energy(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const CornerMoments m = corner_moments(a, b, c);
+  const Vec3 cr = (b - a).cross(c - a);
+  const Vec3 n = cr.normalized();
+  if ((b - a).dot(c - a) >= 0.0 && (c - b).dot(a - b) >= 0.0 && (a - c).dot(b - c) >= 0.0) {
+    const Vec3* p[3] = {&a, &b, &c};
+    double energy = 0.0;
+    ecvt_acute(p, cr, n, energy, nullptr);
+    return energy;
+  }
+  const CornerMoments m = moments_with_normal(a, b, c, cr, n);
   return m.second[0] + m.second[1] + m.second[2];
 }
 
-TriangleEnergy ecvt_triangle(const Vec3& a, const Vec3& b, const Vec3& c) {
+TriangleEnergy ecvt_triangle_general(const Vec3& a, const Vec3& b, const Vec3& c) {
   const Vec3 cr = (b - a).cross(c - a);
   const Vec3 n = cr.normalized();
   const CornerMoments m = moments_with_normal(a, b, c, cr, n);

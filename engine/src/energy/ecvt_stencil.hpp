@@ -24,6 +24,9 @@ struct TriangleEnergy {
   std::array<Vec3, 3> grad{};
 };
 TriangleEnergy ecvt_triangle(const Vec3& a, const Vec3& b, const Vec3& c);
+/// The same through the general fan decomposition of corner_moments for every triangle
+/// (ecvt_triangle takes a closed form on acute ones); kept to test one against the other.
+TriangleEnergy ecvt_triangle_general(const Vec3& a, const Vec3& b, const Vec3& c);
 /// Energy only (cheaper: no gradient terms); equal to ecvt_triangle(...).energy.
 double ecvt_triangle_energy(const Vec3& a, const Vec3& b, const Vec3& c);
 

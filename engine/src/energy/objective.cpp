@@ -4,10 +4,14 @@
 
 #include <omp.h>
 
+#include <algorithm>
+#include <array>
+
 namespace plateau::engine::energy {
 namespace {
 
-constexpr int kStride = 30;  // energy, volume, area, then 9 ecvt, 9 volume, 9 area gradients
+constexpr int kStride = 27;  // per face: 9 ecvt, 9 volume, 9 area gradient values
+constexpr int kMaxThreads = 64;
 // Below this face count the threads cost more than they save.
 constexpr int kParallelFaces = 2000;
 
@@ -31,28 +35,42 @@ EnergyValues Assembler::evaluate(const Eigen::VectorXd& x, const EnergyGradients
   double* buf = face_buf_.data();
   const double* px = x.data();
 
-#pragma omp parallel for schedule(static) if (m >= kParallelFaces)
-  for (int f = 0; f < m; ++f) {
-    const Face& t = faces_[f];
-    const Vec3 a(px + 3 * t[0]), b(px + 3 * t[1]), c(px + 3 * t[2]);
-    double* out = buf + static_cast<std::size_t>(kStride) * f;
-    if (want_ecvt) {
-      const TriangleEnergy e = ecvt_triangle(a, b, c);
-      out[0] = e.energy;
-      for (int k = 0; k < 3; ++k)
-        for (int d = 0; d < 3; ++d) out[3 + 3 * k + d] = e.grad[k][d];
-    } else {
-      out[0] = grads.ecvt_value ? ecvt_triangle_energy(a, b, c) : 0.0;
+  // Per-face terms; the sums are kept per thread and added in thread order, so that a run is
+  // reproducible for a given thread count without a second pass over the buffer.
+  const bool parallel = m >= kParallelFaces;
+  const int threads = parallel ? std::min(omp_get_max_threads(), kMaxThreads) : 1;
+  std::array<std::array<double, 3>, kMaxThreads> partial{};
+#pragma omp parallel num_threads(threads) if (parallel)
+  {
+    const int tid = omp_get_thread_num();
+    const int nt = omp_get_num_threads();
+    const int begin = static_cast<int>(static_cast<long long>(m) * tid / nt);
+    const int end = static_cast<int>(static_cast<long long>(m) * (tid + 1) / nt);
+    double se = 0.0, sv = 0.0, sa = 0.0;
+    for (int f = begin; f < end; ++f) {
+      const Face& t = faces_[f];
+      const Vec3 a(px + 3 * t[0]), b(px + 3 * t[1]), c(px + 3 * t[2]);
+      double* out = buf + static_cast<std::size_t>(kStride) * f;
+      if (want_ecvt) {
+        const TriangleEnergy e = ecvt_triangle(a, b, c);
+        se += e.energy;
+        for (int k = 0; k < 3; ++k)
+          for (int d = 0; d < 3; ++d) out[3 * k + d] = e.grad[k][d];
+      } else if (grads.ecvt_value) {
+        se += ecvt_triangle_energy(a, b, c);
+      }
+      const TriangleVolume v = volume_triangle(a, b, c);
+      sv += v.volume;
+      if (want_vol)
+        for (int k = 0; k < 3; ++k)
+          for (int d = 0; d < 3; ++d) out[9 + 3 * k + d] = v.grad[k][d];
+      const TriangleArea ar = area_triangle(a, b, c);
+      sa += ar.area;
+      if (want_area)
+        for (int k = 0; k < 3; ++k)
+          for (int d = 0; d < 3; ++d) out[18 + 3 * k + d] = ar.grad[k][d];
     }
-    const TriangleVolume v = volume_triangle(a, b, c);
-    out[1] = v.volume;
-    for (int k = 0; k < 3; ++k)
-      for (int d = 0; d < 3; ++d) out[12 + 3 * k + d] = v.grad[k][d];
-    const TriangleArea ar = area_triangle(a, b, c);
-    out[2] = ar.area;
-    if (want_area)
-      for (int k = 0; k < 3; ++k)
-        for (int d = 0; d < 3; ++d) out[21 + 3 * k + d] = ar.grad[k][d];
+    partial[tid] = {se, sv, sa};
   }
 
   // Gather per vertex through the incidence lists: no atomics, the same order on every run.
@@ -61,16 +79,16 @@ EnergyValues Assembler::evaluate(const Eigen::VectorXd& x, const EnergyGradients
     double* gv = want_vol ? grads.volume->data() : nullptr;
     double* ga = want_area ? grads.area->data() : nullptr;
     const double scale = static_cast<double>(n_);  // the factor N of F_ECVT
-#pragma omp parallel for schedule(static) if (m >= kParallelFaces)
+#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
     for (int v = 0; v < n_; ++v) {
       double e[3] = {0, 0, 0}, w[3] = {0, 0, 0}, s[3] = {0, 0, 0};
       for (int i = vf_offsets_[v]; i < vf_offsets_[v + 1]; ++i) {
         const auto [f, k] = vf_list_[i];
-        const double* out = buf + static_cast<std::size_t>(kStride) * f;
+        const double* out = buf + static_cast<std::size_t>(kStride) * f + 3 * k;
         for (int d = 0; d < 3; ++d) {
-          e[d] += out[3 + 3 * k + d];
-          w[d] += out[12 + 3 * k + d];
-          s[d] += out[21 + 3 * k + d];
+          if (ge) e[d] += out[d];
+          if (gv) w[d] += out[9 + d];
+          if (ga) s[d] += out[18 + d];
         }
       }
       for (int d = 0; d < 3; ++d) {
@@ -82,11 +100,10 @@ EnergyValues Assembler::evaluate(const Eigen::VectorXd& x, const EnergyGradients
   }
 
   EnergyValues values;
-  for (int f = 0; f < m; ++f) {
-    const double* out = buf + static_cast<std::size_t>(kStride) * f;
-    values.ecvt += out[0];
-    values.volume += out[1];
-    values.area += out[2];
+  for (int i = 0; i < threads; ++i) {
+    values.ecvt += partial[i][0];
+    values.volume += partial[i][1];
+    values.area += partial[i][2];
   }
   values.ecvt *= static_cast<double>(n_);
 

@@ -39,7 +39,7 @@ class Assembler {
   std::vector<std::array<int, 2>> vf_list_;
   std::vector<BoundaryHalfedge> boundary_;    // cone faces (anchor, to, from) close open loops
   std::vector<Vec3> anchors_;                 // per boundary loop
-  std::vector<double> face_buf_;              // per face: energy, volume, area, 27 gradient values
+  std::vector<double> face_buf_;              // per face: 27 gradient values
 };
 
 }  // namespace plateau::engine::energy
