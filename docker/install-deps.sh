@@ -11,6 +11,7 @@ BUILD_PACKAGES=(
   libdraco-dev draco libtinygltf-dev libspdlog-dev doctest-dev liblbfgspp-dev
   libwebsocketpp-dev libasio-dev libsqlite3-dev
   evolver-nox
+  chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
 )
 RUNTIME_PACKAGES=(
   libopenmesh-dev libcpp-httplib-dev libdraco-dev libspdlog1.10 libsqlite3-0 ca-certificates

@@ -1,0 +1,227 @@
+// Real-browser test of the web client (issue 6): Debian chromium driven by npm playwright-core
+// against a real `plateau serve` on free ports.
+//
+// Usage: node tests/web/client_test.mjs PLATEAU_BINARY [--out DIR] [--page-screenshot PNG]
+//   --out DIR              where the canvas screenshot goes (default: a temporary directory)
+//   --page-screenshot PNG  also save a screenshot of the whole page (docs/screenshot.png)
+//
+// Checks, each printed as "ok" or "not ok", closing with "N passed, N failed":
+//  - the page loads with no script errors and connects to the WebSocket;
+//  - the catenoid preset runs to convergence and the area shown is within 0.1 % of
+//    pi (1.2 + sinh 1.2) = 8.512024 (METHOD.md section 8: rings of radius cosh 0.6 at z = +-0.6,
+//    neck radius 1; the engine lands about +4e-5 relative at 1000 vertices);
+//  - a saved screenshot of the canvas is not blank: luminance variance above 50 (a uniform
+//    background has 0; the shaded, curvature-coloured catenoid measures in the hundreds);
+//  - moving the t slider changes the volume shown;
+//  - an invalid number shows an error next to its field: "abc" in the vertex count (the
+//    client's check) and a negative ring radius (the server's error, mapped by its JSON
+//    pointer /boundaries/0/radius to the radius field);
+//  - dragging a ring's centre handle edits the ring and warm-starts the live session;
+//  - export over the session gives a file; a batch job finishes and lists download links;
+//  - a dropped connection reconnects and says so.
+import { spawn } from 'node:child_process';
+import { mkdtempSync, mkdirSync, rmSync, readFileSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
+import { decodePng, luminanceStats } from './png.mjs';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const repo = path.resolve(here, '../..');
+const webDir = path.join(repo, 'web');
+const CHROMIUM = process.env.PLATEAU_CHROMIUM || '/usr/bin/chromium';
+const CATENOID_AREA = Math.PI * (1.2 + Math.sinh(1.2));  // 8.512024
+
+const args = process.argv.slice(2);
+const binary = args[0];
+const option = (name) => { const i = args.indexOf(name); return i >= 0 ? args[i + 1] : null; };
+if (!binary) {
+  console.error('usage: node client_test.mjs PLATEAU_BINARY [--out DIR] [--page-screenshot PNG]');
+  process.exit(2);
+}
+const scratch = mkdtempSync(path.join(tmpdir(), 'plateau-web-test-'));
+const outDir = option('--out') || scratch;
+mkdirSync(outDir, { recursive: true });
+const pageShot = option('--page-screenshot');
+
+let passed = 0, failed = 0;
+const t0 = Date.now();
+function check(name, ok, detail = '') {
+  const secs = ((Date.now() - t0) / 1000).toFixed(1);
+  if (ok) { passed += 1; console.log(`ok - ${name}${detail ? ` (${detail})` : ''} [${secs} s]`); }
+  else { failed += 1; console.log(`not ok - ${name}${detail ? ` (${detail})` : ''} [${secs} s]`); }
+  return ok;
+}
+
+function startServer() {
+  return new Promise((resolve, reject) => {
+    const proc = spawn(binary, ['serve', '--port', '0', '--ws-port', '0', '--data', path.join(scratch, 'data'),
+      '--web', webDir, '--log-level', 'info'], { stdio: ['ignore', 'ignore', 'pipe'] });
+    let log = '';
+    const timer = setTimeout(() => reject(new Error(`server did not start:\n${log}`)), 15000);
+    proc.stderr.on('data', (d) => {
+      log += d;
+      const m = /http:\/\/[^:]+:(\d+)\/ and ws:\/\/[^:]+:(\d+)\//.exec(log);
+      if (m && !proc.ports) {
+        proc.ports = { http: Number(m[1]), ws: Number(m[2]) };
+        clearTimeout(timer);
+        resolve(proc);
+      }
+    });
+    proc.on('exit', (code) => reject(new Error(`server exited with ${code}:\n${log}`)));
+    proc.logText = () => log;
+  });
+}
+
+async function main() {
+  const { chromium } = await import(pathToFileURL(path.join(webDir, 'node_modules/playwright-core/index.mjs')).href);
+  const server = await startServer();
+  const base = `http://127.0.0.1:${server.ports.http}`;
+  const browser = await chromium.launch({
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+      '--disable-component-update', '--disable-sync', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
+  });
+  try {
+    const context = await browser.newContext({ viewport: { width: 1440, height: 900 }, acceptDownloads: true });
+    const page = await context.newPage();
+    const pageErrors = [];
+    page.on('pageerror', (e) => pageErrors.push(String(e)));
+    page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
+
+    // The first load is slow (seconds): the server brotli-compresses three.js on every request.
+    await page.goto(base + '/', { timeout: 60000 });
+    await page.waitForSelector('body[data-ready="true"]', { timeout: 60000 });
+    await page.waitForSelector('#conn[data-state="open"]', { timeout: 20000 });
+    check('page loads and connects', pageErrors.length === 0, pageErrors.join('; '));
+
+    // Catenoid to convergence.
+    await page.selectOption('#preset', 'catenoid');
+    await page.click('#btn-start');
+    await page.waitForSelector('body[data-session="converged"]', { timeout: 60000 });
+    await page.waitForFunction(() => Number(document.body.dataset.frames || 0) > 0);
+    const area = Number(await page.getAttribute('#m-area', 'data-value'));
+    const rel = (area - CATENOID_AREA) / CATENOID_AREA;
+    const iterations = await page.getAttribute('#m-iteration', 'data-value');
+    check('catenoid converges with the area within 0.1 % of pi (1.2 + sinh 1.2)', Math.abs(rel) < 1e-3,
+      `area ${area}, analytic ${CATENOID_AREA.toFixed(6)}, relative ${rel.toExponential(2)}, ${iterations} iterations`);
+    const shown = await page.textContent('#m-analytic');
+    check('the analytic area and the deviation are shown', /8\.512024/.test(shown), shown);
+
+    // The canvas is not blank.
+    await page.waitForTimeout(300);
+    const shot = path.join(outDir, 'canvas.png');
+    await page.locator('#view > canvas:not(#legend)').screenshot({ path: shot });
+    const stats = luminanceStats(decodePng(readFileSync(shot)));
+    check('the canvas screenshot is not blank', stats.variance > 50 && stats.colours > 50,
+      `luminance variance ${stats.variance.toFixed(1)}, ${stats.colours} colours, ${shot}`);
+    if (pageShot) {
+      await page.screenshot({ path: pageShot });
+      console.log(`# page screenshot saved to ${pageShot}`);
+    }
+
+    // Export over the session.
+    const download = page.waitForEvent('download', { timeout: 15000 });
+    await page.click('#btn-export-obj');
+    const file = await download;
+    const saved = path.join(scratch, 'export.obj');
+    await file.saveAs(saved);
+    const obj = readFileSync(saved, 'utf8');
+    check('OBJ export of the live surface', /^v /m.test(obj) && /^f /m.test(obj), `${obj.length} bytes`);
+
+    // The t slider changes the volume.
+    const v0 = Number(await page.getAttribute('#m-volume', 'data-value'));
+    const slider = await page.locator('#control-slider').boundingBox();
+    await page.mouse.click(slider.x + slider.width * 0.8, slider.y + slider.height / 2);
+    const tValue = await page.inputValue('#control-value');
+    let v1 = v0;
+    try {
+      await page.waitForFunction((v) => {
+        const x = Number(document.getElementById('m-volume').dataset.value);
+        return Number.isFinite(x) && Math.abs(x - v) > 1e-3 * Math.max(1, Math.abs(v));
+      }, v0, { timeout: 20000 });
+      v1 = Number(await page.getAttribute('#m-volume', 'data-value'));
+    } catch { /* reported below */ }
+    check('moving the t slider changes the volume shown', v1 !== v0, `t ${tValue}: volume ${v0} -> ${v1}`);
+
+    // Invalid numbers: the client's own check, then the server's error by its pointer.
+    await page.fill('#vertices', 'abc');
+    await page.press('#vertices', 'Enter');
+    const vErr = (await page.textContent('#vertices-err')).trim();
+    check('"abc" as the vertex count shows an error next to the field', /not a number/.test(vErr), vErr);
+    await page.fill('#vertices', '1000');
+    await page.press('#vertices', 'Enter');
+    await page.fill('#b0-radius', '-1');
+    await page.press('#b0-radius', 'Enter');
+    let rErr = '';
+    try {
+      await page.waitForFunction(() => document.getElementById('b0-radius-err').textContent.trim() !== '', null, { timeout: 10000 });
+      rErr = (await page.textContent('#b0-radius-err')).trim();
+    } catch { /* reported below */ }
+    const source = await page.getAttribute('#b0-radius-err', 'data-source');
+    check('a negative ring radius shows the server\'s error next to the radius field',
+      rErr !== '' && source === 'server' && /radius/.test(rErr), rErr);
+    // Back to a valid radius: the error clears.
+    await page.fill('#b0-radius', '1.1854652182');
+    await page.press('#b0-radius', 'Enter');
+    check('a valid value clears the error', (await page.textContent('#b0-radius-err')).trim() === '');
+
+    // Dragging ring 1's centre handle moves the ring, updates its fields and warm-starts.
+    const centre = async () => Promise.all(['x', 'y', 'z'].map((c) => page.inputValue(`#b0-center-${c}`)));
+    const before = await centre();
+    const at = await page.evaluate(() => window.plateau.handleOnPage(0, 'center'));
+    await page.mouse.move(at.x, at.y);
+    await page.mouse.down();
+    await page.mouse.move(at.x + 30, at.y - 20, { steps: 6 });
+    await page.mouse.up();
+    const after = await centre();
+    let warm = false;
+    try {
+      await page.waitForFunction(() => [...document.querySelectorAll('#events li')].some((li) => /warm start/.test(li.textContent)), null, { timeout: 10000 });
+      warm = true;
+    } catch { /* reported below */ }
+    check('dragging a ring\'s centre handle moves it and warm-starts the session',
+      after.join() !== before.join() && warm, `centre (${before}) -> (${after})`);
+
+    // A batch job of the same problem, listed with download links when done.
+    await page.click('#btn-submit-job');
+    let jobState = '';
+    try {
+      await page.waitForSelector('#jobs tr[data-state="done"] a', { timeout: 90000 });
+      jobState = 'done';
+    } catch {
+      jobState = (await page.getAttribute('#jobs tbody tr', 'data-state')) || 'none';
+    }
+    const links = await page.locator('#jobs tr[data-state="done"] a').count();
+    check('a batch job finishes and lists its download links', jobState === 'done' && links >= 3, `state ${jobState}, ${links} links`);
+    if (links) {
+      const href = await page.getAttribute('#jobs tr[data-state="done"] a', 'href');
+      const res = await fetch(base + href);
+      check('the job result downloads', res.ok && (await res.arrayBuffer()).byteLength > 100, `${href} -> ${res.status}`);
+    }
+
+    // A dropped connection reconnects and says so.
+    await page.evaluate(() => window.plateau.connection.drop());
+    await page.waitForSelector('#conn[data-state="lost"]', { timeout: 5000 }).catch(() => {});
+    const lostText = await page.textContent('#conn');
+    await page.waitForSelector('#conn[data-state="open"]', { timeout: 15000 }).catch(() => {});
+    const backText = await page.textContent('#conn');
+    check('a lost connection reconnects and says so', /lost/.test(lostText) && /reconnected/.test(backText), `"${lostText}" then "${backText}"`);
+
+    check('no script errors during the run', pageErrors.length === 0, pageErrors.slice(0, 3).join('; '));
+  } finally {
+    await browser.close();
+    server.kill('SIGTERM');
+    await new Promise((r) => server.once('exit', r));
+  }
+}
+
+main().catch((e) => {
+  failed += 1;
+  console.log(`not ok - the test could not run: ${e && e.stack ? e.stack : e}`);
+}).finally(() => {
+  console.log(`${passed} passed, ${failed} failed`);
+  rmSync(scratch, { recursive: true, force: true });
+  process.exit(failed === 0 && passed > 0 ? 0 : 1);
+});

@@ -1,0 +1,648 @@
+// The Plateau web client: one state object, the controls bound to it, the live session over
+// WebSocket, and the batch-job list over REST. Speaks only the protocol (protocol/schema/).
+import { Connection } from './connection.js';
+import { Viewer } from './viewer.js';
+import { BoundaryEditor } from './editor.js';
+import { renderBoundaryPanel, syncPanelValues } from './boundary_panel.js';
+import { localErrors, showServerError, clearServerErrors, readNumber, num } from './fields.js';
+import * as THREE from 'three';
+import { PRESETS, analyticArea, bandMesh, ring as presetRing } from './presets.js';
+import * as P from './protocol.js';
+import { boundaryPoints, angleHistogram, sub, norm, add, scale } from './geometry.js';
+import { linePlot, histogramPlot } from './plots.js';
+import { drawLegend } from './colormap.js';
+import { importFile, parseMesh } from './importer.js';
+import { Jobs } from './jobs.js';
+
+const $ = (id) => document.getElementById(id);
+
+/** Everything the page shows and sends. */
+const state = {
+  presetId: 'catenoid',
+  boundaries: [],
+  initial: { type: 'auto' },
+  control: { mode: 't', value: 0 },
+  ranges: {},
+  vertices: 1000,
+  boundaryMode: 'slide',
+  maxIterations: 20000,
+  tolerance: 1e-7,
+  frameFormat: 'draco',
+  session: 'idle',        // idle | starting | running | paused | converged | stopped
+  started: false,         // the server holds a model for this page's session
+  status: null,           // the last status message
+  report: null,           // the last done message's report
+  history: { iteration: [], energy: [], area: [], volume: [], grad: [] },
+  components: 0,
+  fitPending: true,
+  exports: [],
+};
+
+let connection = null;
+let viewer = null;
+let editor = null;
+let jobs = null;
+
+// ---------------------------------------------------------------------------------------------
+// Sending.
+
+const live = () => state.started && connection && connection.open;
+
+function send(msg) {
+  if (!connection || !connection.send(msg)) {
+    $('run-err').textContent = 'not connected to the server';
+    return false;
+  }
+  return true;
+}
+
+function throttle(fn, ms) {
+  let last = 0, timer = null, args = null;
+  return (...a) => {
+    args = a;
+    const now = performance.now();
+    clearTimeout(timer);
+    if (now - last >= ms) {
+      last = now;
+      fn(...args);
+    } else {
+      timer = setTimeout(() => { last = performance.now(); fn(...args); }, ms - (now - last));
+    }
+  };
+}
+
+const sendControl = throttle(() => {
+  if (live()) send(P.setControlMessage(P.controlJson(state.control)));
+}, 150);
+
+const sendBoundaries = throttle(() => {
+  if (live()) send(P.setBoundariesMessage(state.boundaries.map(P.boundaryJson), true));
+}, 150);
+
+function start() {
+  if (localErrors.size) {
+    $('run-err').textContent = 'fix the fields marked in red first';
+    return;
+  }
+  clearServerErrors();
+  $('run-err').textContent = '';
+  let problem;
+  try {
+    problem = P.problemJson(state);
+  } catch (e) {
+    $('initial-err').textContent = String(e.message || e);
+    return;
+  }
+  state.history = { iteration: [], energy: [], area: [], volume: [], grad: [] };
+  state.report = null;
+  state.components = 0;
+  state.fitPending = true;
+  if (!send(P.startMessage(problem, { frame_format: state.frameFormat, max_frame_rate: 20 }))) return;
+  state.started = true;
+  state.session = 'starting';
+  logEvent('start: ' + describeProblem());
+  // A mesh-initial problem takes its curves from the mesh; edits made before the start follow.
+  if (state.initial.type === 'mesh' && state.boundariesEdited) sendBoundaries();
+  state.boundariesEdited = false;
+  updateButtons();
+  schedulePlots();
+}
+
+function describeProblem() {
+  const c = state.control.mode === 't_auto' ? 't = auto' : `${state.control.mode} = ${state.control.value}`;
+  return `${PRESETS[state.presetId] ? PRESETS[state.presetId].label : 'imported'}, ${c}`;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Incoming messages.
+
+function onText(msg) {
+  switch (msg.type) {
+    case 'status': onStatus(msg); break;
+    case 'event': onEvent(msg); break;
+    case 'error': onError(msg); break;
+    case 'done': onDone(msg); break;
+    case 'export_result': onExport(msg); break;
+    default: break;
+  }
+}
+
+function onStatus(s) {
+  const first = !state.status || state.session === 'starting';
+  state.status = s;
+  state.session = s.state;
+  if (first) clearServerErrors();
+  const h = state.history;
+  const n = h.iteration.length;
+  if (n && s.iteration < h.iteration[n - 1]) {
+    for (const k of Object.keys(h)) h[k].length = 0;
+  }
+  // The status sent before a run's first iteration has no metrics yet (all zero).
+  const empty = s.iteration === 0 && s.area === 0 && s.energy === 0;
+  if (!empty && (!n || s.iteration !== h.iteration[h.iteration.length - 1])) {
+    h.iteration.push(s.iteration);
+    h.energy.push(s.energy);
+    h.area.push(s.area);
+    h.volume.push(s.volume);
+    h.grad.push(s.grad_norm);
+    if (h.iteration.length > 4000) for (const k of Object.keys(h)) h[k] = h[k].filter((_, i) => i % 2 === 0);
+  }
+  if (state.components && s.components !== state.components) {
+    // More components: a neck was cut; fewer: a chopped-off piece vanished.
+    logEvent(s.components > state.components ? `split into ${s.components} components` : `${s.components} component${s.components > 1 ? 's' : ''} left`);
+  }
+  state.components = s.components;
+  showMetrics();
+  updateButtons();
+  schedulePlots();
+}
+
+function onEvent(e) {
+  if (e.kind === 'topology_change') {
+    logEvent(`topology change: ${e.message}`);
+  } else if (e.kind === 'converged') {
+    logEvent(`converged: ${e.message}`);
+  } else {
+    logEvent(`${e.kind.replace(/_/g, ' ')}: ${e.message}`);
+  }
+}
+
+function onError(e) {
+  showServerError(e);
+  logEvent(`error (${e.code}) at ${e.pointer || 'the request'}: ${e.message}`);
+  if (state.session === 'starting') {
+    state.started = false;
+    state.session = 'idle';
+  }
+  updateButtons();
+}
+
+function onDone(d) {
+  state.report = d.report;
+  state.session = d.reason === 'converged' ? 'converged' : 'stopped';
+  logEvent(`done (${d.reason}) after ${d.report.iterations} iterations: area ${d.report.area}`);
+  showMetrics();
+  updateButtons();
+}
+
+function onExport(x) {
+  let bytes;
+  if (x.encoding === 'base64') {
+    const bin = atob(x.data);
+    bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; ++i) bytes[i] = bin.charCodeAt(i);
+  } else {
+    bytes = new TextEncoder().encode(x.data);
+  }
+  state.exports.push({ format: x.format, bytes: bytes.length });
+  const types = { glb: 'model/gltf-binary', stl: 'model/stl', obj: 'model/obj' };
+  const url = URL.createObjectURL(new Blob([bytes], { type: types[x.format] || 'application/octet-stream' }));
+  const a = document.createElement('a');
+  a.href = url;
+  a.download = `plateau-${state.presetId}.${x.format}`;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+  logEvent(`exported ${x.format.toUpperCase()} (${bytes.length} bytes)`);
+}
+
+function onFrame(buffer) {
+  viewer.pushFrame(buffer);
+}
+
+function onSurface(stats, geometry) {
+  const pos = geometry.attributes.position.array;
+  const idx = geometry.index ? geometry.index.array : null;
+  if (idx) state.angles = angleHistogram(pos, idx);
+  if (state.fitPending) {
+    state.fitPending = false;
+    fitView();
+  }
+  $('m-components').textContent = String(stats.components);
+  $('m-components').dataset.value = String(stats.components);
+  $('m-min-angle').textContent = state.angles ? `${state.angles.min.toFixed(1)}°` : '–';
+  drawLegendNow();
+  schedulePlots();
+  document.body.dataset.frames = String(Number(document.body.dataset.frames || 0) + 1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Showing.
+
+const fmt = (v, digits = 7) => (v === null || v === undefined || !Number.isFinite(v) ? '–' : (Math.abs(v) !== 0 && (Math.abs(v) < 1e-4 || Math.abs(v) >= 1e6) ? v.toExponential(3) : Number(v.toPrecision(digits)).toString()));
+
+function setMetric(id, value, digits) {
+  const el = $(id);
+  el.textContent = fmt(value, digits);
+  el.dataset.value = value === null || value === undefined ? '' : String(value);
+}
+
+function showMetrics() {
+  const s = state.status;
+  if (!s) return;
+  setMetric('m-iteration', s.iteration);
+  $('m-state').textContent = s.converged ? 'converged' : s.state;
+  setMetric('m-area', s.area, 8);
+  setMetric('m-volume', s.volume, 8);
+  setMetric('m-energy', s.energy, 6);
+  setMetric('m-grad', s.grad_norm, 3);
+  setMetric('m-t', s.t, 5);
+  setMetric('m-pressure', s.pressure, 5);
+  $('m-vertices').textContent = `${s.vertices} / ${s.faces}`;
+  const exact = analyticArea(state);
+  const analytic = $('m-analytic');
+  if (exact && Number.isFinite(s.area)) {
+    const rel = (s.area - exact.area) / exact.area;
+    analytic.textContent = `${exact.area.toFixed(6)} (${rel >= 0 ? '+' : ''}${(100 * rel).toFixed(4)} %)`;
+    analytic.dataset.value = String(exact.area);
+    analytic.title = exact.what;
+  } else {
+    analytic.textContent = '–';
+    analytic.dataset.value = '';
+  }
+  document.body.dataset.session = s.converged ? 'converged' : s.state;
+  $('status-line').textContent = [
+    `iteration ${s.iteration}`,
+    s.converged ? 'converged' : s.state,
+    `${s.components} component${s.components === 1 ? '' : 's'}`,
+    `${s.vertices} vertices`,
+    `area ${fmt(s.area, 8)}`,
+    `volume ${fmt(s.volume, 6)}`,
+    `|g| ${fmt(s.grad_norm, 3)}`,
+    `${fmt(s.seconds, 3)} s`,
+  ].join(' · ');
+}
+
+function logEvent(text) {
+  const li = document.createElement('li');
+  li.textContent = `${new Date().toLocaleTimeString()} ${text}`;
+  const list = $('events');
+  list.prepend(li);
+  while (list.children.length > 40) list.lastChild.remove();
+}
+
+let plotsQueued = false;
+function schedulePlots() {
+  if (plotsQueued) return;
+  plotsQueued = true;
+  requestAnimationFrame(() => {
+    plotsQueued = false;
+    const h = state.history;
+    linePlot($('plot-energy'), { title: 'energy', x: h.iteration, y: h.energy });
+    linePlot($('plot-area'), { title: 'area', x: h.iteration, y: h.area, colour: '#2a8a3a' });
+    linePlot($('plot-volume'), { title: 'volume', x: h.iteration, y: h.volume, colour: '#a0522d' });
+    linePlot($('plot-grad'), { title: 'gradient norm (log)', x: h.iteration, y: h.grad, log: true, colour: '#7a3aa8' });
+    histogramPlot($('plot-angles'), state.angles || null);
+  });
+}
+
+function drawLegendNow() {
+  const legend = $('legend');
+  const range = viewer.stats.range;
+  legend.style.display = range ? '' : 'none';
+  if (range) drawLegend(legend, range, 'mean curvature H (cotangent)');
+}
+
+function fitView() {
+  let b = viewer.surfaceBounds();
+  if (!b) {
+    const pts = state.boundaries.flatMap((bd) => boundaryPoints(bd, 32));
+    if (pts.length === 0) {
+      b = { center: [0, 0, 0], radius: 1.2 };
+    } else {
+      const c = scale(pts.reduce((a, p) => add(a, p), [0, 0, 0]), 1 / pts.length);
+      b = { center: c, radius: Math.max(...pts.map((p) => norm(sub(p, c)))) };
+    }
+  }
+  viewer.fit(b.center, b.radius);
+  editor.size = 0.03 * b.radius;
+  editor.refresh();
+}
+
+function updateButtons() {
+  const s = state.session;
+  const running = s === 'running' || s === 'starting';
+  $('btn-pause').disabled = !state.started || !(running || s === 'paused');
+  $('btn-pause').textContent = s === 'paused' ? 'Resume' : 'Pause';
+  $('btn-step').disabled = !state.started;
+  $('btn-start').textContent = state.started ? 'Restart' : 'Start';
+  document.body.dataset.session = state.status && state.status.converged && s === 'converged' ? 'converged' : s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Boundary edits.
+
+const onPanelChange = (typing) => boundariesChanged(true, { keepPanel: typing });
+
+/** Redraws curves and handles; a final edit of a live session goes to the server. */
+function boundariesChanged(final, { keepPanel = null, fromDrag = false } = {}) {
+  viewer.setCurves(state.boundaries.map((b) => boundaryPoints(b)));
+  editor.refresh();
+  if (fromDrag) syncPanelValues(state);
+  else if (!keepPanel) renderBoundaryPanel(state, onPanelChange);
+  else syncPanelValues(state, keepPanel);
+  if (state.initial.type === 'mesh' && !state.started) state.boundariesEdited = true;
+  if (state.initial.type === 'band' && !state.started) showInitialPreview();
+  if (live()) sendBoundaries();
+  if (final) showMetrics();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shape control.
+
+function syncControlWidgets() {
+  const mode = state.control.mode;
+  const slider = $('control-slider'), field = $('control-value');
+  const auto = mode === 't_auto';
+  slider.disabled = field.disabled = auto;
+  const [lo, hi] = state.ranges[mode === 't_auto' ? 't' : mode] || [-1, 1];
+  slider.min = String(lo);
+  slider.max = String(hi);
+  slider.step = String((hi - lo) / 400);
+  if (!auto) {
+    slider.value = String(state.control.value);
+    field.value = num(state.control.value);
+  } else {
+    field.value = 'auto';
+  }
+  $('control-mode').value = mode;
+}
+
+function bindControls() {
+  $('control-mode').addEventListener('change', () => {
+    const mode = $('control-mode').value;
+    const s = state.status;
+    // Switching keeps the shape: the new control starts from the current measured value.
+    let value = 0;
+    if (mode === 'pressure' && s && Number.isFinite(s.pressure)) value = s.pressure;
+    if (mode === 'volume') value = s && Number.isFinite(s.volume) && s.volume > 0 ? s.volume : (state.ranges.volume || [1, 1])[0];
+    if (mode === 't' && s && Number.isFinite(s.t)) value = s.t;
+    state.control = { mode, value: Number(value.toPrecision(6)) };
+    const [lo, hi] = state.ranges[mode === 't_auto' ? 't' : mode] || [-1, 1];
+    if (mode !== 't_auto' && (value < lo || value > hi)) {
+      state.ranges[mode] = [Math.min(lo, value), Math.max(hi, value)];
+    }
+    syncControlWidgets();
+    sendControl();
+  });
+  $('control-slider').addEventListener('input', () => {
+    state.control.value = Number($('control-slider').value);
+    $('control-value').value = num(state.control.value);
+    readNumber($('control-value'), $('control-err'));
+    sendControl();
+  });
+  $('control-value').addEventListener('change', () => {
+    const v = readNumber($('control-value'), $('control-err'));
+    if (v === null) return;
+    state.control.value = v;
+    $('control-slider').value = String(v);
+    sendControl();
+  });
+  $('vertices').addEventListener('change', () => {
+    const v = readNumber($('vertices'), $('vertices-err'), { integer: true });
+    if (v === null || v === state.vertices) return;
+    state.vertices = v;
+    if (!live()) {
+      if (state.initial.type === 'band') showInitialPreview();
+    } else if (state.initial.type === 'band') {
+      start();  // the band is generated here: a new count is a new initial mesh
+    } else if (state.initial.type !== 'mesh') {
+      send(P.setVerticesMessage(v));
+    }
+  });
+  $('boundary-mode').addEventListener('change', () => { state.boundaryMode = $('boundary-mode').value; });
+  $('frame-format').addEventListener('change', () => { state.frameFormat = $('frame-format').value; });
+  $('btn-start').addEventListener('click', start);
+  $('btn-pause').addEventListener('click', () => {
+    if (state.session === 'paused') send(P.resumeMessage());
+    else send(P.pauseMessage());
+  });
+  $('btn-step').addEventListener('click', () => {
+    const n = readNumber($('step-count'), $('run-err'), { integer: true });
+    if (n !== null) send(P.stepMessage(n));
+  });
+  $('btn-reset').addEventListener('click', () => {
+    if (live() && (state.session === 'running' || state.session === 'paused')) send(P.stopMessage());
+    loadPreset(state.presetId);
+  });
+  for (const f of ['glb', 'obj', 'stl']) {
+    $(`btn-export-${f}`).addEventListener('click', () => {
+      $('export-err').textContent = '';
+      if (!live()) { $('export-err').textContent = 'start a run first: export saves the live surface'; return; }
+      send(P.exportMessage(f));
+    });
+  }
+  $('btn-submit-job').addEventListener('click', () => {
+    let problem;
+    try { problem = P.problemJson(state); } catch (e) { $('jobs-err').textContent = String(e.message || e); return; }
+    jobs.submit(problem, $('job-format').value);
+  });
+  const view = () => viewer.setOptions({
+    shaded: $('view-shaded').checked, wireframe: $('view-wireframe').checked, colour: $('view-colour').value,
+  });
+  for (const id of ['view-shaded', 'view-wireframe', 'view-colour']) $(id).addEventListener('change', () => { view(); drawLegendNow(); });
+  $('view-handles').addEventListener('change', () => { editor.enabled = $('view-handles').checked; editor.refresh(); });
+  $('preset').addEventListener('change', () => loadPreset($('preset').value));
+  $('import-file').addEventListener('change', async () => {
+    const file = $('import-file').files[0];
+    if (!file) return;
+    $('initial-err').textContent = '';
+    try {
+      applyImport(await importFile(file), file.name);
+    } catch (e) {
+      $('initial-err').textContent = `${file.name}: ${e.message || e}`;
+    }
+  });
+}
+
+function applyImport(result, name) {
+  if (result.kind === 'problem') {
+    const d = result.doc;
+    state.boundaries = (d.boundaries || []).map((b) => (b.type === 'circle'
+      ? { ...presetRing(b.center, b.normal, b.radius) } : { type: 'polyline', points: b.points }));
+    state.initial = d.initial || { type: 'auto' };
+    if (d.control) {
+      const [mode, value] = Object.entries(d.control)[0];
+      state.control = value === 'auto' ? { mode: 't_auto', value: 0 } : { mode, value };
+    }
+    if (d.vertices) state.vertices = d.vertices;
+  } else if (result.kind === 'mesh') {
+    state.boundaries = result.boundaries;
+    state.initial = result.initial;
+    const m = result.mesh;
+    state.vertices = m.positions.length / 3;
+  } else {
+    state.boundaries = result.boundaries;
+    state.initial = { type: 'auto' };
+  }
+  state.presetId = 'import';
+  ensurePresetOption(name);
+  resetSession();
+  $('preset-note').textContent = `Imported ${name}: ${state.boundaries.length} boundary loop(s)` +
+    (state.initial.type === 'mesh' ? ', the mesh is the initial surface.' : '.');
+  refreshAll();
+  if (result.kind === 'mesh') showPreviewMesh(result.mesh);
+}
+
+/** Shows a mesh-initial preset's generated surface before the run starts. */
+function showInitialPreview() {
+  if (state.initial.type === 'band') {
+    const [a, b] = state.boundaries;
+    showPreviewMesh(bandMesh(a, b, state.vertices), false);
+  } else if (state.initial.type === 'mesh' && state.initial.generated) {
+    showPreviewMesh(parseMesh(state.initial.data, state.initial.format), false);
+  }
+}
+
+function showPreviewMesh(mesh, fit = true) {
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.BufferAttribute(Float32Array.from(mesh.positions), 3));
+  g.setIndex(Array.from(mesh.indices));
+  viewer.setGeometry(g);
+  if (fit) fitView();
+}
+
+function ensurePresetOption(name) {
+  let opt = $('preset').querySelector('option[value="import"]');
+  if (!opt) {
+    opt = document.createElement('option');
+    opt.value = 'import';
+    $('preset').appendChild(opt);
+  }
+  opt.textContent = `imported: ${name}`;
+  $('preset').value = 'import';
+}
+
+function resetSession() {
+  state.started = false;
+  state.session = 'idle';
+  state.status = null;
+  state.report = null;
+  state.angles = null;
+  state.components = 0;
+  state.history = { iteration: [], energy: [], area: [], volume: [], grad: [] };
+  state.fitPending = true;
+  viewer.clearSurface();
+  clearServerErrors();
+  for (const id of ['m-iteration', 'm-state', 'm-area', 'm-analytic', 'm-volume', 'm-energy', 'm-grad', 'm-t', 'm-pressure', 'm-vertices', 'm-components', 'm-min-angle']) {
+    $(id).textContent = '–';
+    $(id).dataset.value = '';
+  }
+  $('status-line').textContent = 'not started';
+}
+
+function refreshAll() {
+  renderBoundaryPanel(state, onPanelChange);
+  viewer.setCurves(state.boundaries.map((b) => boundaryPoints(b)));
+  editor.refresh();
+  syncControlWidgets();
+  $('vertices').value = String(state.vertices);
+  $('vertices').disabled = state.initial.type === 'mesh';
+  updateButtons();
+  schedulePlots();
+  drawLegendNow();
+  fitView();
+}
+
+function loadPreset(id) {
+  const preset = PRESETS[id];
+  if (!preset) return;
+  const made = preset.make();
+  state.presetId = id;
+  state.boundaries = made.boundaries;
+  state.initial = made.initial;
+  state.control = made.control;
+  state.ranges = made.ranges;
+  state.vertices = made.vertices;
+  state.boundariesEdited = false;
+  $('preset').value = id;
+  $('import-file').value = '';  // so the same file can be imported again
+  $('preset-note').textContent = preset.note;
+  localErrors.clear();
+  for (const el of document.querySelectorAll('.err')) el.textContent = '';
+  resetSession();
+  showInitialPreview();
+  refreshAll();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Connection.
+
+function setConn(stateName, text) {
+  const el = $('conn');
+  el.dataset.state = stateName;
+  el.textContent = text;
+}
+
+async function connect() {
+  let config;
+  try {
+    const res = await fetch('/api/v1/config');
+    config = await res.json();
+  } catch (e) {
+    setConn('lost', 'cannot reach the server; retrying');
+    setTimeout(connect, 2000);
+    return;
+  }
+  window.plateau.config = config;
+  connection = new Connection(config.websocket_url, {
+    open: (reconnected) => {
+      setConn('open', reconnected ? 'reconnected' : 'connected');
+      if (!reconnected) return;
+      logEvent('reconnected to the server');
+      // The server's session ended with the old connection: a run in progress starts again.
+      const wasRunning = state.started && ['starting', 'running', 'paused'].includes(state.session);
+      state.started = false;
+      if (wasRunning) {
+        logEvent('the run restarts from the initial surface (the old session ended with the connection)');
+        start();
+      } else {
+        updateButtons();
+      }
+    },
+    close: (info) => {
+      window.plateau.connectionLosses += 1;
+      setConn('lost', `connection lost; reconnecting in ${(info.delay / 1000).toFixed(1)} s (attempt ${info.attempt})`);
+      if (info.attempt === 1) logEvent(`connection lost (code ${info.code}); reconnecting`);
+    },
+    text: onText,
+    binary: onFrame,
+  });
+  window.plateau.connection = connection;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+function init() {
+  window.plateau = { state, connectionLosses: 0, ready: false };
+  for (const [id, p] of Object.entries(PRESETS)) {
+    const opt = document.createElement('option');
+    opt.value = id;
+    opt.textContent = p.label;
+    $('preset').appendChild(opt);
+  }
+  viewer = new Viewer($('view'), { dracoPath: '/node_modules/three/examples/jsm/libs/draco/gltf/' });
+  viewer.onSurface = onSurface;
+  editor = new BoundaryEditor(viewer, () => state.boundaries, (i, final) => boundariesChanged(final, { fromDrag: true }));
+  jobs = new Jobs($('jobs').querySelector('tbody'), { onError: (err) => showServerError(err, 'jobs-err'), log: logEvent });
+  window.plateau.viewer = viewer;
+  // Where a boundary handle is on the page (tests drag it like a person would).
+  window.plateau.handleOnPage = (b, kind, k = 0) => {
+    const h = viewer.handles.children.find((m) => m.isMesh && m.userData.b === b && m.userData.kind === kind && (kind !== 'point' || m.userData.k === k));
+    if (!h) return null;
+    const v = h.position.clone().project(viewer.camera);
+    const r = viewer.renderer.domElement.getBoundingClientRect();
+    return { x: r.left + ((v.x + 1) / 2) * r.width, y: r.top + ((1 - v.y) / 2) * r.height };
+  };
+  window.plateau.jobs = jobs;
+  bindControls();
+  loadPreset('catenoid');
+  connect();
+  jobs.refresh();
+  window.addEventListener('resize', schedulePlots);
+  window.plateau.ready = true;
+  document.body.dataset.ready = 'true';
+}
+
+init();

@@ -1,0 +1,259 @@
+// Preset problems. Each returns the editable client state of a problem: boundaries (rings
+// carry their own plane frame u, v so a drag can rotate them), the initial surface, the shape
+// control and its slider range. Mesh-initial presets generate their mesh here in JS.
+import { planeFrame, ringPoint, boundaryPoints, sub, norm, dot, normalize, cross } from './geometry.js';
+
+/** A ring; u (optional, unit, normal to the normal) fixes where its angle parameter starts. */
+export function ring(center, normal, radius, u) {
+  const n = normalize(normal);
+  const frame = u ? { u: u.slice(), v: cross(n, u) } : planeFrame(n);
+  return { type: 'circle', center: center.slice(), normal: n, frameNormal: n, radius, ...frame };
+}
+
+const COSH06 = Math.cosh(0.6);
+
+export const PRESETS = {
+  catenoid: {
+    label: 'Catenoid between two rings',
+    note: 'Rings of radius cosh 0.6 at z = ±0.6, t = 0: the analytic area is π(1.2 + sinh 1.2).',
+    make: () => ({
+      boundaries: [ring([0, 0, 0.6], [0, 0, 1], COSH06), ring([0, 0, -0.6], [0, 0, 1], COSH06)],
+      initial: { type: 'auto' },
+      control: { mode: 't', value: 0 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.5, 12] },
+      vertices: 1000,
+    }),
+  },
+  interlaced: {
+    label: 'Two interlaced rings (Figure 1)',
+    note: 'Two unit rings, each through the other\'s centre. The initial surface is a ruled band ' +
+      'spanning both without self-intersection, generated here and sent as a mesh.',
+    make: () => ({
+      boundaries: [ring([0, 0, 0], [0, 0, 1], 1, [1, 0, 0]), ring([1, 0, 0], [0, -1, 0], 1, [1, 0, 0])],
+      initial: { type: 'band' },  // client-side: becomes {"type": "mesh"} at start
+      control: { mode: 't', value: 0 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.05, 4] },
+      vertices: 1200,
+    }),
+  },
+  saddle: {
+    label: 'Saddle boundary',
+    note: 'The polyline (cos s, sin s, 0.5 cos 2s), 128 points; drag its points to reshape it.',
+    make: () => {
+      const points = [];
+      for (let k = 0; k < 128; ++k) {
+        const s = (2 * Math.PI * k) / 128;
+        points.push([Math.cos(s), Math.sin(s), 0.5 * Math.cos(2 * s)]);
+      }
+      return {
+        boundaries: [{ type: 'polyline', points }],
+        initial: { type: 'auto' },
+        control: { mode: 't', value: 0 },
+        ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.05, 3] },
+        vertices: 1000,
+      };
+    },
+  },
+  cap: {
+    label: 'Ring inflated into a cap',
+    note: 'A unit ring under a volume: a spherical cap of height h with V = πh(3 + h²)/6 and ' +
+      'area π(1 + h²).',
+    make: () => ({
+      boundaries: [ring([0, 0, 0], [0, 0, 1], 1)],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 0.85085 },
+      ranges: { t: [-1, 1], pressure: [-1.9, 1.9], volume: [0.05, 4] },
+      vertices: 1000,
+    }),
+  },
+  sphere: {
+    label: 'Closed sphere (volume 1)',
+    note: 'No boundary; a sphere of volume 1 has area (36π)^(1/3) = 4.835976.',
+    make: () => ({
+      boundaries: [],
+      initial: { type: 'sphere', center: [0, 0, 0] },
+      control: { mode: 'volume', value: 1 },
+      ranges: { t: [-3, 0], pressure: [0.5, 6], volume: [0.1, 4] },
+      vertices: 1000,
+    }),
+  },
+  cube: {
+    label: 'Closed cube relaxing to a sphere',
+    note: 'A unit cube mesh (generated here) under volume 1 rounds into the sphere of area 4.835976.',
+    make: () => ({
+      boundaries: [],
+      initial: { type: 'mesh', format: 'obj', data: cubeObj(13), generated: 'cube' },
+      control: { mode: 'volume', value: 1 },
+      ranges: { t: [-3, 0], pressure: [0.5, 6], volume: [0.1, 4] },
+      vertices: 6 * 13 * 13 + 2,
+    }),
+  },
+};
+
+/** A deterministic pseudo-random generator (mulberry32) so generated meshes repeat. */
+function rng(seed) {
+  let a = seed >>> 0;
+  return () => {
+    a = (a + 0x6d2b79f5) >>> 0;
+    let t = a;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
+
+/**
+ * The ruled band P(s, w) = (1 - w) A(s) + w B(s) between rings A and B, both at the angle s of
+ * their own frames. For the preset's rings (A(s) = (cos s, sin s, 0), B(s) = (1 + cos s, 0,
+ * sin s)) it is embedded: a brute-force triangle-triangle test finds
+ * no crossing at 96 x 16 or 48 x 8. Ring A's vertices come first (0..ns-1, half-edges running
+ * 0 -> 1 -> ...), so the engine calls it loop 0. Returns {positions, indices, ns}.
+ */
+export function bandMesh(a, b, vertices) {
+  const la = 2 * Math.PI * a.radius, lb = 2 * Math.PI * b.radius;
+  let width = 0;
+  for (let k = 0; k < 64; ++k) {
+    const s = (2 * Math.PI * k) / 64;
+    width += norm(sub(ringPoint(b, s), ringPoint(a, s))) / 64;
+  }
+  const circ = 0.5 * (la + lb);
+  // Rows x columns ~ vertices with roughly square cells.
+  const ns = Math.max(12, Math.round(Math.sqrt((vertices * circ) / width)));
+  const nw = Math.max(2, Math.round(vertices / ns) - 1);
+  const random = rng(7);
+  const positions = [];
+  for (let j = 0; j <= nw; ++j) {
+    const w0 = j / nw;
+    for (let i = 0; i < ns; ++i) {
+      // Interior rows are staggered and jittered: a regular lattice biases CVT (METHOD.md 6).
+      const interior = j > 0 && j < nw;
+      const s = (2 * Math.PI * (i + (interior ? 0.5 * (j % 2) + 0.3 * (random() - 0.5) : 0))) / ns;
+      const w = interior ? w0 + (0.3 * (random() - 0.5)) / nw : w0;
+      const p = ringPoint(a, s), q = ringPoint(b, s);
+      positions.push((1 - w) * p[0] + w * q[0], (1 - w) * p[1] + w * q[1], (1 - w) * p[2] + w * q[2]);
+    }
+  }
+  const indices = [];
+  for (let j = 0; j < nw; ++j) {
+    for (let i = 0; i < ns; ++i) {
+      const i1 = (i + 1) % ns;
+      const p = j * ns + i, q = j * ns + i1, r = (j + 1) * ns + i, t = (j + 1) * ns + i1;
+      indices.push(p, q, t, p, t, r);
+    }
+  }
+  return { positions, indices, ns };
+}
+
+export function meshToObj(positions, indices) {
+  const lines = ['# generated by the Plateau web client'];
+  for (let i = 0; i < positions.length; i += 3) {
+    lines.push(`v ${positions[i].toPrecision(9)} ${positions[i + 1].toPrecision(9)} ${positions[i + 2].toPrecision(9)}`);
+  }
+  for (let f = 0; f < indices.length; f += 3) {
+    lines.push(`f ${indices[f] + 1} ${indices[f + 1] + 1} ${indices[f + 2] + 1}`);
+  }
+  return lines.join('\n') + '\n';
+}
+
+/** A closed unit cube centred at the origin, k x k squares per face, outward triangles. */
+export function cubeObj(k) {
+  const index = new Map();
+  const positions = [];
+  const vid = (p) => {
+    const key = p.map((x) => Math.round(2 * x * k)).join(',');
+    if (!index.has(key)) {
+      index.set(key, positions.length / 3);
+      positions.push(...p);
+    }
+    return index.get(key);
+  };
+  const indices = [];
+  for (let axis = 0; axis < 3; ++axis) {
+    for (const side of [-1, 1]) {
+      const a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+      const at = (i, j) => {
+        const p = [0, 0, 0];
+        p[axis] = 0.5 * side;
+        p[a1] = i / k - 0.5;
+        p[a2] = j / k - 0.5;
+        return vid(p);
+      };
+      for (let i = 0; i < k; ++i) {
+        for (let j = 0; j < k; ++j) {
+          const p = at(i, j), q = at(i + 1, j), r = at(i + 1, j + 1), s = at(i, j + 1);
+          // (a1, a2, axis) is right-handed: counter-clockwise seen from +axis is outward.
+          // Alternate the diagonals so the faces are not one regular lattice.
+          if ((i + j) % 2 === 0) {
+            if (side > 0) indices.push(p, q, r, p, r, s); else indices.push(p, r, q, p, s, r);
+          } else if (side > 0) {
+            indices.push(p, q, s, q, r, s);
+          } else {
+            indices.push(p, s, q, q, s, r);
+          }
+        }
+      }
+    }
+  }
+  return meshToObj(positions, indices);
+}
+
+/** Larger-root c of c cosh(h / c) = R (the stable catenoid), or null when none exists. */
+function catenoidNeck(h, R) {
+  // f(c) = c cosh(h/c) - R is convex in c with its minimum at h/c = 1.19968; the stable branch
+  // is the larger root, found by bisection between that minimum and R.
+  const cMin = h / 1.19967864;
+  const f = (c) => c * Math.cosh(h / c) - R;
+  if (f(cMin) > 0) return null;
+  let lo = cMin, hi = R;
+  for (let it = 0; it < 200; ++it) {
+    const mid = 0.5 * (lo + hi);
+    if (f(mid) > 0) hi = mid; else lo = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+/**
+ * The analytic area of the current problem when one is known (coaxial equal rings at t = 0,
+ * a ring's cap under a volume or a pressure, a closed surface under a volume), else null
+ * (METHOD.md section 8).
+ */
+export function analyticArea(problem) {
+  const bs = problem.boundaries;
+  const c = problem.control;
+  if (c.mode === 'volume' && (problem.initial.type === 'sphere' || problem.initial.generated === 'cube')) {
+    return { area: Math.cbrt(36 * Math.PI * c.value * c.value), what: 'sphere of the same volume' };
+  }
+  if (bs.length === 2 && bs.every((b) => b.type === 'circle') && c.mode === 't' && c.value === 0 &&
+      problem.initial.type === 'auto') {
+    const [a, b] = bs;
+    const axis = sub(b.center, a.center);
+    const h2 = norm(axis);
+    if (h2 === 0 || Math.abs(a.radius - b.radius) > 1e-12 * a.radius) return null;
+    const dir = axis.map((x) => x / h2);
+    if (Math.abs(Math.abs(dot(dir, a.normal)) - 1) > 1e-9 || Math.abs(Math.abs(dot(dir, b.normal)) - 1) > 1e-9) return null;
+    const neck = catenoidNeck(h2 / 2, a.radius);
+    if (neck === null) return null;
+    return { area: Math.PI * neck * (h2 + neck * Math.sinh(h2 / neck)), what: 'catenoid' };
+  }
+  if (bs.length === 1 && bs[0].type === 'circle' && c.mode === 'pressure' && problem.initial.type === 'auto' && c.value !== 0) {
+    // p = 2H = 2 / R_s; the cap over a ring of radius R is the smaller one, h = R_s - sqrt(R_s² - R²).
+    const R = bs[0].radius, Rs = 2 / Math.abs(c.value);
+    if (Rs < R) return null;
+    const h = Rs - Math.sqrt(Rs * Rs - R * R);
+    return { area: Math.PI * (R * R + h * h), what: 'spherical cap' };
+  }
+  if (bs.length === 1 && bs[0].type === 'circle' && c.mode === 'volume' && problem.initial.type === 'auto') {
+    const R = bs[0].radius;
+    // Unit-ring formula scaled by R: V = π h (3R² + h²) / 6, A = π (R² + h²).
+    let h = R;
+    for (let it = 0; it < 100; ++it) {
+      const f = (Math.PI * h * (3 * R * R + h * h)) / 6 - c.value;
+      const df = (Math.PI * (3 * R * R + 3 * h * h)) / 6;
+      h -= f / df;
+    }
+    return { area: Math.PI * (R * R + h * h), what: 'spherical cap' };
+  }
+  return null;
+}
+
+export { boundaryPoints };
