@@ -5,6 +5,8 @@ COPY docker/install-deps.sh /tmp/install-deps.sh
 RUN bash /tmp/install-deps.sh && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . /src
+# The web client's three.js (install-deps ran before the sources were here, so no npm ci yet).
+RUN rm -rf web/node_modules && cd web && npm ci --omit=dev --no-audit --no-fund
 RUN cmake -S . -B /build -DCMAKE_BUILD_TYPE=Release -DPLATEAU_BUILD_TESTS=OFF -DPLATEAU_BUILD_BENCH=OFF \
  && cmake --build /build -j"$(nproc)" \
  && cmake --install /build --prefix /opt/plateau

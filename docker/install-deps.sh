@@ -14,7 +14,9 @@ BUILD_PACKAGES=(
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
 )
 RUNTIME_PACKAGES=(
-  libopenmesh-dev libcpp-httplib-dev libdraco-dev libspdlog1.10 libsqlite3-0 ca-certificates
+  # the shared libraries the plateau binary links (ldd build/server/plateau)
+  libcpp-httplib0.11 libdraco7 libtinygltf2d libstb0 libspdlog1.10 libfmt9 libsqlite3-0
+  libgomp1 libssl3 libbrotli1 zlib1g ca-certificates
 )
 
 if [[ "${1:-}" == "--runtime" ]]; then
