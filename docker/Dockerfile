@@ -6,6 +6,9 @@ RUN bash /tmp/install-deps.sh && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . /src
 # The web client's three.js (install-deps ran before the sources were here, so no npm ci yet).
+# Behind a TLS-intercepting proxy, pass its CA bundle: --build-arg NODE_EXTRA_CA_CERTS=FILE
+# together with a --volume that makes FILE visible in the build.
+ARG NODE_EXTRA_CA_CERTS
 RUN rm -rf web/node_modules && cd web && npm ci --omit=dev --no-audit --no-fund
 RUN cmake -S . -B /build -DCMAKE_BUILD_TYPE=Release -DPLATEAU_BUILD_TESTS=OFF -DPLATEAU_BUILD_BENCH=OFF \
  && cmake --build /build -j"$(nproc)" \

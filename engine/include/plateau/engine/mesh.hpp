@@ -5,7 +5,7 @@
 // orientable: an edge may carry one face (boundary), two (interior) or more (a Plateau border
 // where sheets of a bubble cluster meet), and a one-sided sheet (Moebius band) is just faces
 // whose orientations disagree across a seam. Algorithms that need a 2-manifold check it through
-// Topology. OpenMesh is used only for file I/O (io.hpp).
+// Topology. File I/O (io.hpp) has its own readers and writers; OpenMesh is the interop check in tests.
 #pragma once
 #include <Eigen/Core>
 #include <Eigen/Geometry>
