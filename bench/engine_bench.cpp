@@ -1,7 +1,7 @@
 // Engine benchmark: energy+gradient evaluation time against vertex count (1 and 2 threads side by
 // side), and time to converge on the catenoid and the V = 4 cap. Prints markdown tables.
 //
-//   build/bench/plateau_bench_engine [--quick]
+//   build/bench/plateau_bench_engine [--quick] [--plateau-density off]
 #include "energy/objective.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 using namespace plateau::engine;
@@ -22,6 +23,18 @@ using namespace plateau::engine;
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// SolverOptions::density_control is new; detect it rather than require it.
+template <class O, class = void>
+struct HasDensity : std::false_type {};
+template <class O>
+struct HasDensity<O, std::void_t<decltype(std::declval<O&>().density_control = true)>>
+    : std::true_type {};
+template <class O>
+void set_density(O& o, bool on) {
+  if constexpr (HasDensity<O>::value) o.density_control = on;
+  else (void)o, (void)on;
+}
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -67,7 +80,12 @@ double time_evaluation(const Model& model, int threads) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false, density_off = false;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+    if (std::strcmp(argv[i], "--plateau-density") == 0 && i + 1 < argc)
+      density_off = std::strcmp(argv[++i], "off") == 0;
+  }
   const int max_threads = omp_get_max_threads();
 
   std::printf("## Energy + gradient (F_ECVT, Vol, exact gradients), median of repeats\n\n");
@@ -89,7 +107,8 @@ int main(int argc, char** argv) {
                           std::log(scaling.back().first / scaling.front().first);
   std::printf("\nscaling exponent (time ~ N^k, 1k -> 100k): k = %.2f\n\n", exponent);
 
-  std::printf("## Time to converge (tolerance 1e-7, %d threads)\n\n", max_threads);
+  std::printf("## Time to converge (tolerance 1e-7, %d threads, density control %s)\n\n",
+              max_threads, !HasDensity<SolverOptions>::value ? "absent" : density_off ? "off" : "on");
   std::printf("| case | vertices | iterations | flips | seconds | area | analytic | rel. err | min angle |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|\n");
   const double kPi = 3.14159265358979323846;
@@ -104,7 +123,9 @@ int main(int argc, char** argv) {
       const Problem p = which == 0 ? catenoid(n) : cap(n, 4.0);
       const Model model = build_initial_model(p);
       const auto t0 = Clock::now();
-      Solver solver(model, p);
+      SolverOptions options;
+      if (density_off) set_density(options, false);
+      Solver solver(model, p, options);
       const SolveResult r = solver.run();
       const double secs = seconds_since(t0);
       const double ref = which == 0 ? cat_area : cap_area;

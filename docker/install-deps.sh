@@ -12,6 +12,7 @@ BUILD_PACKAGES=(
   libwebsocketpp-dev libasio-dev libsqlite3-dev
   evolver-nox
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
+  zlib1g-dev  # PNG plots of bench/
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)

@@ -16,6 +16,7 @@ add_executable(plateau_tests
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/solver_test.cpp
+  engine/solver_stages_test.cpp
   engine/io_test.cpp
   engine/quality_test.cpp
   engine/initial_test.cpp
@@ -24,6 +25,7 @@ add_executable(plateau_tests
   protocol/frame_test.cpp
   protocol/schema_test.cpp
   server/cli_solve_test.cpp
+  server/server_harness.cpp
   server/jobs_test.cpp
   server/http_test.cpp
   server/session_test.cpp
@@ -31,6 +33,8 @@ add_executable(plateau_tests
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
   doctest::doctest OpenMP::OpenMP_CXX OpenMeshCore plateau_warnings)
+# The server tests capture the server's spdlog lines (httplib comes with plateau::server).
+target_link_libraries(plateau_tests PRIVATE spdlog::spdlog)
 target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_BINARY="$<TARGET_FILE:plateau>"
   PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -38,3 +42,13 @@ target_compile_definitions(plateau_tests PRIVATE
 add_dependencies(plateau_tests plateau)
 # Each TEST_CASE becomes its own ctest test so `ctest -j` spreads them over the cores.
 doctest_discover_tests(plateau_tests)
+
+# Real-browser test of the web client (issue 6): Debian chromium driven by npm playwright-core
+# (web/node_modules, installed by docker/install-deps.sh) against `plateau serve` on free ports.
+find_program(PLATEAU_NODE node REQUIRED)
+add_test(NAME web_client
+  COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/client_test.mjs $<TARGET_FILE:plateau>
+          --out ${CMAKE_CURRENT_BINARY_DIR}/web)
+set_tests_properties(web_client PROPERTIES TIMEOUT 300)
+# The client's pure modules under Node: generated meshes, messages against the schema.
+add_test(NAME web_client_modules COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/client_modules_test.mjs)

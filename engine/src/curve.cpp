@@ -34,6 +34,10 @@ Curve Curve::circle(const Vec3& center, const Vec3& normal, double radius) {
   return c;
 }
 
+namespace {
+constexpr int kLeafSegments = 8;
+}  // namespace
+
 Curve Curve::polyline(std::vector<Vec3> points) {
   if (points.size() < 3) throw InvalidInput("points", "expected at least 3 points");
   Curve c;
@@ -61,7 +65,32 @@ Curve Curve::polyline(std::vector<Vec3> points) {
     const Vec3 out = (c.points_[(i + 1) % n] - c.points_[i]).normalized();
     if (in.dot(out) < cos_limit) c.features_.push_back(static_cast<int>(i));
   }
+  c.boxes_.reserve(2 * n / kLeafSegments + 2);
+  c.build_boxes(0, static_cast<int>(n));
   return c;
+}
+
+int Curve::build_boxes(int begin, int end) {
+  const std::size_t n = points_.size();
+  BoxNode node;
+  node.begin = begin;
+  node.end = end;
+  node.lo = node.hi = points_[begin];
+  for (int i = begin; i < end; ++i) {
+    const Vec3& b = points_[(i + 1) % n];
+    node.lo = node.lo.cwiseMin(b);
+    node.hi = node.hi.cwiseMax(b);
+  }
+  const int index = static_cast<int>(boxes_.size());
+  boxes_.push_back(node);
+  if (end - begin > kLeafSegments) {
+    const int mid = begin + (end - begin) / 2;
+    const int left = build_boxes(begin, mid);
+    const int right = build_boxes(mid, end);
+    boxes_[index].left = left;
+    boxes_[index].right = right;
+  }
+  return index;
 }
 
 bool Curve::kink_at(const Vec3& p, Vec3& forward, Vec3& backward) const {
@@ -107,16 +136,43 @@ double Curve::parameter_of(const Vec3& p) const {
     const Vec3 d = p - center_;
     return wrap01(std::atan2(d.dot(v_), d.dot(u_)) / kTwoPi);
   }
+  // Branch and bound over the box tree: a box farther than the best segment so far is skipped.
+  // Ties go to the lower segment index, as in a plain scan.
   const std::size_t n = points_.size();
   double best = std::numeric_limits<double>::infinity(), best_s = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec3& a = points_[i];
-    const Vec3 e = points_[(i + 1) % n] - a;
-    const double w = std::clamp((p - a).dot(e) / e.squaredNorm(), 0.0, 1.0);
-    const double d2 = (a + w * e - p).squaredNorm();
-    if (d2 < best) {
-      best = d2;
-      best_s = (cumulative_[i] + w * (cumulative_[i + 1] - cumulative_[i])) / cumulative_.back();
+  int best_i = -1;
+  int stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const BoxNode& node = boxes_[stack[--top]];
+    const Vec3 gap = (node.lo - p).cwiseMax(p - node.hi).cwiseMax(0.0);
+    if (gap.squaredNorm() > best) continue;
+    if (node.left < 0) {
+      for (int i = node.begin; i < node.end; ++i) {
+        const Vec3& a = points_[i];
+        const Vec3 e = points_[(i + 1) % n] - a;
+        const double w = std::clamp((p - a).dot(e) / e.squaredNorm(), 0.0, 1.0);
+        const double d2 = (a + w * e - p).squaredNorm();
+        if (d2 < best || (d2 == best && i < best_i)) {
+          best = d2;
+          best_i = i;
+          best_s = (cumulative_[i] + w * (cumulative_[i + 1] - cumulative_[i])) / cumulative_.back();
+        }
+      }
+      continue;
+    }
+    // Nearer child last, so it is searched first.
+    const BoxNode& l = boxes_[node.left];
+    const BoxNode& r = boxes_[node.right];
+    const double dl = (l.lo - p).cwiseMax(p - l.hi).cwiseMax(0.0).squaredNorm();
+    const double dr = (r.lo - p).cwiseMax(p - r.hi).cwiseMax(0.0).squaredNorm();
+    if (dl <= dr) {
+      stack[top++] = node.right;
+      stack[top++] = node.left;
+    } else {
+      stack[top++] = node.left;
+      stack[top++] = node.right;
     }
   }
   return wrap01(best_s);

@@ -2,6 +2,8 @@
 
 #include "plateau/engine/errors.hpp"
 
+#include "energy/objective.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -107,6 +109,11 @@ void check_model(const Model& model) {
         (c.kind == VertexKind::OnCurve && c.curve < 0))
       throw InvalidInput("vertex " + std::to_string(v), "constraint names no valid curve");
   }
+}
+
+double enclosed_volume(const Model& model) {
+  energy::Assembler assembler(model);
+  return assembler.evaluate(model.mesh.x, {nullptr, nullptr, nullptr, false}).volume;
 }
 
 }  // namespace plateau::engine

@@ -351,7 +351,18 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   // scaled residual of 1e-6): the Armijo search then accepts steps that change nothing. Stop there.
   int flat_steps = 0;
   double f_last = 0.0;
-  callbacks.after_step = [&](const Eigen::VectorXd&, double f, const Eigen::VectorXd&) {
+  int pass_iterations = 0;
+  callbacks.after_step = [&](const Eigen::VectorXd& sp, double f, const Eigen::VectorXd& gp) {
+    ++pass_iterations;
+    if (options.progress) {
+      const Eigen::VectorXd& xp = problem.positions(sp);
+      if (xp.allFinite() &&
+          !options.progress(xp, result.iterations + pass_iterations,
+                            problem.residual(gp) * length_scale)) {
+        result.stopped = true;
+        return false;
+      }
+    }
     const double noise = 64.0 * std::numeric_limits<double>::epsilon() * std::abs(f);
     flat_steps = f_last - f <= noise ? flat_steps + 1 : 0;
     f_last = f;
@@ -367,6 +378,7 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
     s.setZero();
     f_last = std::numeric_limits<double>::infinity();
     flat_steps = 0;
+    pass_iterations = 0;
     const optim::LbfgsResult lr = lbfgs.minimize(problem, s, callbacks);
     ++result.passes;
     result.iterations += lr.iterations;
@@ -379,6 +391,7 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
       break;  // converged in the normals of this very state: nothing more to gain
     }
     if (lr.status == optim::LbfgsStatus::LineSearchFailed) break;  // a guard is active
+    if (result.stopped) break;
   }
 
   if (!mesh.x.allFinite()) {  // cannot happen by construction; never let a NaN out
@@ -406,7 +419,9 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   result.converged = result.scaled_residual <= options.tolerance;
 
   std::ostringstream os;
-  if (restored) {
+  if (result.stopped) {
+    os << "stopped by the caller at residual " << result.scaled_residual;
+  } else if (restored) {
     os << "no improvement on the input's residual " << result.residual_before * length_scale
        << ", input kept: every step met a guard, or an unstable equilibrium (fixed pressure on a "
           "closed bubble or past a cap's hemisphere) ran into the displacement bound";

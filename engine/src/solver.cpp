@@ -3,6 +3,7 @@
 #include "energy/objective.hpp"
 #include "optim/lbfgs.hpp"
 #include "plateau/engine/errors.hpp"
+#include "remesh/density.hpp"
 #include "remesh/flips.hpp"
 
 #include <algorithm>
@@ -368,6 +369,13 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     energy::Assembler probe(model_);
     volume_target = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).volume;
   }
+  // Density control (issue 9 item 3): the count that a fixed edge length needs on the current
+  // area, or the count the run starts with (a generated mesh has about problem.vertices; the
+  // model may also be a mesh file's or a warm start's, which problem.vertices does not describe).
+  const int held_count = model_.mesh.num_vertices();
+  bool density_on = options_.density_control;
+  int density_rounds = 0;
+
   int regular_rounds = 0;
   for (int round = 0; !stop; ++round) {
     bool continuing = false;
@@ -425,6 +433,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         return false;
       }
       last_gnorm = objective.scaled_gradient(g);
+      if (!xs.allFinite() || !std::isfinite(f)) return true;  // never stream a NaN (cannot happen:
+                                                              // L-BFGS accepts finite values only)
       if (volume_mode) t_ = objective.stationary_t_last(xs);
       model_.mesh.x = xs;
       fill_status(f);
@@ -461,11 +471,102 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     if (stop) break;
 
+    // Density: the CVT relaxation evens out edge lengths by itself, so the density step
+    // controls only the count. Local edge-length rules (split above 4/3 h, collapse below 4/5 h)
+    // fight the CVT's own spread of edge lengths and cycle; here the target count N* (held, or
+    // 2A / (sqrt 3 h^2) for the edge length h) is approached when the count is off by more than
+    // density_band: the longest edges are split, or the shortest collapsed, at most
+    // max_change_fraction of N per round, and the flip pass and the next round relax them. Each
+    // operation moves the count one step toward N*, so it cannot oscillate.
+    bool density_changed = false;
+    if (density_on && density_rounds < options_.max_density_rounds) {
+      const int n = model_.mesh.num_vertices();
+      int target = held_count;
+      if (problem_.edge_length > 0.0) {
+        const double want = 2.0 * status.area /
+                            (std::sqrt(3.0) * problem_.edge_length * problem_.edge_length);
+        target = static_cast<int>(std::clamp(want, 4.0, static_cast<double>(options_.max_vertices)));
+      }
+      // h of the target count on this area: splits take edges longer than it (the longest
+      // first), collapses edges shorter than it (the shortest first) and may create none longer
+      // than 4/3 of it.
+      const double h = std::sqrt(2.0 * status.area / (std::sqrt(3.0) * target));
+      int splits = 0, collapses = 0;
+      // `count` more (> 0) or fewer vertices on the edge set; false if the model was unusable.
+      const auto edit = [&](int count, remesh::DensityOptions::EdgeSet edges, int curve) {
+        remesh::DensityOptions step;
+        const int now = model_.mesh.num_vertices();
+        step.max_change_fraction = (std::abs(count) + 0.5) / now;
+        step.target_edge_length = h;
+        step.split_ratio = count > 0 ? 1.0 : 4.0 / 3.0;
+        step.collapse_ratio = count > 0 ? 0.5 : 1.0;
+        step.splits = count > 0;
+        step.collapses = count < 0;
+        step.edges = edges;
+        step.boundary_curve = curve;
+        try {
+          const remesh::DensityReport dr = remesh::adjust_density(model_, step);
+          splits += dr.splits;
+          collapses += dr.collapses;
+        } catch (const InvalidInput&) {
+          density_on = false;  // no usable area for a target (cannot happen after a good round)
+        }
+      };
+      const auto budget = [&](int gap, int of) {
+        const int cap = std::max(1, static_cast<int>(options_.max_change_fraction * of));
+        return gap > 0 ? std::min(gap, cap) : -std::min(-gap, cap);
+      };
+      if (std::isfinite(h) && h > 0.0) {
+        // Sliding boundaries first: each curve keeps about length / h vertices (as the initial
+        // meshes do), else a warm start that stretches the surface between fixed curves (rings
+        // pulled apart) keeps its old, denser boundary rows and the area drifts (measured: +0.11 %
+        // at ring separation 1.2 after four warm starts, against +0.02 % from a cold start).
+        if (problem_.boundary_mode == BoundaryMode::Slide) {
+          std::vector<int> on_curve(model_.curves.size(), 0);
+          for (const VertexConstraint& c : model_.constraints)
+            if (c.curve >= 0 && c.kind == VertexKind::OnCurve) ++on_curve[c.curve];
+          double wanted_total = 0.0;
+          for (std::size_t c = 0; c < model_.curves.size(); ++c)
+            if (on_curve[c] > 0) wanted_total += model_.curves[c].length() / h;
+          // At most half the vertices on boundaries, as the initial meshes have it.
+          const double scale = wanted_total > 0.5 * n ? 0.5 * n / wanted_total : 1.0;
+          for (std::size_t c = 0; c < model_.curves.size() && density_on; ++c) {
+            if (on_curve[c] < 3) continue;
+            const double want = std::max(3.0, scale * model_.curves[c].length() / h);
+            const int gap = static_cast<int>(std::lround(want)) - on_curve[c];
+            if (std::abs(gap) >= 1 && std::abs(gap) > options_.boundary_band * want)
+              edit(budget(gap, on_curve[c]), remesh::DensityOptions::EdgeSet::Boundary,
+                   static_cast<int>(c));
+          }
+        }
+        const int gap = target - model_.mesh.num_vertices();
+        if (density_on && std::abs(gap) >= 1 && std::abs(gap) > options_.density_band * target)
+          edit(budget(gap, model_.mesh.num_vertices()), remesh::DensityOptions::EdgeSet::Interior,
+               -1);
+      }
+      if (splits + collapses > 0) {
+        density_changed = true;
+        ++density_rounds;
+        status.splits += splits;
+        status.collapses += collapses;
+        std::ostringstream os;
+        os << "density: " << splits << " splits, " << collapses << " collapses, " << n << " -> "
+           << model_.mesh.num_vertices() << " vertices (target " << target << ")";
+        events_.push_back({status.iteration, os.str(), SolverEvent::Kind::VertexCount, n,
+                           model_.mesh.num_vertices()});
+      }
+    }
+
+    const int before_flips = model_.mesh.num_vertices();
     const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_);
     status.flips += fr.flips;
     if (fr.topology_changed()) {
       status.topology_events += static_cast<int>(fr.events.size());
-      for (const auto& ev : fr.events) events_.push_back({status.iteration, ev.describe()});
+      for (const auto& ev : fr.events)
+        events_.push_back({status.iteration, ev.describe(), SolverEvent::Kind::Topology,
+                           before_flips, model_.mesh.num_vertices()});
+    }
+    if (fr.topology_changed() || density_changed) {
       x = model_.mesh.x;  // vertices were added or removed: the next round starts from here
       status.vertices = model_.mesh.num_vertices();
       status.faces = model_.mesh.num_faces();
@@ -480,7 +581,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
     if (continuing) continue;
-    if (fr.flips == 0 && !t_moved && !fr.topology_changed()) {
+    if (fr.flips == 0 && !t_moved && !fr.topology_changed() && !density_changed) {
       if (converged_round) {
         reason = StopReason::Converged;
         std::ostringstream os;
@@ -528,6 +629,53 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.faces = model_.mesh.num_faces();
     status.components = build_topology(model_.mesh).components;
     result.pressure_measured = final_obj.measured_pressure(model_.mesh.x);
+  }
+
+  // The polish (METHOD.md section 6): only from a converged CVT-CMC state, whose tangential
+  // distribution it keeps. It works on a copy and only a finite result replaces the model, so a
+  // failure leaves the converged state as the result.
+  if (problem_.polish && reason == StopReason::Converged) {
+    Model polished = model_;
+    PolishOptions popt = options_.polish;
+    bool cancelled = false, timed_out = false;
+    // The observer sees CVT-CMC iterations only (a session's frames and step counts follow
+    // them); polish progress goes to its own callback.
+    popt.progress = [&](const Eigen::VectorXd&, int iterations, double residual) {
+      status.polishing = true;
+      status.polish_iterations = iterations;
+      status.polish_residual = residual;
+      status.seconds = elapsed();
+      if (options_.polish_progress) options_.polish_progress(status);
+      if (cancel && cancel->load(std::memory_order_relaxed)) cancelled = true;
+      if (problem_.time_limit_seconds > 0.0 && status.seconds >= problem_.time_limit_seconds)
+        timed_out = true;
+      return !cancelled && !timed_out;
+    };
+    try {
+      PolishResult pr = polish(polished, problem_.control, popt);
+      if (polished.mesh.x.allFinite()) {
+        model_.mesh.x = polished.mesh.x;
+        status.area = pr.area_after;
+        status.volume = pr.volume_after;
+        CmcObjective after(model_, form, false, 0.0, t_);
+        result.pressure_measured = after.measured_pressure(model_.mesh.x);
+        std::ostringstream os;
+        os << "; polish: " << pr.message;
+        message += os.str();
+        if (cancelled) {
+          reason = StopReason::Cancelled;
+          message = "cancelled during the polish (" + message + ")";
+        } else if (timed_out) {
+          reason = StopReason::TimeLimit;
+          message = "time limit reached during the polish (" + message + ")";
+        }
+        result.polish = std::move(pr);
+      }
+    } catch (const Error& e) {
+      message += std::string("; polish skipped: ") + e.what();
+    }
+    status.polishing = false;
+    status.seconds = elapsed();
   }
   result.model = model_;
   result.status = status;

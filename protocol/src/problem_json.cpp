@@ -22,6 +22,7 @@ using detail::check_fields;
 using detail::child;
 using detail::fail;
 using detail::is_finite_number;
+using detail::read_bool;
 using detail::read_bounded;
 using detail::read_enum;
 using detail::read_finite;
@@ -255,13 +256,18 @@ json vec3_json(const Vec3& v) {
 engine::Problem parse_problem(const json& doc) {
   if (!doc.is_object()) fail("", "expected a JSON object");
   check_fields(doc, "",
-               {"boundaries", "initial", "vertices", "control", "boundary_mode", "energy",
-                "sampling", "max_iterations", "time_limit", "tolerance", "seed"});
+               {"boundaries", "initial", "vertices", "edge_length", "control", "boundary_mode",
+                "energy", "sampling", "max_iterations", "time_limit", "tolerance", "seed",
+                "polish"});
   engine::Problem p;
   if (doc.contains("boundaries")) p.boundaries = read_boundaries(doc["boundaries"], "/boundaries");
   if (doc.contains("initial")) p.initial = read_initial(doc["initial"], "/initial");
   if (doc.contains("vertices")) {
     p.vertices = read_int(doc["vertices"], "/vertices", kMinVertices, kMaxVertices);
+  }
+  if (doc.contains("edge_length")) {
+    // The target edge length held during the run (the count then follows the area).
+    p.edge_length = read_length(doc["edge_length"], "/edge_length");
   }
   if (doc.contains("control")) p.control = read_control(doc["control"], "/control");
   if (doc.contains("boundary_mode")) {
@@ -288,6 +294,7 @@ engine::Problem parse_problem(const json& doc) {
   }
   if (doc.contains("tolerance")) p.tolerance = read_positive(doc["tolerance"], "/tolerance");
   if (doc.contains("seed")) p.seed = read_seed(doc["seed"], "/seed");
+  if (doc.contains("polish")) p.polish = read_bool(doc["polish"], "/polish");
   check_boundary_count(p);
   return p;
 }
@@ -365,6 +372,8 @@ json problem_to_json(const engine::Problem& problem) {
   }
 
   doc["vertices"] = problem.vertices;
+  // 0 means "hold the count", which the format expresses by leaving edge_length out.
+  if (problem.edge_length > 0.0) doc["edge_length"] = problem.edge_length;
   doc["control"] = control_to_json(problem.control);
   doc["boundary_mode"] = problem.boundary_mode == engine::BoundaryMode::Slide ? "slide" : "pin";
   doc["energy"] = problem.energy == engine::EnergyForm::Ecvt ? "ecvt" : "sqrt_ecvt";
@@ -373,6 +382,7 @@ json problem_to_json(const engine::Problem& problem) {
   if (problem.time_limit_seconds > 0.0) doc["time_limit"] = problem.time_limit_seconds;
   doc["tolerance"] = problem.tolerance;
   doc["seed"] = problem.seed;
+  doc["polish"] = problem.polish;
   return doc;
 }
 

@@ -49,6 +49,9 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
       {"iterations", s.iteration},
       {"rounds", s.round},
       {"flips", s.flips},
+      {"topology_events", s.topology_events},
+      {"splits", s.splits},
+      {"collapses", s.collapses},
       {"seconds", number(s.seconds)},
       {"converged", result.converged()},
       {"stop_reason", engine::to_string(result.reason)},
@@ -61,6 +64,26 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
       {"mean_curvature_std", number(hs.std)},
       {"mean_curvature_count", hs.count},
   };
+  if (result.polish) {
+    const engine::PolishResult& p = *result.polish;
+    report["polish"] = {
+        {"residual", number(p.residual)},
+        {"residual_before", number(p.residual_before)},
+        {"scaled_residual", number(p.scaled_residual)},
+        {"iterations", p.iterations},
+        {"passes", p.passes},
+        {"area_before", number(p.area_before)},
+        {"area_after", number(p.area_after)},
+        {"volume_before", number(p.volume_before)},
+        {"volume_after", number(p.volume_after)},
+        {"min_angle_before_deg", number(p.min_angle_before_deg)},
+        {"min_angle_after_deg", number(p.min_angle_after_deg)},
+        {"pressure", number(p.pressure)},
+        {"max_displacement", number(p.max_displacement)},
+        {"converged", p.converged},
+        {"message", p.message},
+    };
+  }
   if (!extras.version.empty()) report["version"] = extras.version;
   if (!extras.mesh_file.empty()) report["mesh_file"] = extras.mesh_file;
   if (extras.vertex_mean_curvature) {

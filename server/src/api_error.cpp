@@ -23,6 +23,10 @@ void check_vertex_limit(const engine::Problem& problem, int max_vertices,
   }
 }
 
+std::string dump_json(const nlohmann::json& doc) {
+  return doc.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 protocol::ErrorMessage prefixed(protocol::ErrorMessage error, const std::string& prefix) {
   // Only real pointers move: "" (the document itself) becomes the prefix, so the envelope's
   // "problem" member is named.

@@ -215,8 +215,15 @@ class ProgressLine {
     if (shown_ && now - last_ < kProgressInterval) return;
     last_ = now;
     char buf[256];
-    std::snprintf(buf, sizeof buf, "iter %d  round %d  energy %.9g  area %.9g  grad %.3e  flips %d",
-                  s.iteration, s.round, s.energy, s.area, s.grad_norm, s.flips);
+    if (s.polishing) {
+      // The polish after convergence (engine/polish.hpp): its own iterations and residual.
+      std::snprintf(buf, sizeof buf, "polish  iter %d  residual %.3e  (solve: %d iterations)",
+                    s.polish_iterations, s.polish_residual, s.iteration);
+    } else {
+      std::snprintf(buf, sizeof buf,
+                    "iter %d  round %d  energy %.9g  area %.9g  grad %.3e  flips %d",
+                    s.iteration, s.round, s.energy, s.area, s.grad_norm, s.flips);
+    }
     std::string line = buf;
     const std::size_t length = line.size();
     if (line.size() < width_) line.resize(width_, ' ');
@@ -319,7 +326,9 @@ int solve(const SolveArgs& args, std::ostream& err) {
   engine::SolveResult result;
   {
     SignalGuard signals;
-    engine::Solver solver(std::move(initial), problem);
+    engine::SolverOptions options;
+    options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
+    engine::Solver solver(std::move(initial), problem, options);
     try {
       result = solver.run(observer, &g_cancel_requested);
     } catch (const engine::InvalidInput&) {

@@ -25,7 +25,7 @@ constexpr const char* kSchemasPath = "/api/v1/schemas/";
 HttpResponse json_response(int status, const json& body) {
   HttpResponse r;
   r.status = status;
-  r.body = body.dump();
+  r.body = dump_json(body);
   return r;
 }
 
@@ -346,14 +346,13 @@ HttpResponse Api::submit_job(const HttpRequest& request) const {
   check_vertex_limit(problem, config_.max_vertices, prefix);
   StoredJob job;
   try {
-    job = jobs_.submit(prefix.empty() ? request.body : problem_doc->dump(), problem, format);
+    job = jobs_.submit(prefix.empty() ? request.body : dump_json(*problem_doc), problem, format);
   } catch (const ApiError& e) {
     if (e.status() != 429) throw;
     HttpResponse r = error_response(429, e.error());
     r.headers.emplace_back("Retry-After", std::to_string(jobs_.retry_after_seconds()));
     return r;
   }
-  spdlog::info("job {}: submitted ({} vertices requested)", job.id, problem.vertices);
   HttpResponse r = json_response(202, job_json({job, std::nullopt}));
   r.headers.emplace_back("Location", std::string(kJobsPath) + "/" + job.id);
   return r;

@@ -1,6 +1,7 @@
 #include "http_server.hpp"
 
 #include <httplib.h>
+#include <sys/socket.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -67,6 +68,12 @@ HttpServer::HttpServer(const ServerConfig& config, const Api& api)
   const int threads = std::max(2, config_.http_threads);
   svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   svr.set_payload_max_length(config_.max_message_bytes);
+  // httplib's default also sets SO_REUSEPORT, with which a second server binds the same port
+  // and silently shares its connections: SO_REUSEADDR alone (quick restarts) keeps it exclusive.
+  svr.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   svr.set_keep_alive_timeout(2);
   svr.set_read_timeout(10);
   svr.set_write_timeout(10);
@@ -80,8 +87,16 @@ HttpServer::HttpServer(const ServerConfig& config, const Api& api)
                    config_.web_dir.string());
     }
   }
-  svr.set_file_extension_and_mimetype_mapping("mjs", "text/javascript");
-  svr.set_file_extension_and_mimetype_mapping("js", "text/javascript");
+  // httplib compresses every "text/..." response on the fly, with brotli when the browser
+  // accepts it: three.js (1.5 MB) then takes seconds per request. "application/javascript" with
+  // a charset is outside httplib's compressible list, so scripts go out as they are (a valid
+  // module MIME type), and the rarely changing npm files are cached by the browser.
+  svr.set_file_extension_and_mimetype_mapping("mjs", "application/javascript; charset=utf-8");
+  svr.set_file_extension_and_mimetype_mapping("js", "application/javascript; charset=utf-8");
+  svr.set_file_request_handler([](const httplib::Request& req, httplib::Response& res) {
+    const bool vendored = req.path.rfind("/node_modules/", 0) == 0;
+    res.set_header("Cache-Control", vendored ? "public, max-age=86400" : "no-cache");
+  });
   svr.set_file_extension_and_mimetype_mapping("wasm", "application/wasm");
   svr.set_file_extension_and_mimetype_mapping("glb", "model/gltf-binary");
   svr.set_file_extension_and_mimetype_mapping("map", "application/json");

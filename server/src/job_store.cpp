@@ -97,7 +97,7 @@ void exec(sqlite3* db, const char* sql) {
 std::string error_text(const std::optional<protocol::ErrorMessage>& error) {
   if (!error) return {};
   return json{{"code", error->code}, {"message", error->message}, {"pointer", error->pointer}}
-      .dump();
+      .dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text) {
@@ -177,7 +177,7 @@ std::int64_t JobStore::insert(const StoredJob& job) {
   s.bind(5, job.created_ms);
   s.bind(6, job.updated_ms);
   s.bind(7, job.progress);
-  s.bind_optional(8, job.report.is_null() ? std::string() : job.report.dump());
+  s.bind_optional(8, job.report.is_null() ? std::string() : job.report.dump(-1, ' ', false, json::error_handler_t::replace));
   s.bind_optional(9, error_text(job.error));
   s.bind_optional(10, job.result);
   s.step();
@@ -192,7 +192,7 @@ void JobStore::update(const StoredJob& job) {
   s.bind(1, std::string(protocol::to_string(job.state)));
   s.bind(2, job.updated_ms);
   s.bind(3, job.progress);
-  s.bind_optional(4, job.report.is_null() ? std::string() : job.report.dump());
+  s.bind_optional(4, job.report.is_null() ? std::string() : job.report.dump(-1, ' ', false, json::error_handler_t::replace));
   s.bind_optional(5, error_text(job.error));
   s.bind_optional(6, job.result);
   s.bind(7, job.id);

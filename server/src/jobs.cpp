@@ -164,6 +164,9 @@ StoredJob JobManager::submit(const std::string& problem_text, const engine::Prob
   job.seq = store_.insert(job);
   queue_.push_back(job.id);
   metrics_.jobs_submitted.fetch_add(1, std::memory_order_relaxed);
+  // Logged before a worker can see the job, so "submitted" always precedes "running".
+  spdlog::info("job {}: submitted ({} vertices requested, {} queued)", job.id, problem.vertices,
+               queue_.size());
   lock.unlock();
   wake_.notify_one();
   job.problem.clear();
@@ -320,9 +323,9 @@ void JobManager::run_job(const std::string& id, Running& running) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (running.user_cancelled) return;  // cancelled between the pop and here
+    spdlog::info("job {}: running", id);
     store_.update(job);
   }
-  spdlog::info("job {}: running", id);
   const auto started = std::chrono::steady_clock::now();
 
   engine::SolveResult result;
@@ -334,7 +337,10 @@ void JobManager::run_job(const std::string& id, Running& running) {
       std::lock_guard<std::mutex> lock(running.mutex);
       running.max_iterations = problem.max_iterations;
     }
-    engine::Solver solver(engine::build_initial_model(problem), problem);
+    // A small edge_length must not grow the mesh past this server's vertex limit.
+    engine::SolverOptions solver_options;
+    solver_options.max_vertices = limits_.max_vertices;
+    engine::Solver solver(engine::build_initial_model(problem), problem, solver_options);
     const engine::Observer observer = [&](const engine::Model&, const engine::IterationStatus& s) {
       metrics_.add_iteration();
       std::lock_guard<std::mutex> lock(running.mutex);
@@ -389,13 +395,14 @@ void JobManager::run_job(const std::string& id, Running& running) {
     }
   }
   job.updated_ms = now_ms();
-  store_.update(job);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   mean_job_seconds_ = mean_job_seconds_ > 0.0 ? 0.8 * mean_job_seconds_ + 0.2 * seconds : seconds;
+  // Logged before the record changes: a client that sees the final state finds the line too.
   spdlog::info("job {}: {} after {:.2f} s{}{}", id, protocol::to_string(job.state), seconds,
                solved ? std::string(" (") + engine::to_string(result.reason) + ")" : "",
                job.error ? ": " + job.error->message : "");
+  store_.update(job);
 }
 
 }  // namespace plateau::server

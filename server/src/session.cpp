@@ -2,6 +2,7 @@
 
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
+#include "plateau/engine/quality.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/engine/warm_start.hpp"
 #include "plateau/protocol/frame.hpp"
@@ -29,11 +30,16 @@ namespace {
 using protocol::SessionState;
 using Clock = Session::Clock;
 
-// WebSocket close code for "internal error" (RFC 6455 section 7.4.1).
+// WebSocket close codes (RFC 6455 section 7.4.1).
 constexpr std::uint16_t kCloseInternalError = 1011;
+constexpr std::uint16_t kClosePolicyViolation = 1008;
 // A frame is sent only when nothing else is waiting in the transport's queue, so at most one
 // frame is being written and one queued behind it: a slow client costs two frames of memory.
 constexpr std::size_t kMaxPendingBytes = 0;
+// Text messages go to the transport while it holds less than this; beyond, they wait in the
+// outbox (bounded by SessionLimits::max_outbox_bytes), so a client that stops reading cannot
+// grow the transport's queue without limit.
+constexpr std::size_t kMaxTransportBytes = std::size_t{16} << 20;
 constexpr auto kDrainPoll = std::chrono::milliseconds(5);
 
 std::int64_t unix_micros() {
@@ -71,16 +77,22 @@ class Outbox {
     cv_.notify_one();
   }
 
-  void post_text(std::string text) {
+  // Queues a text message; false (nothing queued) when other texts are waiting and this one
+  // would take the waiting bytes over `cap`: the client is not reading.
+  bool post_text(std::string text, std::size_t cap) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      if (!texts_.empty() && text_bytes_ + text.size() > cap) return false;
+      text_bytes_ += text.size();
       texts_.emplace_back(next_seq_++, std::move(text));
     }
     cv_.notify_one();
+    return true;
   }
 
   // Blocks until an item may be sent or the outbox is closed (then nothing). A frame waits
-  // while the transport still holds earlier bytes; text messages are small and never wait.
+  // while the transport still holds earlier bytes; a text waits only while it holds more than
+  // kMaxTransportBytes.
   std::optional<Item> next(const SessionSink& sink) {
     std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {
@@ -96,7 +108,12 @@ class Outbox {
         continue;
       }
       if (!texts_.empty()) {
+        if (sink.pending_bytes() > kMaxTransportBytes) {
+          cv_.wait_for(lock, kDrainPoll);
+          continue;
+        }
         Item item{std::nullopt, std::move(texts_.front().second)};
+        text_bytes_ -= item.text.size();
         texts_.pop_front();
         return item;
       }
@@ -116,6 +133,7 @@ class Outbox {
   std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<std::pair<std::uint64_t, std::string>> texts_;
+  std::size_t text_bytes_ = 0;
   std::optional<FrameSnapshot> frame_;
   std::uint64_t frame_seq_ = 0;
   std::uint64_t next_seq_ = 0;
@@ -123,7 +141,7 @@ class Outbox {
 };
 
 std::string encode(const protocol::ServerMessage& message) {
-  return protocol::to_json(message).dump();
+  return dump_json(protocol::to_json(message));
 }
 
 }  // namespace
@@ -239,11 +257,23 @@ class Session::Impl {
     model_changed_ = false;
     run_base_ = status_.iteration;
     run_surgeries_ = 0;
+    run_vertices_ = model_.mesh.num_vertices();
+    if (status_.iteration == 0 && status_.area == 0.0) {
+      // Nothing measured yet (a fresh start): the first frame shows the initial surface's own
+      // figures, not zeros.
+      status_.area = engine::surface_area(model_.mesh);
+      status_.volume = engine::enclosed_volume(model_);
+      status_.vertices = model_.mesh.num_vertices();
+      status_.faces = model_.mesh.num_faces();
+    }
     post_frame(model_, SessionState::Running, false);
     engine::SolveResult result;
     solving_.store(true);
     try {
-      engine::Solver solver(model_, problem_);
+      // A small edge_length must not grow the mesh past this server's vertex limit.
+      engine::SolverOptions solver_options;
+      solver_options.max_vertices = limits_.max_vertices;
+      engine::Solver solver(model_, problem_, solver_options);
       result = solver.run([this](const engine::Model& m,
                                  const engine::IterationStatus& s) { on_iteration(m, s); },
                           &cancel_run_);
@@ -262,7 +292,8 @@ class Session::Impl {
       run_pending_ = true;  // a handler already replaced model_ / problem_
       return;
     }
-    model_ = std::move(result.model);
+    // A copy: done's report is measured on result.model, the next run starts from model_.
+    model_ = result.model;
     update_status(result.status);
     result.status = status_;
     finish(result);
@@ -276,15 +307,16 @@ class Session::Impl {
     if (converged) {
       protocol::EventMessage event{protocol::kEventConverged, result.message,
                                    {{"iteration", status_.iteration}}};
-      outbox_.post_text(encode(event));
+      post_text(encode(event));
     }
     protocol::ReportExtras extras;
     extras.version = version();
     protocol::DoneMessage done{engine::to_string(result.reason), result.message,
                                protocol::make_report(result, extras)};
-    outbox_.post_text(encode(done));
+    // Logged first: once the client holds done, the log already says so.
     spdlog::info("session {}: done ({}) after {} iterations", id_, done.reason,
                  status_.iteration);
+    post_text(encode(done));
   }
 
   void on_iteration(const engine::Model& model, const engine::IterationStatus& s) {
@@ -297,6 +329,14 @@ class Session::Impl {
       send_event(protocol::kEventTopologyChange,
                  "the surface now has " + std::to_string(s.components) + " component(s)",
                  {{"components", s.components}, {"iteration", status_.iteration}});
+    }
+    if (s.vertices != run_vertices_) {
+      // Density control added or removed vertices as the area changed.
+      send_event(protocol::kEventVertexCountChange,
+                 std::to_string(run_vertices_) + " -> " + std::to_string(s.vertices) + " vertices",
+                 {{"vertices_before", run_vertices_}, {"vertices_after", s.vertices},
+                  {"iteration", status_.iteration}});
+      run_vertices_ = s.vertices;
     }
     if (steps_left_ > 0 && --steps_left_ == 0) paused_ = true;
     if (inbox_waiting_.load(std::memory_order_acquire)) drain();
@@ -339,14 +379,25 @@ class Session::Impl {
     outbox_.post_frame(std::move(frame), metrics_);
   }
 
+  // Queues a text for the client. A client that lets more than max_outbox_bytes pile up is not
+  // reading: its connection is closed (the solver never waits for it).
+  void post_text(std::string text) {
+    if (outbox_.post_text(std::move(text), limits_.max_outbox_bytes)) return;
+    if (overflowed_.exchange(true)) return;
+    spdlog::warn("session {}: the client is not reading its messages ({} bytes waiting); closing",
+                 id_, limits_.max_outbox_bytes);
+    sink_->close(kClosePolicyViolation, "the client does not read its messages");
+    request_stop();
+  }
+
   void send_error(const protocol::ErrorMessage& error) {
     spdlog::info("session {}: error {} at '{}': {}", id_, error.code, error.pointer,
                  error.message);
-    outbox_.post_text(encode(error));
+    post_text(encode(error));
   }
 
   void send_event(const char* kind, const std::string& message, nlohmann::json data) {
-    outbox_.post_text(encode(protocol::EventMessage{kind, message, std::move(data)}));
+    post_text(encode(protocol::EventMessage{kind, message, std::move(data)}));
   }
 
   void require_started(const char* what) const {
@@ -383,7 +434,9 @@ class Session::Impl {
     } catch (const std::exception& e) {
       protocol::ErrorMessage error = protocol::make_error(e);
       // Problem fields named by the engine sit under "problem" in a start message.
-      if (std::holds_alternative<protocol::StartMessage>(message)) error = prefixed(error, "/problem");
+      if (std::holds_alternative<protocol::StartMessage>(message)) {
+        error = prefixed(error, "/problem");
+      }
       send_error(error);
     }
   }
@@ -413,7 +466,8 @@ class Session::Impl {
     require_started("set_control");
     engine::Model current = current_model();
     problem_.control = m.control;
-    spdlog::debug("session {}: set_control {}", id_, protocol::control_to_json(m.control).dump());
+    spdlog::info("session {}: set_control {}", id_,
+                 dump_json(protocol::control_to_json(m.control)));
     replace(std::move(current));
   }
 
@@ -431,8 +485,8 @@ class Session::Impl {
       moved = engine::build_initial_model(problem);
       problem_ = std::move(problem);
     }
-    spdlog::debug("session {}: set_boundaries ({} curves, warm start {})", id_,
-                  m.boundaries.size(), m.warm_start);
+    spdlog::info("session {}: set_boundaries ({} curves, warm start {})", id_,
+                 m.boundaries.size(), m.warm_start);
     replace(std::move(moved));
   }
 
@@ -471,6 +525,7 @@ class Session::Impl {
 
   void apply(protocol::StepMessage& m) {
     require_started("step");
+    spdlog::info("session {}: step {}", id_, m.count);
     paused_ = false;
     steps_left_ = m.count;
     if (finished_ && !live_) run_pending_ = true;
@@ -501,7 +556,7 @@ class Session::Impl {
   void apply(protocol::ExportMessage& m) {
     require_started("export");
     spdlog::info("session {}: export {}", id_, protocol::to_string(m.format));
-    outbox_.post_text(encode(protocol::make_export_result(current_model().mesh, m.format)));
+    post_text(encode(protocol::make_export_result(current_model().mesh, m.format)));
   }
 
   // ------------------------------------------------------------------------------------------
@@ -551,6 +606,7 @@ class Session::Impl {
   std::atomic<bool> stop_{false};
   std::atomic<bool> cancel_run_{false};
   std::atomic<bool> solving_{false};
+  std::atomic<bool> overflowed_{false};
   std::atomic<Clock::rep> last_activity_{0};
   Outbox outbox_;
 
@@ -567,6 +623,7 @@ class Session::Impl {
   int run_base_ = 0;        // iterations of earlier runs of this start (cumulative counter)
   int steps_left_ = 0;      // > 0: pause after this many more iterations
   int run_surgeries_ = 0;   // topology events of the current run already reported
+  int run_vertices_ = 0;    // vertex count last reported in the current run
   bool run_pending_ = false;
   bool paused_ = false;
   bool restart_ = false;    // the model or problem changed: end this run, start another

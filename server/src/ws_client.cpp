@@ -3,6 +3,7 @@
 #include <websocketpp/client.hpp>
 #include <websocketpp/config/asio_no_tls_client.hpp>
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -29,7 +30,10 @@ class WsClient::Impl {
       asio::error_code ignored;
       socket.set_option(asio::ip::tcp::no_delay(true), ignored);
     });
-    endpoint_.set_open_handler([this](connection_hdl) { set_phase(Phase::Open); });
+    endpoint_.set_open_handler([this](connection_hdl) {
+      opened_ = true;
+      set_phase(Phase::Open);
+    });
     endpoint_.set_fail_handler([this](connection_hdl hdl) {
       websocketpp::lib::error_code ec;
       const Endpoint::connection_ptr con = endpoint_.get_con_from_hdl(hdl, ec);
@@ -77,7 +81,8 @@ class WsClient::Impl {
     thread_ = std::thread([this] { endpoint_.run(); });
     std::unique_lock<std::mutex> lock(mutex_);
     cv_.wait_for(lock, timeout, [&] { return phase_ != Phase::Connecting; });
-    return phase_ == Phase::Open;
+    // A server may accept and close at once (no free session): the handshake still succeeded.
+    return opened_.load();
   }
 
   bool send_text(const std::string& text) {
@@ -134,6 +139,7 @@ class WsClient::Impl {
   std::condition_variable cv_;
   std::deque<Message> queue_;
   Phase phase_ = Phase::Idle;
+  std::atomic<bool> opened_{false};
   std::atomic<int> handshake_status_{0};
   std::atomic<int> close_code_{0};
 };

@@ -1,6 +1,7 @@
 #include "ws_server.hpp"
 
 #include "plateau/protocol/messages.hpp"
+#include "plateau/server/api_error.hpp"
 #include "plateau/server/origin.hpp"
 
 #include <spdlog/spdlog.h>
@@ -23,8 +24,8 @@ using websocketpp::connection_hdl;
 constexpr auto kShutdownGrace = std::chrono::seconds(2);
 
 std::string error_text(const char* code, const std::string& message) {
-  return protocol::to_json(protocol::ServerMessage{protocol::ErrorMessage{code, message, ""}})
-      .dump();
+  return dump_json(
+      protocol::to_json(protocol::ServerMessage{protocol::ErrorMessage{code, message, ""}}));
 }
 
 // One connection as a session sees it. send() and close() are thread-safe in websocketpp with

@@ -5,7 +5,10 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <random>
 
 using namespace plateau::engine;
 
@@ -55,5 +58,40 @@ TEST_CASE("curve: invalid curves are rejected with the field named") {
     FAIL("expected InvalidInput");
   } catch (const InvalidInput& e) {
     CHECK(e.field() == "points");
+  }
+}
+
+TEST_CASE("curve: polyline projection through the box tree equals a scan of every segment") {
+  // A wiggly saddle-like loop with 2000 points, and query points near it, on it and far away:
+  // parameter_of prunes segments by bounding boxes and must find exactly the nearest one.
+  std::vector<Vec3> pts;
+  const int n = 2000;
+  for (int i = 0; i < n; ++i) {
+    const double s = 2 * 3.14159265358979323846 * i / n;
+    pts.emplace_back(std::cos(s) * (1 + 0.1 * std::sin(17 * s)), std::sin(s), 0.5 * std::cos(2 * s));
+  }
+  const Curve poly = Curve::polyline(pts);
+  std::vector<double> cum(n + 1, 0.0);
+  for (int i = 0; i < n; ++i) cum[i + 1] = cum[i] + (pts[(i + 1) % n] - pts[i]).norm();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 500; ++trial) {
+    const double spread = trial < 250 ? 0.01 : (trial < 450 ? 0.3 : 5.0);
+    const Vec3 p = poly.point_at(u(rng)) + spread * Vec3(noise(rng), noise(rng), noise(rng));
+    double best = std::numeric_limits<double>::infinity(), best_s = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const Vec3 e = pts[(i + 1) % n] - pts[i];
+      const double w = std::clamp((p - pts[i]).dot(e) / e.squaredNorm(), 0.0, 1.0);
+      const double d2 = (pts[i] + w * e - p).squaredNorm();
+      if (d2 < best) {
+        best = d2;
+        best_s = (cum[i] + w * (cum[i + 1] - cum[i])) / cum[n];
+      }
+    }
+    CAPTURE(trial);
+    // Equal distance to the curve (the nearest point itself may differ only at exact ties).
+    CHECK((poly.closest_point(p) - p).squaredNorm() == doctest::Approx(best).epsilon(1e-12));
+    CHECK(std::abs(poly.parameter_of(p) - best_s) <= 1e-12);
   }
 }

@@ -20,8 +20,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The ECVT optimum the polish starts from.
-SolveResult solve(const Problem& problem) {
+// The ECVT optimum the polish starts from (the solver's own polish stage off).
+SolveResult solve(Problem problem) {
+  problem.polish = false;
   Solver solver(build_initial_model(problem), problem);
   SolveResult r = solver.run();
   REQUIRE(r.converged());

@@ -591,3 +591,78 @@ TEST_CASE("density: random targets on a rough sphere keep a closed manifold (fuz
     if (call % 3 == 0) remesh::delaunay_flip_pass(model);
   }
 }
+
+TEST_CASE("density: edge sets and switches restrict the edits to boundary or interior") {
+  // The solver balances each sliding curve's vertex count separately from the interior's
+  // (solver.cpp): Boundary edits add or remove only vertices on that curve, Interior edits only
+  // interior ones, and a switched-off operation never runs.
+  const auto boundary_count = [](const Model& m) {
+    int nb = 0;
+    for (const VertexConstraint& c : m.constraints) nb += c.kind != VertexKind::Free;
+    return nb;
+  };
+  const Model start = unit_disk(300, BoundaryMode::Slide, 5);
+  const Shape shape = shape_of(start.mesh);
+  const int n0 = start.mesh.num_vertices(), b0 = boundary_count(start);
+  const double h = mean_edge_length(start.mesh);
+  {
+    Model model = start;
+    DensityOptions options;
+    options.target_edge_length = 0.5 * h;  // everything is "long"
+    options.edges = DensityOptions::EdgeSet::Boundary;
+    options.boundary_curve = 0;
+    const DensityReport r = adjust_density(model, options);
+    CHECK(r.splits > 0);
+    CHECK(r.collapses == 0);
+    CHECK(boundary_count(model) == b0 + r.splits);
+    CHECK(model.mesh.num_vertices() == n0 + r.splits);
+    check_valid(model, shape);
+    check_constraints_follow_boundary(model, VertexKind::OnCurve);
+  }
+  {
+    Model model = start;
+    DensityOptions options;
+    options.target_edge_length = 0.5 * h;
+    options.edges = DensityOptions::EdgeSet::Boundary;
+    options.boundary_curve = 1;  // no such curve on this disk: nothing qualifies
+    const DensityReport r = adjust_density(model, options);
+    CHECK(r.splits + r.collapses == 0);
+    CHECK(model.mesh.x == start.mesh.x);
+  }
+  {
+    Model model = start;
+    DensityOptions options;
+    options.target_edge_length = 0.5 * h;
+    options.edges = DensityOptions::EdgeSet::Interior;
+    const DensityReport r = adjust_density(model, options);
+    CHECK(r.splits > 0);
+    CHECK(boundary_count(model) == b0);
+    check_valid(model, shape);
+    check_constraints_follow_boundary(model, VertexKind::OnCurve);
+  }
+  {
+    Model model = start;
+    DensityOptions options;
+    options.target_edge_length = 2.0 * h;  // everything is "short"
+    options.split_ratio = 4.0 / 3.0;
+    options.collapse_ratio = 1.0;
+    options.edges = DensityOptions::EdgeSet::Boundary;
+    options.boundary_curve = 0;
+    const DensityReport r = adjust_density(model, options);
+    CHECK(r.collapses > 0);
+    CHECK(r.splits == 0);
+    CHECK(boundary_count(model) == b0 - r.collapses);
+    check_valid(model, shape);
+    check_constraints_follow_boundary(model, VertexKind::OnCurve);
+  }
+  {
+    Model model = start;
+    DensityOptions options;
+    options.target_edge_length = 0.5 * h;
+    options.splits = false;
+    options.collapses = false;
+    const DensityReport r = adjust_density(model, options);
+    CHECK(r.splits + r.collapses == 0);
+    CHECK(model.mesh.x == start.mesh.x);
+  }
+}

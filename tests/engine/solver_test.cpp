@@ -244,7 +244,8 @@ TEST_CASE("solver: rings pulled apart with warm starts stay a catenoid, then pin
   problem.vertices = 600;
   Model model = build_initial_model(problem);
   double split_at = 0.0;
-  for (double d = 1.0; d <= 1.6001; d += 0.05) {
+  for (int step = 0; step <= 12; ++step) {
+    const double d = 1.0 + 0.05 * step;  // no accumulated round-off in d
     problem.boundaries = rings(d);
     model = with_boundaries(model, problem.boundaries);
     Solver solver(model, problem);
@@ -261,7 +262,12 @@ TEST_CASE("solver: rings pulled apart with warm starts stay a catenoid, then pin
       break;
     }
     CAPTURE(d);
-    if (d < 1.25) CHECK(std::abs(r.status.area - ref) / ref <= 1e-3);
+    // Wherever a catenoid exists (d < 1.3255). Warm starts used to drift here (+0.11 % at
+    // d = 1.2, against +0.02 % from a cold start): the rings kept the boundary vertex count of
+    // d = 1.0 while the film stretched, so its boundary rows grew denser than its interior. The
+    // solver now keeps each sliding curve at about length / h vertices (solver.cpp, density),
+    // which gives +0.06 % without the polish, and the polish (on by default) +0.02 %.
+    if (std::isfinite(ref)) CHECK(std::abs(r.status.area - ref) / ref <= 1e-3);
   }
   MESSAGE("split at separation / radius " << split_at);
   CHECK(split_at >= 1.30);

@@ -90,6 +90,8 @@ void check_same_problem(const Problem& a, const Problem& b) {
   CHECK(a.time_limit_seconds == b.time_limit_seconds);
   CHECK(a.tolerance == b.tolerance);
   CHECK(a.seed == b.seed);
+  CHECK(a.edge_length == b.edge_length);
+  CHECK(a.polish == b.polish);
 }
 
 // parse -> to_json -> parse must give the same problem, and to_json must then be a fixed point.
@@ -123,6 +125,8 @@ TEST_CASE("protocol: problems round-trip through problem_to_json") {
     "boundary_mode": "pin", "energy": "sqrt_ecvt", "sampling": "random",
     "max_iterations": 123, "time_limit": 2.5, "tolerance": 3e-9,
     "seed": 18446744073709551615})");
+  check_round_trip(R"({"boundaries": [{"type": "circle", "center": [0, 0, 0],
+    "normal": [0, 0, 1], "radius": 1}], "edge_length": 0.0731, "polish": false})");
   check_round_trip(R"({"boundaries": [{"type": "polyline",
     "points": [[1, 0, 0], [0, 1, 0.2], [-1, 0, 0], [0, -1, -0.2]]}],
     "initial": {"type": "disk"}, "control": {"volume": 2.0943951023931953}})");
@@ -132,6 +136,22 @@ TEST_CASE("protocol: problems round-trip through problem_to_json") {
   check_round_trip(R"({"boundaries": [], "initial": {"type": "auto"}, "seed": 0})");
   check_round_trip(
       json{{"initial", {{"type", "mesh"}, {"format", "obj"}, {"data", kSquareObj}}}}.dump());
+}
+
+TEST_CASE("protocol: edge_length and polish reach the problem; absent, the count is held and polished") {
+  const Problem held = parse_problem_text(R"({"vertices": 640})");
+  CHECK(held.vertices == 640);
+  CHECK(held.edge_length == 0.0);  // 0: hold the count (problem.hpp)
+  CHECK(held.polish);              // on by default, for batch work
+  const Problem sized = parse_problem_text(R"({"edge_length": 0.08, "polish": false})");
+  CHECK(sized.edge_length == 0.08);
+  CHECK_FALSE(sized.polish);
+  CHECK(parse_problem_text(R"({"polish": true})").polish);
+  // Written back: edge_length only when set, polish always.
+  CHECK_FALSE(problem_to_json(held).contains("edge_length"));
+  CHECK(problem_to_json(held)["polish"] == true);
+  CHECK(problem_to_json(sized)["edge_length"] == 0.08);
+  CHECK(problem_to_json(sized)["polish"] == false);
 }
 
 TEST_CASE("protocol: parsed values reach the problem") {
@@ -285,6 +305,15 @@ TEST_CASE("protocol: every malformed field is reported at its JSON pointer") {
       {"{\"seed\": -1}", "/seed"},
       {"{\"seed\": 1.5}", "/seed"},
       {"{\"seed\": 18446744073709551616}", "/seed"},
+      // density and polish
+      {"{\"edge_length\": 0}", "/edge_length"},
+      {"{\"edge_length\": -0.1}", "/edge_length"},
+      {"{\"edge_length\": 1e10}", "/edge_length"},
+      {"{\"edge_length\": \"0.1\"}", "/edge_length"},
+      {"{\"edge_length\": null}", "/edge_length"},
+      {"{\"polish\": 1}", "/polish"},
+      {"{\"polish\": \"yes\"}", "/polish"},
+      {"{\"polish\": null}", "/polish"},
       // how many boundaries each initial surface spans
       {"{\"initial\": {\"type\": \"disk\"}}", "/boundaries"},
       {"{\"initial\": {\"type\": \"tube\"}, \"boundaries\": [{\"type\": \"circle\", "

@@ -108,6 +108,8 @@ plateau::engine::Problem sample_problem() {
   p.control = {Control::Kind::Volume, 2.5};
   p.time_limit_seconds = 30.0;
   p.seed = 18446744073709551615ULL;
+  p.edge_length = 0.05;  // written only when set
+  p.polish = false;
   return p;
 }
 
@@ -143,6 +145,15 @@ json sample_report() {
   result.status.grad_norm = std::numeric_limits<double>::infinity();  // null in the report
   result.reason = plateau::engine::StopReason::Stalled;
   result.message = "line search stalled";
+  result.status.splits = 7;
+  result.status.collapses = 2;
+  plateau::engine::PolishResult polish;
+  polish.iterations = 40;
+  polish.residual_before = 0.3;
+  polish.residual = 2e-6;
+  polish.scaled_residual = std::nan("");  // null in the report
+  polish.message = "converged";
+  result.polish = polish;
   pp::ReportExtras extras;
   extras.version = "0.1.0";
   extras.mesh_file = "out.glb";
@@ -177,7 +188,7 @@ TEST_CASE("schema: the problem schema names exactly the fields the parser accept
   for (const auto& item : schema["properties"].items()) schema_fields.insert(item.key());
   CHECK(schema_fields == parser_fields);
   // And the parser rejects a field the schema does not have.
-  CHECK_THROWS_AS(pp::parse_problem(json{{"edge_length", 0.1}}), pp::ProblemError);
+  CHECK_THROWS_AS(pp::parse_problem(json{{"edge_lengths", 0.1}}), pp::ProblemError);
 }
 
 TEST_CASE("schema: example problems and written problems are valid") {
@@ -251,6 +262,13 @@ TEST_CASE("schema: problems the parser rejects are rejected by the schema") {
       json{{"tolerance", -1}},
       json{{"seed", -1}},
       json{{"seed", 1.5}},
+      json{{"edge_length", 0}},
+      json{{"edge_length", -0.1}},
+      json{{"edge_length", "0.1"}},
+      json{{"edge_length", 1e10}},
+      json{{"polish", 1}},
+      json{{"polish", "true"}},
+      json{{"polish", nullptr}},
   };
   for (const json& d : docs) {
     CAPTURE(d.dump());

@@ -49,6 +49,8 @@ struct EdgeRecord {
 };
 
 struct Limits {
+  DensityOptions::EdgeSet edges = DensityOptions::EdgeSet::All;
+  int boundary_curve = -1;
   double split_length = 0.0;
   double collapse_length = 0.0;
   double cos_max_turn = 0.0;
@@ -86,6 +88,7 @@ class DensityEditor {
     for (const auto& [key, e] : edges_) {
       if (e.frozen || e.count > 2) continue;
       const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+      if (!selected(e, a, b)) continue;
       const double len = (points_[a] - points_[b]).norm();
       if (len > limits_.split_length) candidates.emplace_back(len, a, b);
     }
@@ -108,6 +111,7 @@ class DensityEditor {
     for (const auto& [key, e] : edges_) {
       if (e.frozen || e.count > 2) continue;
       const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+      if (!selected(e, a, b)) continue;
       const double len = (points_[a] - points_[b]).norm();
       if (len < limits_.collapse_length) candidates.emplace_back(len, a, b);
     }
@@ -140,6 +144,18 @@ class DensityEditor {
   }
 
  private:
+  // The edge set the options allow (DensityOptions::edges, boundary_curve).
+  bool selected(const EdgeRecord& e, int a, int b) const {
+    using EdgeSet = DensityOptions::EdgeSet;
+    if (limits_.edges == EdgeSet::Interior) return e.count == 2;
+    if (limits_.edges == EdgeSet::Boundary) {
+      if (e.count != 1) return false;
+      return limits_.boundary_curve < 0 || (constraints_[a].curve == limits_.boundary_curve &&
+                                            constraints_[b].curve == limits_.boundary_curve);
+    }
+    return true;
+  }
+
   void attach(int f) {
     const Face& t = faces_[f];
     for (int k = 0; k < 3; ++k) {
@@ -462,14 +478,16 @@ DensityReport adjust_density(Model& model, const DensityOptions& options) {
   limits.cos_max_turn = std::cos(options.max_normal_turn_degrees * kPi / 180.0);
   limits.min_quality = options.min_face_quality;
   limits.split_pinned = options.split_pinned_boundary;
+  limits.edges = options.edges;
+  limits.boundary_curve = options.boundary_curve;
   const double allowed = std::floor(options.max_change_fraction * report.vertices_before);
   const int budget = static_cast<int>(std::clamp(allowed, 1.0, 1e9));
 
   DensityEditor editor(model, limits);
   // Splits first: collapses then see the refined mesh, and their edge-length check keeps them
   // from undoing a split. One budget for both, so a call never changes more than its share.
-  report.splits = editor.split_long_edges(budget);
-  report.collapses = editor.collapse_short_edges(budget - report.splits);
+  report.splits = options.splits ? editor.split_long_edges(budget) : 0;
+  report.collapses = options.collapses ? editor.collapse_short_edges(budget - report.splits) : 0;
   // A call that changes nothing leaves the model bit for bit as it was (the solver may keep its
   // state); otherwise everything is renumbered.
   if (report.splits + report.collapses > 0) editor.write_back(model);

@@ -18,6 +18,13 @@ struct DensityOptions {
                                   ///< of every face a collapse or a boundary split creates
   bool split_pinned_boundary = false;  ///< refine boundary edges between two pinned vertices
                                        ///< (the new vertex is pinned on their curve)
+  /// Which edges may be split or collapsed: all, interior ones only (two faces), or boundary
+  /// ones only (one face), then only those with both ends on curve `boundary_curve` if >= 0.
+  enum class EdgeSet { All, Interior, Boundary };
+  EdgeSet edges = EdgeSet::All;
+  int boundary_curve = -1;
+  bool splits = true;     ///< false: no splits (split_ratio still bounds the edges collapses make)
+  bool collapses = true;  ///< false: no collapses
 };
 
 struct DensityReport {

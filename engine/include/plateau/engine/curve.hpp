@@ -52,6 +52,15 @@ class Curve {
   std::vector<Vec3> points_;
   std::vector<double> cumulative_;  // polyline arc length at each point, cumulative_[0] = 0
   std::vector<int> features_;
+  // Polyline: a bounding-box tree over runs of consecutive segments (consecutive segments are
+  // close in space), so that parameter_of is O(log n) near the curve instead of a scan.
+  struct BoxNode {
+    Vec3 lo, hi;
+    int begin = 0, end = 0;  // segments [begin, end)
+    int left = -1, right = -1;
+  };
+  std::vector<BoxNode> boxes_;
+  int build_boxes(int begin, int end);
 };
 
 }  // namespace plateau::engine

@@ -28,6 +28,10 @@ void reorder_spatially(Model& model);
 /// how many were pinned.
 int pin_feature_corners(Model& model);
 
+/// Enclosed volume as the solver measures it (METHOD.md section 3): closed surfaces by the
+/// divergence theorem, open ones closed off by the cone from each boundary loop's anchor.
+double enclosed_volume(const Model& model);
+
 /// Throws InvalidInput naming the element at fault unless every position is finite, every face
 /// indexes existing distinct vertices, and constraints/curves are consistent with the mesh.
 void check_model(const Model& model);

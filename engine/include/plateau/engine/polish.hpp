@@ -13,6 +13,9 @@
 #include "plateau/engine/model.hpp"
 #include "plateau/engine/problem.hpp"
 
+#include <Eigen/Core>
+
+#include <functional>
 #include <string>
 
 namespace plateau::engine {
@@ -29,6 +32,10 @@ struct PolishOptions {
   double max_angle_drop_deg = 5.0;
   double max_step_edges = 0.1;          ///< largest normal move per L-BFGS step, in mean edges
   double max_displacement_edges = 1.0;  ///< largest normal move of a vertex in one pass
+  /// Called after every accepted L-BFGS step with the current positions (3N, finite), the
+  /// iterations so far and the scaled residual; returning false stops the polish, which keeps
+  /// that state (PolishResult::stopped). Must not keep references past the call.
+  std::function<bool(const Eigen::VectorXd& x, int iterations, double scaled_residual)> progress;
 };
 
 struct PolishResult {
@@ -50,6 +57,7 @@ struct PolishResult {
   double pressure = 0.0;              ///< p = 2H: the condition's or the volume multiplier
   double max_displacement = 0.0;      ///< largest distance a vertex moved, length units
   bool converged = false;             ///< scaled_residual <= tolerance
+  bool stopped = false;               ///< the progress callback asked to stop
   std::string message;                ///< why it stopped, for people
 };
 

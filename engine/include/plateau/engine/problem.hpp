@@ -32,7 +32,15 @@ enum class Sampling { Poisson, Random };
 struct Problem {
   std::vector<Curve> boundaries;
   InitialSpec initial;
-  int vertices = 1000;  ///< requested vertex count of a generated initial mesh
+  /// Vertex count of a generated initial mesh. Unless edge_length is set, the solver holds the
+  /// count it starts with (about this for a generated mesh) as the area changes (solver.hpp).
+  int vertices = 1000;
+  /// > 0: the target edge length (model units) the solver keeps between L-BFGS rounds, adding or
+  /// removing vertices as the area grows or shrinks (remesh/density.hpp); 0: hold the count.
+  double edge_length = 0.0;
+  /// Run the accuracy polish (polish.hpp) after convergence: on for batch work; interactive
+  /// sessions turn it off.
+  bool polish = true;
   Control control;
   BoundaryMode boundary_mode = BoundaryMode::Slide;
   EnergyForm energy = EnergyForm::Ecvt;

@@ -1,11 +1,13 @@
 // The CVT-CMC solver: L-BFGS rounds on F_ECVT - t F_Vol alternating with Delaunay flip passes.
 #pragma once
 #include "plateau/engine/model.hpp"
+#include "plateau/engine/polish.hpp"
 #include "plateau/engine/problem.hpp"
 
 #include <atomic>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,12 +32,23 @@ struct IterationStatus {
   int faces = 0;
   int components = 0;        ///< connected components (updated after each flip pass)
   int topology_events = 0;   ///< mesh surgeries so far (METHOD.md section 7)
+  int splits = 0;            ///< density control: edge splits so far (remesh/density.hpp)
+  int collapses = 0;         ///< density control: edge collapses so far
+  /// Polish stage (after convergence, problem.polish): reported through
+  /// SolverOptions::polish_progress, with the other fields frozen at the converged state.
+  bool polishing = false;
+  int polish_iterations = 0;
+  double polish_residual = 0.0;  ///< scaled (dimensionless) residual, PolishResult
 };
 
 /// A change of topology during a run, for reports and session events.
 struct SolverEvent {
+  enum class Kind { Topology, VertexCount };
   int iteration = 0;
   std::string description;
+  Kind kind = Kind::Topology;
+  int vertices_before = 0;  ///< vertex counts around the event
+  int vertices_after = 0;
 };
 
 /// Converged: gradient tolerance met and a flip pass changed nothing. Stalled: the line search
@@ -52,7 +65,11 @@ struct SolveResult {
   /// Least-squares p with grad A = p grad Vol over the free vertices: the discrete surface's own
   /// pressure, measured without the CVT term (compare with the analytic 2H).
   double pressure_measured = 0.0;
-  std::vector<SolverEvent> events;  ///< topology changes, in order
+  std::vector<SolverEvent> events;  ///< topology and vertex-count changes, in order
+  /// The polish stage, when it ran (problem.polish and converged): residual before and after,
+  /// largest displacement, area, volume and smallest angle before and after. status describes
+  /// the polished state, except energy/grad_norm/t, which stay those of the CVT-CMC optimum.
+  std::optional<PolishResult> polish;
 };
 
 /// Called after every iteration with the current state; must not keep references past the call.
@@ -62,10 +79,30 @@ struct SolverOptions {
   int lbfgs_memory = 8;
   int max_round_iterations = 2000;  ///< L-BFGS iterations before a flip pass is forced
   int max_rounds = 200;
+  /// Density control between rounds: when the count is off its target (the starting count, or
+  /// the count problem.edge_length needs on the current area) by more than density_band, split
+  /// the longest or collapse the shortest edges, at most max_change_fraction of N per round.
+  /// Rounds that change the count do not count as converged.
+  bool density_control = true;
+  double density_band = 0.05;
+  /// Sliding curves keep about length / h vertices each: rebalanced when off by more than this.
+  double boundary_band = 0.03;
+  double max_change_fraction = 0.1;
+  int max_density_rounds = 60;  ///< rounds with a density change, at most (then it stops)
+  int max_vertices = 2000000;   ///< under a target edge length the count is held at this cap
+  PolishOptions polish;         ///< the polish stage (its tolerance, angle guard, budget)
+  /// Called after every polish L-BFGS step (status.polishing, polish_iterations,
+  /// polish_residual set; the other fields those of the converged state). The run's observer is
+  /// not called during the polish; cancel and the time limit still stop it.
+  std::function<void(const IterationStatus&)> polish_progress;
 };
 
 /// Runs the CVT-CMC optimisation. Only the calling thread touches the model; `cancel` may be set
-/// from another thread and is checked after every iteration.
+/// from another thread and is checked after every iteration. Between rounds: density control
+/// (splits and collapses toward the count problem.edge_length needs on the current area, or
+/// holding the count the run starts with; sliding curves keep about length / h vertices each),
+/// then a Delaunay flip pass with mesh surgery. After convergence, the polish when
+/// problem.polish.
 class Solver {
  public:
   Solver(Model model, const Problem& problem, SolverOptions options = {});

@@ -17,10 +17,12 @@ struct ReportExtras {
 
 /// The report of a run. Keys: vertices, faces, components, boundary_loops, area, volume, t,
 /// pressure, pressure_measured, energy, ecvt_energy, grad_norm, iterations, rounds, flips,
-/// seconds, converged, stop_reason, message, min_angle_deg, max_angle_deg,
-/// frac_min_angle_below_30, valence_histogram ({"6": count, ...}), mean_curvature_mean,
-/// mean_curvature_std, mean_curvature_count; optionally version, mesh_file,
-/// vertex_mean_curvature. Non-finite numbers become null. Run metrics come from result.status,
+/// topology_events, splits, collapses, seconds, converged, stop_reason, message, min_angle_deg,
+/// max_angle_deg, frac_min_angle_below_30, valence_histogram ({"6": count, ...}),
+/// mean_curvature_mean, mean_curvature_std, mean_curvature_count; "polish" (residual,
+/// residual_before, scaled_residual, iterations, passes, area/volume/min_angle before and after,
+/// pressure, max_displacement, converged, message) when the polish ran; optionally version,
+/// mesh_file, vertex_mean_curvature. Non-finite numbers become null. Run metrics come from result.status,
 /// quality measures from the mesh.
 nlohmann::json make_report(const engine::SolveResult& result, const ReportExtras& extras = {});
 

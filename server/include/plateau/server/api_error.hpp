@@ -3,6 +3,8 @@
 #include "plateau/engine/problem.hpp"
 #include "plateau/protocol/messages.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include <stdexcept>
 #include <string>
 
@@ -30,6 +32,11 @@ class ApiError : public std::runtime_error {
 /// the enclosing document ("" for a bare problem, "/problem" inside a message or envelope).
 void check_vertex_limit(const engine::Problem& problem, int max_vertices,
                         const std::string& prefix);
+
+/// Compact JSON text that never throws on invalid UTF-8: error messages quote client input (an
+/// HTTP body is not UTF-8-checked, a parse error can stop inside a multi-byte character), and
+/// such bytes become U+FFFD instead of turning an answer into an exception.
+std::string dump_json(const nlohmann::json& doc);
 
 /// The error with its pointer moved under `prefix` (a problem error inside an envelope).
 protocol::ErrorMessage prefixed(protocol::ErrorMessage error, const std::string& prefix);

@@ -32,6 +32,9 @@ struct SessionLimits {
   double max_frame_rate = 30.0;         ///< frames per second; a client may ask for fewer
   std::size_t max_pending_messages = 64;  ///< client messages not yet handled; more are refused
   int omp_threads = 1;                  ///< OpenMP threads of the engine thread
+  /// Text messages (status, events, exports) waiting for a client that does not read; beyond
+  /// this the connection is closed with 1008.
+  std::size_t max_outbox_bytes = std::size_t{64} << 20;
 };
 
 /// One client's solver. Messages are parsed and applied on the engine thread between

@@ -30,7 +30,8 @@ class WsClient {
   void set_handler(Handler handler);
   /// Connects to `url` ("ws://host:port/"), sending `origin` as the Origin header when not
   /// empty. Returns false when the handshake fails (handshake_status() tells the HTTP status)
-  /// or does not finish within `timeout`.
+  /// or does not finish within `timeout`; true once it succeeded, even if the server has closed
+  /// the connection again since (is_open() tells).
   bool connect(const std::string& url, const std::string& origin = "",
                std::chrono::milliseconds timeout = std::chrono::seconds(5));
   /// Sends a text message; false when the connection is not open.

@@ -1,0 +1,307 @@
+// Server benchmark (issue 5): frames per second and frame latency per live session with 1, 4 and
+// 16 concurrent sessions at 2k vertices, and batch jobs per minute for 50 small problems, all
+// against a real in-process `plateau serve` on ephemeral ports. Prints a table; no asserts.
+//
+//   plateau_bench_server [--seconds S] [--vertices N] [--jobs J] [--workers W]
+//
+// Latency is from the engine posting a frame (the frame's extras.posted_us, Unix microseconds)
+// to the client receiving the whole binary message: mailbox wait, Draco encoding, the socket.
+#include "plateau/server/server.hpp"
+#include "plateau/server/ws_client.hpp"
+
+#include <httplib.h>
+#include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace {
+
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+namespace srv = plateau::server;
+
+std::int64_t unix_micros() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+json rings() {
+  return json::array({{{"type", "circle"},
+                       {"center", {0, 0, 0.6}},
+                       {"normal", {0, 0, 1}},
+                       {"radius", 1.1854652182}},
+                      {{"type", "circle"},
+                       {"center", {0, 0, -0.6}},
+                       {"normal", {0, 0, 1}},
+                       {"radius", 1.1854652182}}});
+}
+
+json problem(int vertices, std::uint64_t seed, double tolerance) {
+  return {{"boundaries", rings()}, {"initial", {{"type", "tube"}}}, {"vertices", vertices},
+          {"control", {{"t", 0}}}, {"max_iterations", 1000000},     {"tolerance", tolerance},
+          {"seed", seed}};
+}
+
+// extras.posted_us of a .glb frame, read from its JSON chunk (no Draco decoding: the client
+// thread must stay cheap, it shares the two cores with the solvers).
+std::int64_t posted_us(const std::string& glb) {
+  if (glb.size() < 20) return 0;
+  std::uint32_t length = 0;
+  std::memcpy(&length, glb.data() + 12, 4);
+  if (20 + static_cast<std::size_t>(length) > glb.size()) return 0;
+  const json doc = json::parse(glb.begin() + 20, glb.begin() + 20 + length, nullptr, false);
+  if (doc.is_discarded()) return 0;
+  const json* extras = nullptr;
+  if (doc.contains("scenes") && doc["scenes"].is_array() && !doc["scenes"].empty() &&
+      doc["scenes"][0].contains("extras")) {
+    extras = &doc["scenes"][0]["extras"];
+  }
+  if (!extras || !extras->contains("posted_us")) return 0;
+  return (*extras)["posted_us"].get<std::int64_t>();
+}
+
+// One session's client: counts frames and latencies inside the measuring window.
+struct Probe {
+  std::mutex mutex;
+  bool measuring = false;
+  std::vector<double> latencies_ms;
+  std::size_t bytes = 0;
+  int frames = 0;
+  int frames_total = 0;
+  bool done = false;
+};
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5));
+  return v[i];
+}
+
+double scrape(int port, const std::string& name) {
+  httplib::Client client("127.0.0.1", port);
+  client.set_read_timeout(10, 0);
+  const httplib::Result r = client.Get("/metrics");
+  if (!r || r->status != 200) return 0.0;
+  std::size_t at = 0;
+  while ((at = r->body.find(name + " ", at)) != std::string::npos) {
+    if (at == 0 || r->body[at - 1] == '\n')
+      return std::atof(r->body.c_str() + at + name.size() + 1);
+    at += name.size();
+  }
+  return 0.0;
+}
+
+struct SessionRow {
+  int sessions = 0;
+  double fps_mean = 0, fps_min = 0, p50 = 0, p95 = 0, max = 0, kb = 0, its = 0;
+  int finished = 0;
+};
+
+SessionRow bench_sessions(srv::Server& server, int count, int vertices, double seconds) {
+  std::vector<std::unique_ptr<Probe>> probes;
+  std::vector<std::unique_ptr<srv::WsClient>> clients;
+  for (int i = 0; i < count; ++i) {
+    probes.push_back(std::make_unique<Probe>());
+    Probe* probe = probes.back().get();
+    auto client = std::make_unique<srv::WsClient>();
+    client->set_handler([probe](srv::WsClient::Message&& m) {
+      const std::int64_t now = unix_micros();
+      std::lock_guard<std::mutex> lock(probe->mutex);
+      if (!m.binary) {
+        if (m.data.find("\"type\":\"done\"") != std::string::npos) probe->done = true;
+        return;
+      }
+      ++probe->frames_total;
+      if (!probe->measuring) return;
+      ++probe->frames;
+      probe->bytes += m.data.size();
+      const std::int64_t posted = posted_us(m.data);
+      if (posted > 0) probe->latencies_ms.push_back((now - posted) / 1000.0);
+    });
+    if (!client->connect(server.ws_url(), "", std::chrono::seconds(10))) {
+      std::fprintf(stderr, "session %d: connect failed\n", i);
+      std::exit(1);
+    }
+    // A tolerance no 2k-vertex film reaches: every session solves for the whole window.
+    json start = {{"protocol", 1}, {"type", "start"}, {"problem", problem(vertices, 1 + i, 1e-13)}};
+    client->send_text(start.dump());
+    clients.push_back(std::move(client));
+  }
+  // Warm-up: every session has sent a frame (initial surfaces built, solvers iterating).
+  const auto warm_deadline = Clock::now() + std::chrono::seconds(120);
+  for (;;) {
+    bool all = true;
+    for (auto& p : probes) {
+      std::lock_guard<std::mutex> lock(p->mutex);
+      all = all && p->frames_total > 0;
+    }
+    if (all || Clock::now() > warm_deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  const double it0 = scrape(server.http_port(), "plateau_solver_iterations_total");
+  for (auto& p : probes) {
+    std::lock_guard<std::mutex> lock(p->mutex);
+    p->measuring = true;
+  }
+  const auto t0 = Clock::now();
+  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  for (auto& p : probes) {
+    std::lock_guard<std::mutex> lock(p->mutex);
+    p->measuring = false;
+  }
+  const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double it1 = scrape(server.http_port(), "plateau_solver_iterations_total");
+
+  SessionRow row;
+  row.sessions = count;
+  std::vector<double> latencies;
+  std::size_t bytes = 0;
+  int frames = 0;
+  row.fps_min = 1e300;
+  for (auto& p : probes) {
+    std::lock_guard<std::mutex> lock(p->mutex);
+    const double fps = p->frames / elapsed;
+    row.fps_mean += fps / count;
+    row.fps_min = std::min(row.fps_min, fps);
+    latencies.insert(latencies.end(), p->latencies_ms.begin(), p->latencies_ms.end());
+    bytes += p->bytes;
+    frames += p->frames;
+    row.finished += p->done ? 1 : 0;
+  }
+  row.p50 = percentile(latencies, 0.50);
+  row.p95 = percentile(latencies, 0.95);
+  row.max = latencies.empty() ? 0.0 : *std::max_element(latencies.begin(), latencies.end());
+  row.kb = frames > 0 ? bytes / 1024.0 / frames : 0.0;
+  row.its = (it1 - it0) / elapsed;
+  clients.clear();  // disconnect: the sessions stop and are reaped
+  const auto free_deadline = Clock::now() + std::chrono::seconds(60);
+  while (scrape(server.http_port(), "plateau_sessions") > 0 && Clock::now() < free_deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return row;
+}
+
+struct JobsRow {
+  int jobs = 0;
+  int done = 0;
+  double seconds = 0;
+  int vertices = 0;
+};
+
+JobsRow bench_jobs(srv::Server& server, int jobs, int vertices) {
+  httplib::Client client("127.0.0.1", server.http_port());
+  client.set_read_timeout(30, 0);
+  std::vector<std::string> ids;
+  const auto t0 = Clock::now();
+  for (int i = 0; i < jobs; ++i) {
+    const httplib::Result r =
+        client.Post("/api/v1/jobs", problem(vertices, 1000 + i, 1e-7).dump(), "application/json");
+    if (!r || r->status != 202) {
+      std::fprintf(stderr, "job %d: submit failed (%d)\n", i, r ? r->status : 0);
+      std::exit(1);
+    }
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  JobsRow row;
+  row.jobs = jobs;
+  row.vertices = vertices;
+  const auto deadline = t0 + std::chrono::minutes(20);
+  for (;;) {
+    int finished = 0;
+    row.done = 0;
+    const httplib::Result r = client.Get("/api/v1/jobs?limit=1000");
+    const json list = r && r->status == 200 ? json::parse(r->body, nullptr, false) : json();
+    if (list.is_object() && list.contains("jobs")) {
+      for (const json& j : list["jobs"]) {
+        const std::string s = j["state"];
+        if (s == "done") ++row.done;
+        if (s == "done" || s == "failed" || s == "cancelled") ++finished;
+      }
+    }
+    if (finished == jobs || Clock::now() > deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  row.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return row;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double seconds = 10.0;
+  int vertices = 2000;
+  int jobs = 50;
+  int workers = 2;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--seconds")
+      seconds = std::atof(argv[i + 1]);
+    else if (a == "--vertices")
+      vertices = std::atoi(argv[i + 1]);
+    else if (a == "--jobs")
+      jobs = std::atoi(argv[i + 1]);
+    else if (a == "--workers")
+      workers = std::atoi(argv[i + 1]);
+  }
+  spdlog::set_level(spdlog::level::warn);  // the server's per-request lines would drown the table
+
+  std::string pattern = (fs::temp_directory_path() / "plateau-bench-XXXXXX").string();
+  if (!mkdtemp(pattern.data())) return 1;
+  const fs::path data = pattern;
+
+  srv::ServerConfig config;
+  config.port = 0;
+  config.ws_port = 0;
+  config.data_dir = data;
+  config.max_sessions = 16;
+  config.max_queued_jobs = std::max(64, jobs);
+  config.workers = workers;
+  config.job_omp_threads = 1;
+  std::vector<SessionRow> rows;
+  JobsRow job_row;
+  {
+    srv::Server server(config);
+    server.start();
+    for (int n : {1, 4, 16}) rows.push_back(bench_sessions(server, n, vertices, seconds));
+    job_row = bench_jobs(server, jobs, 200);
+    server.stop();
+  }
+  std::error_code ignored;
+  fs::remove_all(data, ignored);
+
+  std::printf(
+      "Live sessions: %d-vertex catenoid films, frame rate cap %.0f/s, %.0f s window, "
+      "%u hardware threads\n\n",
+      vertices, config.frame_rate, seconds, std::thread::hardware_concurrency());
+  std::printf(
+      "| sessions | frames/s per session (mean) | (min) | latency p50 ms | p95 ms | max ms "
+      "| KB/frame | solver it/s (all) | converged early |\n");
+  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  for (const SessionRow& r : rows) {
+    std::printf("| %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f | %d |\n", r.sessions,
+                r.fps_mean, r.fps_min, r.p50, r.p95, r.max, r.kb, r.its, r.finished);
+  }
+  std::printf("\nBatch jobs: %d problems of %d vertices, %d workers x 1 thread\n\n", job_row.jobs,
+              job_row.vertices, workers);
+  std::printf("| jobs | done | wall s | jobs/min |\n|---:|---:|---:|---:|\n");
+  std::printf("| %d | %d | %.1f | %.1f |\n", job_row.jobs, job_row.done, job_row.seconds,
+              job_row.seconds > 0 ? 60.0 * job_row.jobs / job_row.seconds : 0.0);
+  return 0;
+}
