@@ -3,11 +3,13 @@
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
 #include "plateau/engine/solver.hpp"
+#include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
 #include "plateau/server/cli.hpp"
 
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -37,12 +39,12 @@ constexpr std::uintmax_t kMaxProblemBytes = std::uintmax_t{256} << 20;
 constexpr auto kProgressInterval = std::chrono::milliseconds(100);
 
 const char* const kSolveUsage =
-    "Usage: plateau solve PROBLEM.json -o OUT.obj|off|ply|stl [options]\n"
+    "Usage: plateau solve PROBLEM.json -o OUT.obj|off|ply|stl|glb [options]\n"
     "\n"
     "Finds the surface the problem file describes and writes it as a mesh.\n"
     "\n"
     "Options:\n"
-    "  -o, --output FILE     mesh to write; the extension picks the format\n"
+    "  -o, --output FILE     mesh to write; the extension picks the format (.glb: Draco glTF)\n"
     "  --report FILE         also write a JSON report of the run and of the mesh quality\n"
     "  --vertex-curvature    put per-vertex mean curvature into the report\n"
     "  --seed N              override the problem's seed (a non-negative integer)\n"
@@ -128,7 +130,7 @@ SolveArgs parse_args(const std::vector<std::string>& args) {
   }
   if (out.help) return out;
   if (out.problem_path.empty()) throw UsageError("missing PROBLEM.json");
-  if (out.output_path.empty()) throw UsageError("missing -o OUT.obj|off|ply|stl");
+  if (out.output_path.empty()) throw UsageError("missing -o OUT.obj|off|ply|stl|glb");
   if (fs::path(out.output_path).filename().empty()) {
     throw UsageError("-o: expected a file name");
   }
@@ -263,9 +265,27 @@ void write_atomically(const std::string& path, const std::string& extension, Wri
   }
 }
 
-void write_mesh(const engine::Mesh& mesh, const std::string& path) {
-  write_atomically(path, fs::path(path).extension().string(),
-                   [&](const std::string& p) { engine::write_mesh_file(mesh, p); });
+bool is_glb(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".glb";
+}
+
+// .glb: the live frames' encoder (Draco-compressed glTF with normals, mean curvature and the
+// run's metrics in extras); the other formats through the engine's writers.
+void write_mesh(const engine::Mesh& mesh, const engine::IterationStatus& status,
+                const std::string& path) {
+  write_atomically(path, fs::path(path).extension().string(), [&](const std::string& p) {
+    if (!is_glb(path)) {
+      engine::write_mesh_file(mesh, p);
+      return;
+    }
+    const std::string glb = protocol::encode_frame(mesh, status, protocol::FrameOptions{});
+    std::ofstream out(p, std::ios::binary | std::ios::trunc);
+    out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
+    out.close();
+    if (!out) throw std::runtime_error(std::strerror(errno));
+  });
 }
 
 void write_report(const nlohmann::json& report, const std::string& path) {
@@ -308,7 +328,7 @@ std::string summary_line(const engine::SolveResult& result) {
 
 int solve(const SolveArgs& args, std::ostream& err) {
   // Validate everything the user typed before any work, so a typo costs no solve.
-  engine::mesh_format_from_path(args.output_path, "-o");
+  if (!is_glb(args.output_path)) engine::mesh_format_from_path(args.output_path, "-o");
   check_output_dir(args.output_path, "-o");
   if (!args.report_path.empty()) check_output_dir(args.report_path, "--report");
 
@@ -348,7 +368,7 @@ int solve(const SolveArgs& args, std::ostream& err) {
 
   int code = exit_code_for(result.reason);
   try {
-    write_mesh(result.model.mesh, args.output_path);
+    write_mesh(result.model.mesh, result.status, args.output_path);
     if (!args.report_path.empty()) {
       protocol::ReportExtras extras;
       extras.version = version();

@@ -1,6 +1,7 @@
 // The real `plateau` binary: usage, exit codes, one-line field errors, a small solve with its
 // outputs, and a clean stop on SIGINT (issue 3, item 8).
 #include "plateau/engine/io.hpp"
+#include "plateau/protocol/frame.hpp"
 
 #include <doctest/doctest.h>
 #include <nlohmann/json.hpp>
@@ -301,4 +302,20 @@ TEST_CASE("cli: SIGINT stops the solve cleanly, exit 3, last state written") {
   CHECK(report["stop_reason"] == "cancelled");
   CHECK(plateau::engine::read_mesh_file((dir / "out.obj").string()).num_vertices() ==
         report["vertices"].get<int>());
+}
+
+TEST_CASE("cli: -o OUT.glb writes a Draco frame that decodes to the solved mesh") {
+  TempDir dir;
+  dir.write("cap.json", kSmallCap);
+  const Run run = run_plateau(dir, "solve cap.json --quiet -o out.glb --report report.json");
+  CAPTURE(run.err);
+  CHECK((run.code == 0 || run.code == 3));
+  const plateau::protocol::DecodedFrame frame =
+      plateau::protocol::decode_frame_glb(read_text(dir / "out.glb"));
+  const json report = json::parse(read_text(dir / "report.json"));
+  CHECK(frame.draco);
+  CHECK(frame.positions.size() == 3 * report["vertices"].get<std::size_t>());
+  CHECK(frame.indices.size() == 3 * report["faces"].get<std::size_t>());
+  CHECK(frame.curvature.size() == report["vertices"].get<std::size_t>());
+  CHECK(frame.extras["area"].get<double>() == doctest::Approx(report["area"].get<double>()));
 }
