@@ -14,7 +14,7 @@
 // within 1e-4 (relative) of its final value. Times are medians over repeats.
 // Writes compare.md, compare.csv and PNG plots into the output folder and prints the table.
 //
-//   plateau_bench_compare --evolver-dir ../shared/evolver --out bench/results [--quick]
+//   plateau_bench_compare --evolver-dir bench/evolver --out bench/results [--quick]
 //       [--repeats 3,3,1] [--gd-repeats 3,1,1] [--sizes 0,1,2] [--cases id,id]
 //       [--plateau-density default|off] [--plateau-limit 60,150,300]  (seconds per Plateau run)
 #include "plateau/engine/initial.hpp"
@@ -613,7 +613,7 @@ std::string run_text(const char* cmd) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string evdir = "../shared/evolver", out = "bench/results";
+  std::string evdir = "bench/evolver", out = "bench/results";
   std::vector<int> repeats = {3, 3, 1}, gd_repeats = {3, 1, 1}, sizes = {0, 1, 2};
   std::vector<std::string> only;
   std::array<double, 3> plateau_limit = {60, 150, 300};

@@ -31,7 +31,7 @@ while (($#)); do
   shift
 done
 command -v evolver >/dev/null || { echo "run.sh: evolver not found (Debian evolver-nox)" >&2; exit 1; }
-evdir="$here/../shared/evolver"
+evdir="$here/bench/evolver"  # copied from ../shared/evolver
 [[ -d "$evdir/fe" ]] || { echo "run.sh: no Evolver datafiles in $evdir" >&2; exit 1; }
 
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DPLATEAU_BUILD_TESTS=OFF >/dev/null

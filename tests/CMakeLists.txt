@@ -38,7 +38,7 @@ target_link_libraries(plateau_tests PRIVATE spdlog::spdlog)
 target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_BINARY="$<TARGET_FILE:plateau>"
   PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  PLATEAU_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  PLATEAU_FIXTURE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
 add_dependencies(plateau_tests plateau)
 # Each TEST_CASE becomes its own ctest test so `ctest -j` spreads them over the cores.
 doctest_discover_tests(plateau_tests)

@@ -14,9 +14,9 @@ using namespace plateau::engine;
 
 namespace {
 
-// Reads ../shared/fixtures/topology/NAME with its "# fixed i j k" line as pinned vertices.
+// Reads tests/fixtures/topology/NAME (copied from ../shared/fixtures) with its "# fixed i j k" line as pinned vertices.
 Model load_fixture(const std::string& name) {
-  const std::string path = std::string(PLATEAU_SHARED_DIR) + "/fixtures/topology/" + name;
+  const std::string path = std::string(PLATEAU_FIXTURE_DIR) + "/topology/" + name;
   Model model;
   model.mesh = read_mesh_file(path);
   model.constraints.assign(model.mesh.num_vertices(), {});
