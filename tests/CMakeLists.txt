@@ -5,6 +5,7 @@ add_executable(plateau_tests
   main.cpp
   support/test_meshes.cpp
   support/solver_cases.cpp
+  support/temp_dir.cpp
   engine/mesh_test.cpp
   engine/curve_test.cpp
   engine/energy_ecvt_test.cpp

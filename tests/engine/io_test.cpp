@@ -2,6 +2,7 @@
 #include "plateau/engine/io.hpp"
 
 #include "plateau/engine/errors.hpp"
+#include "support/temp_dir.hpp"
 
 #include <doctest/doctest.h>
 
@@ -28,6 +29,7 @@ namespace {
 
 using namespace plateau::engine;
 namespace fs = std::filesystem;
+using plateau::test::TempDir;
 
 struct OmTraits : OpenMesh::DefaultTraits {
   typedef OpenMesh::Vec3d Point;
@@ -35,26 +37,6 @@ struct OmTraits : OpenMesh::DefaultTraits {
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<OmTraits>;
 
 const std::string kField = "/initial/data";
-
-// A directory of its own under the system temp dir, removed with everything in it.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    const auto stamp = std::chrono::steady_clock::now().time_since_epoch().count();
-    path_ = fs::temp_directory_path() / ("plateau_io_test_" + std::to_string(::getpid()) + "_" +
-                                         std::to_string(stamp) + "_" + std::to_string(counter++));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
 
 Mesh make_mesh(const std::vector<double>& x, std::vector<Face> faces) {
   Mesh mesh;
@@ -139,10 +121,10 @@ TEST_CASE("io: format names and extensions") {
 
 TEST_CASE("io: OBJ, OFF and PLY files round-trip every double exactly") {
   const Mesh mesh = octahedron();
-  TempDir dir;
+  TempDir dir("plateau-io");
   for (const char* name : {"m.obj", "m.off", "m.ply"}) {
     CAPTURE(name);
-    const std::string path = dir.file(name);
+    const std::string path = (dir / name).string();
     write_mesh_file(mesh, path);
     const Mesh back = read_mesh_file(path);
     REQUIRE(back.num_vertices() == mesh.num_vertices());
@@ -156,8 +138,8 @@ TEST_CASE("io: OBJ, OFF and PLY files round-trip every double exactly") {
 
 TEST_CASE("io: a binary STL file round-trips in float precision with shared vertices merged") {
   const Mesh mesh = octahedron();
-  TempDir dir;
-  const std::string path = dir.file("m.stl");
+  TempDir dir("plateau-io");
+  const std::string path = (dir / "m.stl").string();
   write_mesh_file(mesh, path);
   CHECK(fs::file_size(path) == 84u + 50u * 8u);
   const Mesh back = read_mesh_file(path);
@@ -348,7 +330,7 @@ TEST_CASE("io: files written by OpenMesh are read") {
   }
   for (const Face& f : ref.faces) om.add_face(vh[f[0]], vh[f[1]], vh[f[2]]);
   omlog().disable();  // OpenMesh's writers announce every file on it
-  TempDir dir;
+  TempDir dir("plateau-io");
   struct Case {
     const char* name;
     OpenMesh::IO::Options options;
@@ -358,7 +340,7 @@ TEST_CASE("io: files written by OpenMesh are read") {
         Case{"om_binary.stl", OpenMesh::IO::Options::Binary},
         Case{"om_binary.ply", OpenMesh::IO::Options::Binary}}) {
     CAPTURE(c.name);
-    const std::string path = dir.file(c.name);
+    const std::string path = (dir / c.name).string();
     REQUIRE(OpenMesh::IO::write_mesh(om, path, c.options, 17));
     const Mesh back = read_mesh_file(path);
     REQUIRE(back.num_vertices() == ref.num_vertices());
@@ -378,10 +360,10 @@ TEST_CASE("io: files written by OpenMesh are read") {
 
 TEST_CASE("io: files written by Plateau are read by OpenMesh") {
   const Mesh mesh = octahedron();
-  TempDir dir;
+  TempDir dir("plateau-io");
   for (const char* name : {"p.obj", "p.off", "p.ply", "p.stl"}) {
     CAPTURE(name);
-    const std::string path = dir.file(name);
+    const std::string path = (dir / name).string();
     write_mesh_file(mesh, path);
     OmMesh om;
     OpenMesh::IO::Options options;
@@ -484,19 +466,19 @@ TEST_CASE("io: unreadable data gives InvalidInput naming the line or element") {
 }
 
 TEST_CASE("io: read_mesh_file names the path for a missing or bad file") {
-  TempDir dir;
-  const std::string missing = dir.file("missing.obj");
+  TempDir dir("plateau-io");
+  const std::string missing = (dir / "missing.obj").string();
   const InvalidInput e = expect_invalid([&] { read_mesh_file(missing); });
   CHECK(e.field() == missing);
   CHECK(contains(e.what(), "cannot open file"));
 
-  const std::string bad = dir.file("bad.off");
+  const std::string bad = (dir / "bad.off").string();
   write_text(bad, "OFF\n1 1 0\n0 0 0\n3 0 0 5\n");
   const InvalidInput e2 = expect_invalid([&] { read_mesh_file(bad); });
   CHECK(e2.field() == bad);
   CHECK(contains(e2.what(), "line 4: face 0: vertex index 5 out of range"));
 
-  CHECK_THROWS_AS(write_mesh_file(octahedron(), dir.file("no/such/dir/m.obj")), Error);
+  CHECK_THROWS_AS(write_mesh_file(octahedron(), (dir / "no/such/dir/m.obj").string()), Error);
 }
 
 TEST_CASE("io: written text is what the formats prescribe") {

@@ -2,6 +2,7 @@
 // CLI) with positions within half a quantisation step, plain .glb frames keep the floats, and
 // both kinds pass the Khronos glTF validator with 0 errors.
 #include "plateau/protocol/frame.hpp"
+#include "support/temp_dir.hpp"
 
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
@@ -33,40 +34,12 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace pp = plateau::protocol;
+using plateau::test::read_file;
+using plateau::test::TempDir;
+using plateau::test::write_file;
 using nlohmann::json;
 using plateau::engine::Mesh;
 using plateau::engine::Vec3;
-
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "plateau-frame-XXXXXX").string();
-    REQUIRE(mkdtemp(pattern.data()) != nullptr);
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
-
-void write_file(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out << bytes;
-}
-
-std::string read_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 struct Command {
   int code = -1;
@@ -400,7 +373,7 @@ TEST_CASE("frame: coarser quantisation gives smaller frames; a 10k-vertex frame 
 }
 
 TEST_CASE("frame: draco_decoder reads the Draco buffer of a frame") {
-  TempDir dir;
+  TempDir dir("plateau-frame");
   const Mesh mesh = catenoid_mesh(2000);
   const std::string glb = pp::encode_mesh_glb(mesh, {});
   write_file(dir / "frame.drc", pp::extract_draco_buffer(glb));
@@ -430,7 +403,7 @@ TEST_CASE("frame: draco_decoder reads the Draco buffer of a frame") {
 }
 
 TEST_CASE("frame: both kinds of frame pass the Khronos glTF validator with 0 errors") {
-  TempDir dir;
+  TempDir dir("plateau-frame");
   std::vector<std::string> files;
   const std::vector<std::pair<std::string, Mesh>> meshes = {
       {"catenoid", catenoid_mesh(2000)},

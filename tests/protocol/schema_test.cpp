@@ -2,6 +2,7 @@
 // (ajv, draft 2020-12, through tests/tools/validate_schema.mjs), the documents it rejects are
 // rejected by the schemas too, and the problem schema names exactly the parser's fields.
 #include "plateau/protocol/job_json.hpp"
+#include "support/temp_dir.hpp"
 #include "plateau/protocol/messages.hpp"
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
@@ -26,6 +27,8 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace pp = plateau::protocol;
+using plateau::test::read_file;
+using plateau::test::TempDir;
 using nlohmann::json;
 using plateau::engine::Control;
 using plateau::engine::Curve;
@@ -33,37 +36,11 @@ using plateau::engine::Vec3;
 
 const fs::path kSchemaDir = fs::path(PLATEAU_SOURCE_DIR) / "protocol" / "schema";
 
-std::string read_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "plateau-schema-XXXXXX").string();
-    REQUIRE(mkdtemp(pattern.data()) != nullptr);
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
-
 // Validates documents against one schema with ajv; `valid` says what every document must be.
 // A failure names each document that did not meet the expectation, with ajv's errors.
 void check_schema(const std::string& schema, const std::vector<json>& docs, bool valid) {
   REQUIRE_FALSE(docs.empty());
-  TempDir dir;
+  TempDir dir("plateau-schema");
   {
     std::ofstream out(dir / "docs.jsonl");
     for (const json& d : docs) out << d.dump() << '\n';

@@ -1,6 +1,7 @@
 // The real `plateau` binary: usage, exit codes, one-line field errors, a small solve with its
 // outputs, and a clean stop on SIGINT (issue 3, item 8).
 #include "plateau/engine/io.hpp"
+#include "support/temp_dir.hpp"
 #include "plateau/protocol/frame.hpp"
 
 #include <doctest/doctest.h>
@@ -24,41 +25,9 @@
 namespace {
 
 namespace fs = std::filesystem;
+using plateau::test::read_file;
+using plateau::test::TempDir;
 using nlohmann::json;
-
-// A fresh directory per test, removed afterwards, so parallel ctest runs never share files.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "plateau-cli-XXXXXX").string();
-    REQUIRE(mkdtemp(pattern.data()) != nullptr);
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-
-  const fs::path& path() const { return path_; }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
-  void write(const std::string& name, const std::string& text) const {
-    std::ofstream out(path_ / name, std::ios::binary);
-    out << text;
-  }
-
- private:
-  fs::path path_;
-};
-
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 struct Run {
   int code = -1;
@@ -73,8 +42,8 @@ Run run_plateau(const TempDir& dir, const std::string& args) {
   const int status = std::system(command.c_str());
   Run run;
   run.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  run.out = read_text(dir / "stdout.txt");
-  run.err = read_text(dir / "stderr.txt");
+  run.out = read_file(dir / "stdout.txt");
+  run.err = read_file(dir / "stderr.txt");
   return run;
 }
 
@@ -116,7 +85,7 @@ const char* const kSmallCap = R"({
 }  // namespace
 
 TEST_CASE("cli: --help and --version exit 0 on stdout") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   Run help = run_plateau(dir, "--help");
   CHECK(help.code == 0);
   CHECK(help.out.find("solve") != std::string::npos);
@@ -132,7 +101,7 @@ TEST_CASE("cli: --help and --version exit 0 on stdout") {
 }
 
 TEST_CASE("cli: usage errors exit 2 with the usage text") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   dir.write("p.json", "{}");
   for (const char* args :
        {"", "frobnicate", "--frobnicate", "solve", "solve p.json", "solve p.json -o",
@@ -147,7 +116,7 @@ TEST_CASE("cli: usage errors exit 2 with the usage text") {
 }
 
 TEST_CASE("cli: a missing problem file or a bad output name exits 2 with one line") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   Run missing = run_plateau(dir, "solve missing.json -o out.obj");
   CHECK(missing.code == 2);
   CHECK(missing.err.rfind("plateau: missing.json: cannot open", 0) == 0);
@@ -189,7 +158,7 @@ TEST_CASE("cli: each malformed problem field exits 2 with one line naming the fi
       {R"({"vertices": 100,)", "plateau: malformed JSON at byte "},
       {"", "plateau: malformed JSON at byte "},
   };
-  TempDir dir;
+  TempDir dir("plateau-cli");
   for (const Case& c : cases) {
     CAPTURE(c.text);
     dir.write("bad.json", c.text);
@@ -203,7 +172,7 @@ TEST_CASE("cli: each malformed problem field exits 2 with one line naming the fi
 }
 
 TEST_CASE("cli: a small solve writes a readable mesh and a complete report") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   dir.write("cap.json", kSmallCap);
   const Run run = run_plateau(dir, "solve cap.json -o out.obj --report report.json --seed 7");
   CAPTURE(run.err);
@@ -219,7 +188,7 @@ TEST_CASE("cli: a small solve writes a readable mesh and a complete report") {
   CHECK(mesh.num_vertices() >= 20);
   CHECK(mesh.num_faces() > 0);
 
-  const json report = json::parse(read_text(dir / "report.json"));
+  const json report = json::parse(read_file(dir / "report.json"));
   for (const char* key : kRequiredReportKeys) {
     CAPTURE(key);
     CHECK(report.contains(key));
@@ -238,7 +207,7 @@ TEST_CASE("cli: a small solve writes a readable mesh and a complete report") {
 }
 
 TEST_CASE("cli: --quiet drops the progress line and --vertex-curvature adds H per vertex") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   dir.write("cap.json", kSmallCap);
   const Run run =
       run_plateau(dir, "solve cap.json --quiet -o out.off --report report.json --vertex-curvature");
@@ -246,7 +215,7 @@ TEST_CASE("cli: --quiet drops the progress line and --vertex-curvature adds H pe
   CHECK((run.code == 0 || run.code == 3));
   CHECK(run.err.find('\r') == std::string::npos);
   CHECK(count_lines(run.err) == 1);
-  const json report = json::parse(read_text(dir / "report.json"));
+  const json report = json::parse(read_file(dir / "report.json"));
   REQUIRE(report.contains("vertex_mean_curvature"));
   CHECK(report["vertex_mean_curvature"].size() == report["vertices"].get<std::size_t>());
   CHECK(plateau::engine::read_mesh_file((dir / "out.off").string()).num_faces() ==
@@ -254,7 +223,7 @@ TEST_CASE("cli: --quiet drops the progress line and --vertex-curvature adds H pe
 }
 
 TEST_CASE("cli: SIGINT stops the solve cleanly, exit 3, last state written") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   // Large enough and strict enough that it is still iterating when the signal arrives.
   dir.write("big.json", R"({
     "boundaries": [
@@ -284,7 +253,7 @@ TEST_CASE("cli: SIGINT stops the solve cleanly, exit 3, last state written") {
       exited = true;
       break;
     }
-    if (read_text(dir / "stderr.txt").find("iter ") != std::string::npos) {
+    if (read_file(dir / "stderr.txt").find("iter ") != std::string::npos) {
       iterating = true;
       break;
     }
@@ -294,25 +263,25 @@ TEST_CASE("cli: SIGINT stops the solve cleanly, exit 3, last state written") {
     kill(pid, iterating ? SIGINT : SIGKILL);
     REQUIRE(waitpid(pid, &status, 0) == pid);
   }
-  CAPTURE(read_text(dir / "stderr.txt"));
+  CAPTURE(read_file(dir / "stderr.txt"));
   REQUIRE(iterating);
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 3);
-  const json report = json::parse(read_text(dir / "report.json"));
+  const json report = json::parse(read_file(dir / "report.json"));
   CHECK(report["stop_reason"] == "cancelled");
   CHECK(plateau::engine::read_mesh_file((dir / "out.obj").string()).num_vertices() ==
         report["vertices"].get<int>());
 }
 
 TEST_CASE("cli: -o OUT.glb writes a Draco frame that decodes to the solved mesh") {
-  TempDir dir;
+  TempDir dir("plateau-cli");
   dir.write("cap.json", kSmallCap);
   const Run run = run_plateau(dir, "solve cap.json --quiet -o out.glb --report report.json");
   CAPTURE(run.err);
   CHECK((run.code == 0 || run.code == 3));
   const plateau::protocol::DecodedFrame frame =
-      plateau::protocol::decode_frame_glb(read_text(dir / "out.glb"));
-  const json report = json::parse(read_text(dir / "report.json"));
+      plateau::protocol::decode_frame_glb(read_file(dir / "out.glb"));
+  const json report = json::parse(read_file(dir / "report.json"));
   CHECK(frame.draco);
   CHECK(frame.positions.size() == 3 * report["vertices"].get<std::size_t>());
   CHECK(frame.indices.size() == 3 * report["faces"].get<std::size_t>());

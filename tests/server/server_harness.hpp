@@ -7,6 +7,7 @@
 #include "plateau/server/config.hpp"
 #include "plateau/server/server.hpp"
 #include "plateau/server/ws_client.hpp"
+#include "support/temp_dir.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -29,19 +30,6 @@ using namespace std::chrono_literals;
 
 /// Generous bounds: long enough for a loaded 2-core machine, short enough to fail cleanly.
 inline constexpr auto kWait = std::chrono::seconds(60);
-
-/// A fresh directory, removed with everything in it on destruction.
-class TempDir {
- public:
-  explicit TempDir(const std::string& prefix = "plateau-server");
-  ~TempDir();
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
 
 /// Polls `done` every `poll` until it returns true or `timeout` passes; returns its last value.
 bool wait_until(const std::function<bool()>& done, std::chrono::milliseconds timeout = kWait,
