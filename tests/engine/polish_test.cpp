@@ -200,7 +200,7 @@ TEST_CASE("polish: the angle guard holds the smallest angle") {
   CHECK(p.area_after <= p.area_before);
 }
 
-TEST_CASE("polish: a closed bubble under fixed pressure is refused; under volume it polishes") {
+TEST_CASE("polish: a closed bubble under fixed pressure is refused, under volume it polishes") {
   // A sphere under fixed pressure is an unstable equilibrium: A - p Vol has no minimum, so the
   // polish runs into its displacement bound, reports no convergence and gives the input back.
   Model model = free_model(icosphere(3, 1.0));

@@ -138,7 +138,7 @@ TEST_CASE("protocol: problems round-trip through problem_to_json") {
       json{{"initial", {{"type", "mesh"}, {"format", "obj"}, {"data", kSquareObj}}}}.dump());
 }
 
-TEST_CASE("protocol: edge_length and polish reach the problem; absent, the count is held and polished") {
+TEST_CASE("protocol: edge_length and polish reach the problem, and absent the count is held and polished") {
   const Problem held = parse_problem_text(R"({"vertices": 640})");
   CHECK(held.vertices == 640);
   CHECK(held.edge_length == 0.0);  // 0: hold the count (problem.hpp)
