@@ -1,10 +1,12 @@
 # Benchmarks: Release builds that print tables (never timed asserts in tests).
-add_executable(plateau_bench_engine engine_bench.cpp)
+# The benchmarks pose the tests' problems (tests/support/solver_cases: set-ups and analytic answers).
+add_executable(plateau_bench_engine engine_bench.cpp ../tests/support/solver_cases.cpp)
 target_include_directories(plateau_bench_engine PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_engine PRIVATE plateau::engine OpenMP::OpenMP_CXX plateau_warnings)
 
 # Frame encoding: bytes and encode time per frame, Draco against plain .glb (issue 4).
-add_executable(plateau_bench_frame frame_bench.cpp)
+add_executable(plateau_bench_frame frame_bench.cpp ../tests/support/solver_cases.cpp)
+target_include_directories(plateau_bench_frame PRIVATE ../tests)
 target_link_libraries(plateau_bench_frame PRIVATE plateau::protocol plateau::engine plateau_warnings)
 
 # Live sessions (frames/s, frame latency) and batch jobs per minute against an in-process server
@@ -22,7 +24,7 @@ target_link_libraries(plateau_bench_compare PRIVATE plateau::engine OpenMP::Open
                                                     plateau_warnings)
 
 # Microbenchmarks at 1k, 10k, 100k vertices with scaling exponents (issue 8).
-add_executable(plateau_bench_micro micro_bench.cpp)
-target_include_directories(plateau_bench_micro PRIVATE ../engine/src)
+add_executable(plateau_bench_micro micro_bench.cpp ../tests/support/solver_cases.cpp)
+target_include_directories(plateau_bench_micro PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_micro PRIVATE plateau::protocol plateau::engine
                                                   OpenMP::OpenMP_CXX plateau_warnings)

@@ -6,6 +6,7 @@
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 #include "plateau/engine/solver.hpp"
+#include "support/solver_cases.hpp"
 
 #include <omp.h>
 
@@ -41,21 +42,13 @@ double seconds_since(Clock::time_point t0) {
 }
 
 Problem catenoid(int vertices) {
-  Problem p;
-  const double r = std::cosh(0.6);
-  p.boundaries = {Curve::circle(Vec3(0, 0, 0.6), Vec3::UnitZ(), r),
-                  Curve::circle(Vec3(0, 0, -0.6), Vec3::UnitZ(), r)};
-  p.vertices = vertices;
-  p.control = {Control::Kind::T, 0.0};
+  Problem p = plateau::test::catenoid_problem(0.6, vertices);
   p.max_iterations = 100000;
   return p;
 }
 
 Problem cap(int vertices, double volume) {
-  Problem p;
-  p.boundaries = {Curve::circle(Vec3::Zero(), Vec3::UnitZ(), 1.0)};
-  p.vertices = vertices;
-  p.control = {Control::Kind::Volume, volume};
+  Problem p = plateau::test::cap_problem(volume, vertices);
   p.max_iterations = 100000;
   return p;
 }

@@ -8,6 +8,7 @@
 #include "plateau/engine/quality.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/protocol/frame.hpp"
+#include "support/solver_cases.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -28,12 +29,7 @@ double ms_since(Clock::time_point t0) {
 }
 
 engine::Problem catenoid(int vertices, int iterations) {
-  engine::Problem p;
-  const double r = std::cosh(0.6);
-  p.boundaries = {engine::Curve::circle(engine::Vec3(0, 0, 0.6), engine::Vec3::UnitZ(), r),
-                  engine::Curve::circle(engine::Vec3(0, 0, -0.6), engine::Vec3::UnitZ(), r)};
-  p.vertices = vertices;
-  p.control = {engine::Control::Kind::T, 0.0};
+  engine::Problem p = test::catenoid_problem(0.6, vertices);
   p.max_iterations = iterations;
   return p;
 }

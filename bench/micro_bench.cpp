@@ -10,6 +10,7 @@
 #include "plateau/engine/polish.hpp"
 #include "plateau/engine/quality.hpp"
 #include "plateau/protocol/frame.hpp"
+#include "support/solver_cases.hpp"
 
 #include <omp.h>
 
@@ -33,15 +34,7 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-Problem catenoid(int vertices) {
-  Problem p;
-  const double r = std::cosh(0.6);
-  p.boundaries = {Curve::circle(Vec3(0, 0, 0.6), Vec3::UnitZ(), r),
-                  Curve::circle(Vec3(0, 0, -0.6), Vec3::UnitZ(), r)};
-  p.vertices = vertices;
-  p.control = {Control::Kind::T, 0.0};
-  return p;
-}
+Problem catenoid(int vertices) { return plateau::test::catenoid_problem(0.6, vertices); }
 
 // Median of `reps` timings of f (after `setup`, which is not timed), at least 3, up to ~1 s.
 double median_ms(const std::function<void()>& setup, const std::function<void()>& f, int max_reps) {
