@@ -1,20 +1,25 @@
 add_library(plateau_engine
   src/mesh.cpp
   src/curve.cpp
+  src/surface.cpp
   src/model.cpp
   src/energy/ecvt_stencil.cpp
   src/energy/objective.cpp
   src/remesh/flips.cpp
   src/remesh/density.cpp
+  src/remesh/bridge.cpp
   src/optim/lbfgs.cpp
   src/solver.cpp
   src/warm_start.cpp
+  src/process.cpp
   src/polish.cpp
   src/io.cpp
   src/quality.cpp
   src/initial/delaunay2d.cpp
   src/initial/sampling.cpp
   src/initial/initial.cpp
+  src/initial/cluster.cpp
+  src/initial/free_boundary.cpp
 )
 add_library(plateau::engine ALIAS plateau_engine)
 target_include_directories(plateau_engine PUBLIC include PRIVATE src)

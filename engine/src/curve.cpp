@@ -38,7 +38,8 @@ namespace {
 constexpr int kLeafSegments = 8;
 }  // namespace
 
-Curve Curve::polyline(std::vector<Vec3> points) {
+Curve Curve::polyline(std::vector<Vec3> points, bool closed) {
+  if (!closed) throw InvalidInput("closed", "open polylines are not supported yet");
   if (points.size() < 3) throw InvalidInput("points", "expected at least 3 points");
   Curve c;
   c.kind_ = Kind::Polyline;

@@ -148,3 +148,52 @@ double surface_area(const Mesh& mesh) {
 }
 
 }  // namespace plateau::engine
+
+namespace plateau::engine {
+
+bool is_orientable(const Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  const int m = mesh.num_faces();
+  // flip[f]: whether face f must be reversed to agree with its component's first face.
+  std::vector<signed char> flip(m, -1);
+  std::vector<int> stack;
+  // Whether faces f and g traverse their shared edge (a, b) the same way (then they disagree).
+  const auto same_direction = [&](int f, int g, int a, int b) {
+    const auto runs = [&](int face, int u, int v) {
+      const Face& t = mesh.faces[face];
+      for (int k = 0; k < 3; ++k)
+        if (t[k] == u && t[(k + 1) % 3] == v) return true;
+      return false;
+    };
+    return runs(f, a, b) == runs(g, a, b);
+  };
+  std::vector<std::vector<int>> face_edges(m);
+  for (int e = 0; e < topo.num_edges(); ++e)
+    if (topo.edge_valence(e) == 2)
+      for (int k = topo.edge_face_offsets[e]; k < topo.edge_face_offsets[e + 1]; ++k)
+        face_edges[topo.edge_face_list[k]].push_back(e);
+  for (int start = 0; start < m; ++start) {
+    if (flip[start] >= 0) continue;
+    flip[start] = 0;
+    stack.push_back(start);
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      for (int e : face_edges[f]) {
+        const int o = topo.edge_face_offsets[e];
+        const int g = topo.edge_face_list[o] == f ? topo.edge_face_list[o + 1] : topo.edge_face_list[o];
+        const int a = topo.edges[e][0], b = topo.edges[e][1];
+        const signed char want = static_cast<signed char>(flip[f] ^ (same_direction(f, g, a, b) ? 1 : 0));
+        if (flip[g] < 0) {
+          flip[g] = want;
+          stack.push_back(g);
+        } else if (flip[g] != want) {
+          return false;
+        }
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace plateau::engine

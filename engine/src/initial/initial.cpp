@@ -6,6 +6,8 @@
 // a biased state, while blue-noise starts keep 5/7 defects and halve the error.
 #include "plateau/engine/initial.hpp"
 
+#include "initial/builders.hpp"
+
 #include "initial/sampling.hpp"
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/io.hpp"
@@ -658,6 +660,26 @@ Model from_user_mesh(const Problem& problem) {
 
 Model build_initial_model(const Problem& problem) {
   using Kind = InitialSpec::Kind;
+  if (!problem.bodies.empty() || !problem.surface_boundaries.empty() || !problem.cables.empty()) {
+    if (problem.initial.kind != Kind::Auto)
+      throw InvalidInput("/initial/type", "must be auto for bodies, on_surface boundaries and cables");
+    if (problem.vertices < kMinVertices || problem.vertices > kMaxVertices) {
+      throw InvalidInput("/vertices", "must be between " + std::to_string(kMinVertices) + " and " +
+                                          std::to_string(kMaxVertices) + ", got " +
+                                          std::to_string(problem.vertices));
+    }
+    if (!problem.bodies.empty()) {
+      if (!problem.boundaries.empty() || !problem.surface_boundaries.empty() || !problem.cables.empty())
+        throw InvalidInput("/boundaries", "must be empty for a bubble cluster (give /support for a table)");
+      return detail::build_cluster(problem);
+    }
+    if (!problem.surface_boundaries.empty()) {
+      if (problem.surface_boundaries.size() != 1 || !problem.boundaries.empty() || !problem.cables.empty())
+        throw InvalidInput("/boundaries", "an on_surface boundary must be the only boundary");
+      return detail::build_surface_film(problem);
+    }
+    return detail::build_cable_film(problem);
+  }
   const int loops = static_cast<int>(problem.boundaries.size());
   Kind kind = problem.initial.kind;
   if (kind == Kind::Mesh) return from_user_mesh(problem);

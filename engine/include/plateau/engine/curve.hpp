@@ -6,25 +6,28 @@
 
 namespace plateau::engine {
 
-/// A closed curve in space. A circle runs counter-clockwise about its normal; a polyline runs
-/// through its points in order and closes back to the first.
+/// A curve in space. A circle runs counter-clockwise about its normal; a closed polyline runs
+/// through its points in order and closes back to the first; an open polyline (a fixed stretch of
+/// a loop closed by cables) ends at its last point, and its parameters do not wrap.
 class Curve {
  public:
   enum class Kind { Circle, Polyline };
 
   static Curve circle(const Vec3& center, const Vec3& normal, double radius);
-  static Curve polyline(std::vector<Vec3> points);
+  /// Closed: at least 3 points; open: at least 2, and its two end points are feature corners.
+  static Curve polyline(std::vector<Vec3> points, bool closed = true);
 
   Kind kind() const { return kind_; }
+  bool closed() const { return closed_; }
   const Vec3& center() const { return center_; }  ///< circle centre, or polyline vertex centroid
   const Vec3& normal() const { return normal_; }  ///< unit; polylines: normalised vector area
   double radius() const { return radius_; }
   const std::vector<Vec3>& points() const { return points_; }
 
   double length() const;
-  /// Point at arc-length fraction s (any real; wraps to [0, 1)).
+  /// Point at arc-length fraction s (any real; wraps to [0, 1); open: clamped to [0, 1]).
   Vec3 point_at(double s) const;
-  /// Arc-length fraction in [0, 1) of the curve point closest to p.
+  /// Arc-length fraction in [0, 1) of the curve point closest to p ([0, 1] when open).
   double parameter_of(const Vec3& p) const;
   /// Closest point on the curve to p.
   Vec3 closest_point(const Vec3& p) const;
@@ -45,6 +48,7 @@ class Curve {
 
  private:
   Kind kind_ = Kind::Circle;
+  bool closed_ = true;
   Vec3 center_ = Vec3::Zero();
   Vec3 normal_ = Vec3::UnitZ();
   Vec3 u_ = Vec3::UnitX(), v_ = Vec3::UnitY();  // circle frame, u x v = normal

@@ -30,12 +30,16 @@ struct Mesh {
   void set_point(int i, const Vec3& p) { x.segment<3>(3 * i) = p; }
 };
 
-/// How a vertex may move: freely, not at all, or along boundary curve `curve`.
-enum class VertexKind : std::uint8_t { Free, Pinned, OnCurve };
+/// How a vertex may move: freely, not at all, along boundary curve `curve`, on support surface
+/// `surface` (a free contact line), or as part of cable `cable` (free in space, the cable's
+/// length held).
+enum class VertexKind : std::uint8_t { Free, Pinned, OnCurve, OnSurface, Cable };
 
 struct VertexConstraint {
   VertexKind kind = VertexKind::Free;
-  int curve = -1;  ///< index into the model's curves when kind == OnCurve
+  int curve = -1;    ///< index into the model's curves when kind == OnCurve (Pinned: optional)
+  int surface = -1;  ///< index into the model's surfaces when kind == OnSurface
+  int cable = -1;    ///< index into the model's cables when kind == Cable
 };
 
 /// A boundary half-edge (from -> to) as it runs in its face, and the boundary loop it belongs to.

@@ -2,6 +2,10 @@
 #pragma once
 #include "plateau/engine/curve.hpp"
 #include "plateau/engine/mesh.hpp"
+#include "plateau/engine/model.hpp"
+#include "plateau/engine/surface.hpp"
+
+#include <optional>
 
 #include <cstdint>
 #include <vector>
@@ -29,8 +33,50 @@ enum class BoundaryMode { Slide, Pin };
 enum class EnergyForm { Ecvt, SqrtEcvt };  ///< F_ECVT - t F_Vol, or sqrt(F_ECVT) - t F_Vol
 enum class Sampling { Poisson, Random };
 
+/// A free boundary on a support surface (a bubble resting on a table): the film's contact line
+/// slides on `surface`. It starts as the circle of `radius` about the surface point nearest
+/// `center`, in the surface's tangent plane there, projected onto the surface.
+struct SurfaceBoundary {
+  Surface surface;
+  Vec3 center = Vec3::Zero();
+  double radius = 1.0;
+};
+
+/// A cable between two fixed points with a prescribed length, free in space. Open polylines in
+/// Problem::boundaries close the loop: a loop is a chain of open polylines and cables, end to end.
+struct CableSpec {
+  Vec3 from = Vec3::Zero();
+  Vec3 to = Vec3::Zero();
+  double length = 0.0;
+};
+
+/// One body of a bubble cluster: it starts as the sphere about `center` with `radius` (0: the
+/// radius whose ball, cut by the support if any, has the target volume; required under pressure).
+struct BodySpec {
+  Vec3 center = Vec3::Zero();
+  double radius = 0.0;
+  BodyControl control;
+};
+
+/// A boundary process (paper Figure 12): after the first solve, the boundary curves move in
+/// `steps` equal steps to `to` (same count and kinds; polylines with the same point counts,
+/// interpolated point by point), each step warm-started from the last.
+struct BoundaryProcess {
+  std::vector<Curve> to;
+  int steps = 10;
+};
+
 struct Problem {
+  /// Fixed boundary curves: closed circles and polylines; open polylines only as parts of a loop
+  /// with cables.
   std::vector<Curve> boundaries;
+  std::vector<SurfaceBoundary> surface_boundaries;  ///< free contact lines on support surfaces
+  std::vector<CableSpec> cables;
+  /// Bubble cluster: two or more bodies (one body: a single bubble with its own control). Needs
+  /// no boundaries; `support`, when set, is the table the cluster rests on.
+  std::vector<BodySpec> bodies;
+  std::optional<Surface> support;
+  std::optional<BoundaryProcess> process;
   InitialSpec initial;
   /// Vertex count of a generated initial mesh. Unless edge_length is set, the solver holds the
   /// count it starts with (about this for a generated mesh) as the area changes (solver.hpp).

@@ -35,6 +35,11 @@ struct CurvatureStats {
 /// Mean and spread of the finite entries of h (NaN entries, e.g. boundary vertices, skipped).
 CurvatureStats curvature_stats(const std::vector<double>& h);
 
+/// True when every connected component's faces can be oriented consistently across its
+/// two-face edges (a Moebius band cannot). Edges with three or more faces (Plateau borders) do
+/// not constrain orientation.
+bool is_orientable(const Mesh& mesh);
+
 /// Sum of the triangle areas.
 double surface_area(const Mesh& mesh);
 

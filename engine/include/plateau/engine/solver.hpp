@@ -32,6 +32,7 @@ struct IterationStatus {
   int faces = 0;
   int components = 0;        ///< connected components (updated after each flip pass)
   int topology_events = 0;   ///< mesh surgeries so far (METHOD.md section 7)
+  bool orientable = true;    ///< false while the film is one-sided (a Moebius band)
   int splits = 0;            ///< density control: edge splits so far (remesh/density.hpp)
   int collapses = 0;         ///< density control: edge collapses so far
   /// Polish stage (after convergence, problem.polish): reported through
@@ -56,6 +57,32 @@ struct SolverEvent {
 enum class StopReason { Converged, IterationLimit, TimeLimit, Cancelled, Stalled, NumericalFailure };
 const char* to_string(StopReason reason);
 
+/// One body of a cluster at the end of a run.
+struct BodyResult {
+  double volume = 0.0;
+  double target = 0.0;    ///< the target volume (volume control) or the volume reached
+  double pressure = 0.0;  ///< p = 2H measured from the area gradient (least squares, all bodies)
+};
+
+/// One cable at the end of a run.
+struct CableResult {
+  double length = 0.0;
+  double target = 0.0;
+  /// Tension per unit surface tension, measured from the area gradient: the radius of the arc a
+  /// cable forms on a flat film.
+  double tension = 0.0;
+};
+
+/// The contact angle of the film with one support surface, measured inside the film between
+/// the support's tangent plane and the film's tangent at each contact-line vertex, from a
+/// quadratic fit along the film's conormal (2nd order in the edge length).
+struct ContactResult {
+  int surface = -1;
+  double mean_deg = 0.0;
+  double min_deg = 0.0;
+  double max_deg = 0.0;
+};
+
 struct SolveResult {
   Model model;             ///< the last good state
   IterationStatus status;  ///< metrics of that state
@@ -70,6 +97,9 @@ struct SolveResult {
   /// largest displacement, area, volume and smallest angle before and after. status describes
   /// the polished state, except energy/grad_norm/t, which stay those of the CVT-CMC optimum.
   std::optional<PolishResult> polish;
+  std::vector<BodyResult> bodies;       ///< clusters: per body
+  std::vector<CableResult> cables;      ///< per cable
+  std::vector<ContactResult> contacts;  ///< per support surface that holds a contact line
 };
 
 /// Called after every iteration with the current state; must not keep references past the call.

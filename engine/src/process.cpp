@@ -1,0 +1,79 @@
+#include "plateau/engine/process.hpp"
+
+#include "plateau/engine/errors.hpp"
+#include "plateau/engine/warm_start.hpp"
+
+#include <string>
+
+namespace plateau::engine {
+namespace {
+
+// The curve at fraction s between a and b (same kind; polylines with equal point counts).
+Curve interpolate(const Curve& a, const Curve& b, double s, int index) {
+  const std::string field = "/process/to/" + std::to_string(index);
+  if (a.kind() != b.kind() || a.closed() != b.closed())
+    throw InvalidInput(field, "must be the same kind of curve as /boundaries/" + std::to_string(index));
+  if (a.kind() == Curve::Kind::Circle) {
+    const Vec3 n = (1.0 - s) * a.normal() + s * b.normal();
+    if (!(n.norm() > 1e-12)) throw InvalidInput(field + "/normal", "cannot turn a ring's normal by 180 degrees");
+    return Curve::circle((1.0 - s) * a.center() + s * b.center(), n,
+                         (1.0 - s) * a.radius() + s * b.radius());
+  }
+  if (a.points().size() != b.points().size())
+    throw InvalidInput(field + "/points", "needs " + std::to_string(a.points().size()) +
+                                              " points, as /boundaries/" + std::to_string(index) + " has");
+  std::vector<Vec3> pts(a.points().size());
+  for (std::size_t i = 0; i < pts.size(); ++i) pts[i] = (1.0 - s) * a.points()[i] + s * b.points()[i];
+  return Curve::polyline(std::move(pts), a.closed());
+}
+
+}  // namespace
+
+ProcessResult solve_process(Model initial, const Problem& problem, const SolverOptions& options,
+                            const ProcessObserver& observer, const std::atomic<bool>* cancel) {
+  const int steps = problem.process ? problem.process->steps : 0;
+  if (problem.process) {
+    if (problem.process->to.size() != problem.boundaries.size())
+      throw InvalidInput("/process/to", "needs " + std::to_string(problem.boundaries.size()) +
+                                            " curves, as /boundaries has");
+    if (steps < 1 || steps > 10000) throw InvalidInput("/process/steps", "must be between 1 and 10000");
+    for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
+      interpolate(problem.boundaries[c], problem.process->to[c], 1.0, static_cast<int>(c));
+  }
+  ProcessResult out;
+  std::vector<SolverEvent> events;
+  int iterations_before = 0;
+  Model model = std::move(initial);
+  for (int step = 0; step <= steps; ++step) {
+    if (step > 0) {
+      std::vector<Curve> curves;
+      const double s = static_cast<double>(step) / steps;
+      for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
+        curves.push_back(interpolate(problem.boundaries[c], problem.process->to[c], s, static_cast<int>(c)));
+      model = with_boundaries(model, curves);
+    }
+    Problem p = problem;
+    // Intermediate steps are followed, not polished: only the last state is the answer.
+    if (step < steps) p.polish = false;
+    Solver solver(std::move(model), p, options);
+    Observer obs;
+    if (observer) obs = [&](const Model& m, const IterationStatus& st) { observer(step, m, st); };
+    SolveResult r = solver.run(obs, cancel);
+    for (SolverEvent ev : r.events) {
+      ev.iteration += iterations_before;
+      events.push_back(ev);
+      out.step_of_event.push_back(step);
+    }
+    iterations_before += r.status.iteration;
+    out.per_step.push_back(r.status);
+    model = r.model;
+    const bool go_on = r.converged();
+    out.result = std::move(r);
+    if (step > 0) out.steps_done = step;
+    if (!go_on) break;
+  }
+  out.result.events = std::move(events);
+  return out;
+}
+
+}  // namespace plateau::engine
