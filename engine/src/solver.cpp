@@ -3,6 +3,8 @@
 #include "energy/objective.hpp"
 #include "optim/lbfgs.hpp"
 #include "plateau/engine/errors.hpp"
+#include "plateau/engine/quality.hpp"
+#include "remesh/bridge.hpp"
 #include "remesh/density.hpp"
 #include "remesh/flips.hpp"
 
@@ -332,6 +334,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   status.vertices = model_.mesh.num_vertices();
   status.faces = model_.mesh.num_faces();
   status.components = build_topology(model_.mesh).components;
+  status.orientable = is_orientable(model_.mesh);
   events_.clear();
 
   {  // Initial t: the control's own, the t0 estimate, or the one matching the pressure.
@@ -566,7 +569,35 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         events_.push_back({status.iteration, ev.describe(), SolverEvent::Kind::Topology,
                            before_flips, model_.mesh.num_vertices()});
     }
-    if (fr.topology_changed() || density_changed) {
+    // Bridges: where the film has thinned to one row of triangles between two stretches of its
+    // own boundary, cut across it (a one-sided film becoming two-sided, paper Figure 12).
+    bool bridged = false;
+    if (!model_.is_cluster()) {
+      const double h_now = std::sqrt(2.0 * status.area /
+                                     (std::sqrt(3.0) * std::max(1, model_.mesh.num_vertices())));
+      const int before_cut = model_.mesh.num_vertices();
+      const remesh::BridgeReport br = remesh::cut_thin_bridges(model_, h_now);
+      if (br.cuts > 0) {
+        bridged = true;
+        status.topology_events += br.cuts;
+        for (const std::string& d : br.descriptions)
+          events_.push_back({status.iteration, d, SolverEvent::Kind::Topology, before_cut,
+                             model_.mesh.num_vertices()});
+      }
+    }
+    const bool topology_changed = fr.topology_changed() || bridged;
+    if (topology_changed) {
+      const bool orientable = is_orientable(model_.mesh);
+      if (orientable != status.orientable) {
+        events_.push_back({status.iteration,
+                           orientable ? "the film became two-sided (orientable)"
+                                      : "the film became one-sided (not orientable)",
+                           SolverEvent::Kind::Topology, model_.mesh.num_vertices(),
+                           model_.mesh.num_vertices()});
+        status.orientable = orientable;
+      }
+    }
+    if (topology_changed || density_changed) {
       x = model_.mesh.x;  // vertices were added or removed: the next round starts from here
       status.vertices = model_.mesh.num_vertices();
       status.faces = model_.mesh.num_faces();
@@ -581,7 +612,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
     if (continuing) continue;
-    if (fr.flips == 0 && !t_moved && !fr.topology_changed() && !density_changed) {
+    if (fr.flips == 0 && !t_moved && !topology_changed && !density_changed) {
       if (converged_round) {
         reason = StopReason::Converged;
         std::ostringstream os;
