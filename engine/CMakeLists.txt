@@ -5,6 +5,7 @@ add_library(plateau_engine
   src/model.cpp
   src/energy/ecvt_stencil.cpp
   src/energy/objective.cpp
+  src/energy/constraints.cpp
   src/remesh/flips.cpp
   src/remesh/density.cpp
   src/remesh/bridge.cpp

@@ -2,13 +2,13 @@
 
 #include "plateau/engine/errors.hpp"
 
+#include "energy/constraints.hpp"
 #include "energy/objective.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
-#include <unordered_map>
 
 namespace plateau::engine {
 
@@ -113,60 +113,10 @@ void check_model(const Model& model) {
 }
 
 std::vector<double> body_volumes(const Model& model) {
-  const int k = static_cast<int>(model.bodies.size());
-  std::vector<double> volumes(k, 0.0);
-  if (k == 0) return volumes;
-  if (model.face_bodies.size() != model.mesh.faces.size())
-    throw InvalidInput("face_bodies", "expected one entry per face");
-  const Mesh& mesh = model.mesh;
-  // Each body's faces, oriented outward, form a closed surface except where the body rests on
-  // a support: there the open edges of that chain are closed by cones to an anchor on the
-  // support. Directed edge counts per body find the chain's open edges.
-  std::vector<std::vector<std::array<int, 2>>> open(k);
-  std::vector<std::unordered_map<std::uint64_t, int>> directed(k);
-  const auto key = [](int a, int b) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
-  };
-  for (int f = 0; f < mesh.num_faces(); ++f) {
-    const Face& t = mesh.faces[f];
-    const Vec3 a = mesh.point(t[0]), b = mesh.point(t[1]), c = mesh.point(t[2]);
-    const double v = a.dot(b.cross(c)) / 6.0;
-    const FaceBodies& fb = model.face_bodies[f];
-    for (int side = 0; side < 2; ++side) {
-      const int body = side == 0 ? fb.inside : fb.outside;
-      if (body < 0 || body >= k) continue;
-      volumes[body] += side == 0 ? v : -v;
-      for (int e = 0; e < 3; ++e) {
-        int u = t[e], w = t[(e + 1) % 3];
-        if (side == 1) std::swap(u, w);  // the outside body sees the face reversed
-        auto it = directed[body].find(key(w, u));
-        if (it != directed[body].end()) {
-          if (--it->second == 0) directed[body].erase(it);
-        } else {
-          ++directed[body][key(u, w)];
-        }
-      }
-    }
-  }
-  for (int body = 0; body < k; ++body) {
-    if (directed[body].empty()) continue;
-    Vec3 centroid = Vec3::Zero();
-    int count = 0;
-    for (const auto& [e, c] : directed[body]) {
-      centroid += mesh.point(static_cast<int>(e >> 32));
-      count += c;
-    }
-    centroid /= static_cast<double>(std::max(count, 1));
-    Vec3 anchor = centroid;
-    if (!model.surfaces.empty()) anchor = model.surfaces.front().closest_point(centroid);
-    for (const auto& [e, c] : directed[body]) {
-      const Vec3 a = mesh.point(static_cast<int>(e >> 32));
-      const Vec3 b = mesh.point(static_cast<int>(e & 0xffffffffu));
-      // Cone face (anchor, b, a) closes the chain's open edge a -> b.
-      volumes[body] += c * anchor.dot(b.cross(a)) / 6.0;
-    }
-  }
-  return volumes;
+  const energy::BodyVolumes volumes(model);
+  Eigen::VectorXd v;
+  volumes.evaluate(model.mesh.x, v, nullptr);
+  return std::vector<double>(v.data(), v.data() + v.size());
 }
 
 double enclosed_volume(const Model& model) {

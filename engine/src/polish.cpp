@@ -6,6 +6,7 @@
 #include "plateau/engine/quality.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -38,17 +39,38 @@ double mean_edge_length(const Mesh& mesh) {
 
 // Vertices the polish may move: Free, on faces, and on no boundary or non-manifold edge (the
 // area-weighted normal means nothing there, and an open edge's vertex would leave its curve).
-std::vector<int> movable_vertices(const Model& model, const Topology& topo) {
+// Contact-line vertices on a plane support move too, along the plane's conormal to the contact
+// line (a free boundary's natural condition, the contact angle, is part of the stationarity),
+// listed with their boundary neighbours (prev, next); interior ones carry {-1, -1}.
+struct Movable {
+  std::vector<int> vertices;
+  std::vector<std::array<int, 2>> along;
+};
+
+Movable movable_vertices(const Model& model, const Topology& topo) {
   const int n = model.mesh.num_vertices();
-  std::vector<char> held(n, 0);
-  for (const BoundaryHalfedge& h : topo.boundary) held[h.from] = held[h.to] = 1;
+  std::vector<char> held(n, 0), non_manifold(n, 0);
+  std::vector<std::array<int, 2>> along(n, {-1, -1});
+  for (const BoundaryHalfedge& h : topo.boundary) {
+    held[h.from] = held[h.to] = 1;
+    along[h.from][1] = h.to;
+    along[h.to][0] = h.from;
+  }
   for (int e = 0; e < topo.num_edges(); ++e)
-    if (topo.edge_valence(e) > 2) held[topo.edges[e][0]] = held[topo.edges[e][1]] = 1;
-  std::vector<int> movable;
-  for (int v = 0; v < n; ++v)
-    if (!held[v] && model.constraints[v].kind == VertexKind::Free &&
-        topo.vertex_face_offsets[v + 1] > topo.vertex_face_offsets[v])
-      movable.push_back(v);
+    if (topo.edge_valence(e) > 2) non_manifold[topo.edges[e][0]] = non_manifold[topo.edges[e][1]] = 1;
+  Movable movable;
+  for (int v = 0; v < n; ++v) {
+    if (non_manifold[v] || topo.vertex_face_offsets[v + 1] == topo.vertex_face_offsets[v]) continue;
+    const VertexConstraint& c = model.constraints[v];
+    if (!held[v] && c.kind == VertexKind::Free) {
+      movable.vertices.push_back(v);
+      movable.along.push_back({-1, -1});
+    } else if (held[v] && c.kind == VertexKind::OnSurface && along[v][0] >= 0 && along[v][1] >= 0 &&
+               model.surfaces[c.surface].kind() == Surface::Kind::Plane) {
+      movable.vertices.push_back(v);
+      movable.along.push_back(along[v]);
+    }
+  }
   return movable;
 }
 
@@ -58,13 +80,16 @@ std::vector<int> movable_vertices(const Model& model, const Topology& topo) {
 // gradient onto q_k = n_k . (grad Vol)_{v_k} and a Newton retraction along q (METHOD.md 6).
 class NormalOffsetProblem final : public optim::ProjectedProblem {
  public:
-  NormalOffsetProblem(const Model& model, const Topology& topo, std::vector<int> movable,
+  NormalOffsetProblem(const Model& model, const Topology& topo, Movable movable,
                       Condition condition, double pressure, double volume, double angle_floor_deg,
                       double step_cap, double max_displacement)
       : faces_(model.mesh.faces),
         topo_(topo),
         assembler_(model),
-        movable_(std::move(movable)),
+        movable_(std::move(movable.vertices)),
+        along_(std::move(movable.along)),
+        surfaces_(model.surfaces),
+        constraints_(model.constraints),
         condition_(condition),
         pressure_(pressure),
         target_volume_(volume),
@@ -108,6 +133,11 @@ class NormalOffsetProblem final : public optim::ProjectedProblem {
         const Vec3 cross = (x.segment<3>(3 * t[1]) - a).cross(x.segment<3>(3 * t[2]) - a);
         normal += cross;  // 2 S_T n_T
         area += cross.norm() / 6.0;
+      }
+      if (along_[k][0] >= 0) {
+        // In the support plane, across the contact line.
+        const Vec3 ns = surfaces_[constraints_[v].surface].normal_at(x.segment<3>(3 * v));
+        normal = ns.cross(x.segment<3>(3 * along_[k][1]) - x.segment<3>(3 * along_[k][0]));
       }
       const double len = normal.norm();
       normals_.segment<3>(3 * k) = len > 0.0 ? Vec3(normal / len) : Vec3::Zero();
@@ -236,6 +266,9 @@ class NormalOffsetProblem final : public optim::ProjectedProblem {
   const Topology& topo_;
   energy::Assembler assembler_;
   std::vector<int> movable_;
+  std::vector<std::array<int, 2>> along_;
+  std::vector<Surface> surfaces_;
+  std::vector<VertexConstraint> constraints_;
   std::vector<int> guarded_faces_;
   Condition condition_;
   double pressure_;

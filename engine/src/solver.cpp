@@ -1,5 +1,6 @@
 #include "plateau/engine/solver.hpp"
 
+#include "energy/constraints.hpp"
 #include "energy/objective.hpp"
 #include "optim/lbfgs.hpp"
 #include "plateau/engine/errors.hpp"
@@ -10,7 +11,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
+#include <cstdint>
+#include <optional>
 #include <sstream>
 
 namespace plateau::engine {
@@ -30,6 +34,7 @@ const char* to_string(StopReason reason) {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr double kPi = 3.14159265358979323846;
 
 // Weight of the boundary's 1D centroidal term relative to N h (see CmcObjective::evaluate).
 constexpr double kSlideWeight = 2.0;
@@ -40,6 +45,9 @@ constexpr int kContinuationIterations = 60;
 constexpr int kMaxContinuationSteps = 1000;
 // A run whose area exceeds this multiple of the initial area has diverged.
 constexpr double kDivergenceFactor = 1000.0;
+// A cluster's borders count as settled when the strip phase moves none by more than this many
+// mean edge lengths.
+constexpr double kBorderSettled = 1e-4;
 
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
@@ -48,18 +56,319 @@ double mean_edge_length(const Mesh& mesh) {
   return mesh.faces.empty() ? 1.0 : sum / (3.0 * mesh.num_faces());
 }
 
+// How the optimiser may move each vertex in one round.
+enum class Move : std::uint8_t {
+  Free,     // anywhere
+  Fixed,    // not at all (pinned, or a Plateau border while the sheets relax)
+  Curve,    // along its boundary curve (tangent cone at polyline kinks)
+  Surface,  // on its support surface
+  Plane,    // orthogonal to dir (a border vertex in the strip phase)
+  Line      // along dir only (a border vertex on a support in the strip phase)
+};
+
+// What a round holds besides the vertex projections.
+struct Holds {
+  bool volume = false;  // the single enclosed volume (a film or bubble that is not a cluster)
+  double volume_target = 0.0;
+  std::vector<double> body_targets;  // clusters: per body; NaN for pressure-controlled bodies
+  std::vector<double> body_t;        // clusters: t of pressure-controlled bodies (0 otherwise)
+};
+
+// Scalar equality constraints c_k(x) = target_k held by projection (METHOD.md 3 for one volume;
+// cluster bodies and cable lengths alike): gradients and directions lose their component in the
+// span of the projected constraint gradients, and positions are restored by Newton steps along
+// them. K is small (bodies + cables), so the K x K systems cost nothing next to the assembly.
+class ConstraintSet {
+ public:
+  ConstraintSet(const Model& model, const Holds& holds)
+      : n3_(static_cast<int>(model.mesh.x.size())), bodies_(model), cables_(model) {
+    if (holds.volume) {
+      volume_.emplace(model);
+      kinds_.push_back({Kind::Volume, 0});
+      targets_.push_back(holds.volume_target);
+    }
+    for (std::size_t b = 0; b < holds.body_targets.size(); ++b) {
+      if (!std::isfinite(holds.body_targets[b])) continue;
+      kinds_.push_back({Kind::Body, static_cast<int>(b)});
+      targets_.push_back(holds.body_targets[b]);
+    }
+    for (int c = 0; c < cables_.count(); ++c) {
+      kinds_.push_back({Kind::Cable, c});
+      targets_.push_back(model.cables[c].length);
+    }
+    const int k = size();
+    values_.resize(k);
+    grads_.resize(n3_, k);
+    projected_.resize(n3_, k);
+  }
+
+  int size() const { return static_cast<int>(kinds_.size()); }
+  double target(int k) const { return targets_[k]; }
+  double value(int k) const { return values_[k]; }
+  const Eigen::MatrixXd& gradients() const { return grads_; }
+
+  // Values and gradients at x; `volume`/`volume_grad` when the caller has them for this x.
+  void evaluate(const Eigen::VectorXd& x, const double* volume = nullptr,
+                const Eigen::VectorXd* volume_grad = nullptr) {
+    if (size() == 0) return;
+    if (at_.size() == x.size() && at_ == x) return;
+    if (bodies_.count() > 0) bodies_.evaluate(x, body_values_, &body_grads_);
+    if (cables_.count() > 0) cables_.evaluate(x, cable_values_, &cable_grads_);
+    for (int k = 0; k < size(); ++k) {
+      const Entry& e = kinds_[k];
+      if (e.kind == Kind::Volume) {
+        if (volume && volume_grad) {
+          values_[k] = *volume;
+          grads_.col(k) = *volume_grad;
+        } else {
+          scratch_.resize(n3_);
+          values_[k] = volume_->evaluate(x, {nullptr, &scratch_, nullptr, false}).volume;
+          grads_.col(k) = scratch_;
+        }
+      } else if (e.kind == Kind::Body) {
+        values_[k] = body_values_[e.index];
+        grads_.col(k) = body_grads_.col(e.index);
+      } else {
+        values_[k] = cable_values_[e.index];
+        grads_.col(k) = cable_grads_.col(e.index);
+      }
+    }
+    at_ = x;
+  }
+
+  // v -= P G (P G)^+ v over the constraint columns projected by `project` (linear, in place).
+  template <class Project>
+  void remove_span(const Eigen::VectorXd& x, Eigen::VectorXd& v, Project&& project) {
+    if (size() == 0) return;
+    evaluate(x);
+    project_columns(project);
+    const Eigen::MatrixXd m = projected_.transpose() * projected_;
+    const Eigen::VectorXd rhs = projected_.transpose() * v;
+    const Eigen::VectorXd lambda = m.completeOrthogonalDecomposition().solve(rhs);
+    v.noalias() -= projected_ * lambda;
+  }
+
+  // Newton steps x += P G (G^T P G)^-1 (target - c(x)), each followed by `to_constraints`
+  // (the vertex projections); `refresh` updates the projections' frames at the new x.
+  template <class Project, class Positions, class Refresh>
+  bool restore(Eigen::VectorXd& x, Project&& project, Positions&& to_constraints,
+               Refresh&& refresh) {
+    if (size() == 0) return x.allFinite();
+    for (int it = 0; it < 12; ++it) {
+      at_.resize(0);
+      evaluate(x);
+      if (within(1e-14)) return x.allFinite();
+      refresh(x);
+      project_columns(project);
+      const Eigen::MatrixXd m = grads_.transpose() * projected_;
+      Eigen::VectorXd err(size());
+      for (int k = 0; k < size(); ++k) err[k] = targets_[k] - values_[k];
+      const Eigen::VectorXd step = m.fullPivLu().solve(err);
+      if (!step.allFinite()) return false;
+      x.noalias() += projected_ * step;
+      to_constraints(x);
+    }
+    at_.resize(0);
+    evaluate(x);
+    return within(1e-11) && x.allFinite();
+  }
+
+ private:
+  enum class Kind { Volume, Body, Cable };
+  struct Entry {
+    Kind kind;
+    int index;
+  };
+
+  bool within(double rel) const {
+    for (int k = 0; k < size(); ++k)
+      if (!(std::abs(targets_[k] - values_[k]) <= rel * std::max(1.0, std::abs(targets_[k]))))
+        return false;
+    return true;
+  }
+
+  template <class Project>
+  void project_columns(Project&& project) {
+    for (int k = 0; k < size(); ++k) {
+      scratch_ = grads_.col(k);
+      project(scratch_);
+      projected_.col(k) = scratch_;
+    }
+  }
+
+  int n3_;
+  std::optional<energy::Assembler> volume_;
+  energy::BodyVolumes bodies_;
+  energy::CableLengths cables_;
+  std::vector<Entry> kinds_;
+  std::vector<double> targets_;
+  Eigen::VectorXd values_, body_values_, cable_values_, scratch_, at_;
+  Eigen::MatrixXd grads_, projected_, body_grads_, cable_grads_;
+};
+
+// Vertices on a Plateau border: an edge with three or more faces.
+std::vector<char> border_vertices(const Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  std::vector<char> border(mesh.num_vertices(), 0);
+  for (int e = 0; e < topo.num_edges(); ++e)
+    if (topo.edge_valence(e) > 2) border[topo.edges[e][0]] = border[topo.edges[e][1]] = 1;
+  return border;
+}
+
+// Per-vertex projections shared by the objectives: curves (with kinks), support surfaces, the
+// strip phase's planes and lines, fixed vertices.
+class VertexProjector {
+ public:
+  VertexProjector(const Model& model, std::vector<Move> moves, Eigen::VectorXd dirs = {})
+      : model_(model), moves_(std::move(moves)), fixed_(model.mesh.x), dirs_(std::move(dirs)) {
+    const int n3 = static_cast<int>(model.mesh.x.size());
+    frames_.setZero(n3);
+    forward_.setZero(n3);
+    backward_.setZero(n3);
+    kink_.assign(n3 / 3, 0);
+  }
+
+  const std::vector<Move>& moves() const { return moves_; }
+
+  void refresh(const Eigen::VectorXd& x) {
+    const int n = static_cast<int>(x.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      const Vec3 p = x.segment<3>(3 * v);
+      if (moves_[v] == Move::Curve) {
+        const Curve& curve = model_.curves[model_.constraints[v].curve];
+        frames_.segment<3>(3 * v) = curve.tangent_at(p);
+        Vec3 fw, bw;
+        kink_[v] = curve.kink_at(p, fw, bw) ? 1 : 0;
+        if (kink_[v]) {
+          forward_.segment<3>(3 * v) = fw;
+          backward_.segment<3>(3 * v) = bw;
+        }
+      } else if (moves_[v] == Move::Surface) {
+        frames_.segment<3>(3 * v) = model_.surfaces[model_.constraints[v].surface].normal_at(p);
+      }
+    }
+  }
+
+  // Gradients: a vertex on a polyline kink can move only along one of two rays, so its
+  // projected gradient is that of the tangent cone (zero when both rays go uphill: a KKT
+  // point), not of a tangent line; elsewhere on a curve it is the tangential part.
+  enum class Mode { Linear, GradientCone, DirectionCone };
+
+  void project(Eigen::VectorXd& g, Mode mode) const {
+    const int n = static_cast<int>(g.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      auto gv = g.segment<3>(3 * v);
+      switch (moves_[v]) {
+        case Move::Free:
+          break;
+        case Move::Fixed:
+          gv.setZero();
+          break;
+        case Move::Surface: {
+          const Vec3 nrm = frames_.segment<3>(3 * v);
+          gv -= nrm.dot(gv) * nrm;
+          break;
+        }
+        case Move::Plane: {
+          const Vec3 d = dirs_.segment<3>(3 * v);
+          gv -= d.dot(gv) * d;
+          break;
+        }
+        case Move::Line: {
+          const Vec3 d = dirs_.segment<3>(3 * v);
+          gv = d.dot(gv) * d;
+          break;
+        }
+        case Move::Curve: {
+          const Vec3 gvec = gv;
+          if (mode != Mode::Linear && kink_[v]) {
+            const Vec3 fw = forward_.segment<3>(3 * v), bw = backward_.segment<3>(3 * v);
+            // Rate of change along each ray: for a direction, how far it moves that way; for a
+            // gradient, the slope (negative = downhill).
+            const double a = gvec.dot(fw), b = gvec.dot(bw);
+            if (mode == Mode::DirectionCone)
+              gv = (a >= b ? std::max(a, 0.0) * fw : std::max(b, 0.0) * bw);
+            else
+              gv = (a <= b ? std::min(a, 0.0) * fw : std::min(b, 0.0) * bw);
+          } else {
+            const Vec3 tan = frames_.segment<3>(3 * v);
+            gv = tan.dot(gvec) * tan;
+          }
+          break;
+        }
+      }
+    }
+  }
+
+  void to_constraints(Eigen::VectorXd& x) const {
+    const int n = static_cast<int>(x.size() / 3);
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model_.constraints[v];
+      switch (moves_[v]) {
+        case Move::Fixed:
+          x.segment<3>(3 * v) = fixed_.segment<3>(3 * v);
+          break;
+        case Move::Curve:
+          x.segment<3>(3 * v) = model_.curves[c.curve].closest_point(x.segment<3>(3 * v));
+          break;
+        case Move::Surface:
+          x.segment<3>(3 * v) = model_.surfaces[c.surface].closest_point(x.segment<3>(3 * v));
+          break;
+        case Move::Line:
+          if (c.kind == VertexKind::OnSurface)
+            x.segment<3>(3 * v) = model_.surfaces[c.surface].closest_point(x.segment<3>(3 * v));
+          break;
+        default:
+          break;
+      }
+    }
+  }
+
+ private:
+  const Model& model_;
+  std::vector<Move> moves_;
+  Eigen::VectorXd fixed_, dirs_, frames_, forward_, backward_;
+  std::vector<char> kink_;
+};
+
+// The projector's linear mode as a callable (for ConstraintSet).
+struct LinearProjection {
+  VertexProjector* projector;
+  void operator()(Eigen::VectorXd& v) const {
+    projector->project(v, VertexProjector::Mode::Linear);
+  }
+};
+
+// How each vertex moves while the CVT-CMC energy relaxes: by its constraint, with a cluster's
+// Plateau borders held (METHOD.md 7: the sheets relax with the borders fixed).
+std::vector<Move> cvt_moves(const Model& model) {
+  const int n = model.mesh.num_vertices();
+  std::vector<Move> moves(n, Move::Free);
+  const std::vector<char> border = model.is_cluster() ? border_vertices(model.mesh) : std::vector<char>(n, 0);
+  for (int v = 0; v < n; ++v) {
+    switch (model.constraints[v].kind) {
+      case VertexKind::Pinned: moves[v] = Move::Fixed; break;
+      case VertexKind::OnCurve: moves[v] = Move::Curve; break;
+      case VertexKind::OnSurface: moves[v] = Move::Surface; break;
+      default: moves[v] = Move::Free; break;
+    }
+    if (border[v]) moves[v] = Move::Fixed;
+  }
+  return moves;
+}
+
 // The CVT-CMC objective on one connectivity, with boundary and volume constraints as projections.
 class CmcObjective final : public optim::ProjectedProblem {
  public:
-  CmcObjective(const Model& model, EnergyForm form, bool volume_constraint, double target_volume,
-               double t)
+  CmcObjective(const Model& model, EnergyForm form, const Holds& holds, double t)
       : model_(model),
         assembler_(model),
         form_(form),
-        volume_constraint_(volume_constraint),
-        target_volume_(target_volume),
+        holds_(holds),
         t_(t),
-        pinned_(model.mesh.x),
+        projector_(model, cvt_moves(model)),
+        constraints_(model, holds),
+        bodies_(model),
         step_cap_(0.25 * mean_edge_length(model.mesh)) {
     const int n3 = static_cast<int>(model.mesh.x.size());
     // Boundary edges whose two ends slide: they carry the 1D centroidal term (see evaluate()).
@@ -78,17 +387,14 @@ class CmcObjective final : public optim::ProjectedProblem {
       const double h = boundary_length / static_cast<double>(sliding_edges_.size());
       slide_weight_ = kSlideWeight * model.mesh.num_vertices() * h;
     }
+    for (double tb : holds_.body_t)
+      if (tb != 0.0) pressure_bodies_ = true;
     g_ecvt_.resize(n3);
     g_vol_.resize(n3);
-    q_.resize(n3);
-    tangents_.resize(n3);
-    forward_.resize(n3);
-    backward_.resize(n3);
   }
 
   double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
     values_ = assembler_.evaluate(x, {&g_ecvt_, &g_vol_, nullptr});
-    evaluated_at_ = x;
     // Sliding boundary vertices: F_ECVT alone lets them bunch up (a less even inscribed polygon
     // spans less area), leaving slivers along the boundary. The 1D centroidal energy of the
     // boundary polygon, w sum_e L_e^3 / 12, is minimal at even spacing along the curve; after
@@ -114,45 +420,44 @@ class CmcObjective final : public optim::ProjectedProblem {
       g = g_ecvt_ / (2.0 * r);
       scale_ = r / 2.0;
     }
-    if (!volume_constraint_) {
+    if (model_.is_cluster()) {
+      // The single cone-closed volume means nothing for a cluster: report the bodies' total, and
+      // pressure-controlled bodies add -3 t_b Vol_b.
+      bodies_.evaluate(x, body_values_, pressure_bodies_ ? &body_grads_ : nullptr);
+      values_.volume = body_values_.sum();
+      if (pressure_bodies_) {
+        for (int b = 0; b < bodies_.count(); ++b) {
+          const double tb = holds_.body_t[b];
+          if (tb == 0.0) continue;
+          f -= 3.0 * tb * body_values_[b];
+          g.noalias() -= (3.0 * tb) * body_grads_.col(b);
+        }
+      }
+    } else if (!holds_.volume) {
       f -= t_ * 3.0 * values_.volume;
       g.noalias() -= (3.0 * t_) * g_vol_;
     }
+    constraints_.evaluate(x, &values_.volume, &g_vol_);
     return f;
   }
 
   void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
-    refresh_tangents(x);
-    project(g, Mode::GradientCone);
-    if (volume_constraint_) {
-      ensure_volume_gradient(x);
-      q_ = g_vol_;
-      project_vertices(q_);
-      const double qq = q_.squaredNorm();
-      if (qq > 0.0) g.noalias() -= (g.dot(q_) / qq) * q_;
-    }
+    projector_.refresh(x);
+    projector_.project(g, VertexProjector::Mode::GradientCone);
+    constraints_.remove_span(x, g, linear());
+  }
+
+  void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) override {
+    projector_.refresh(x);
+    projector_.project(d, VertexProjector::Mode::DirectionCone);
+    constraints_.remove_span(x, d, linear());
   }
 
   bool retract(Eigen::VectorXd& x) override {
-    project_curves(x);
-    if (!volume_constraint_) return x.allFinite();
-    // Newton on the volume along the projected volume gradient, then back onto the curves.
-    for (int it = 0; it < 12; ++it) {
-      const energy::EnergyValues v = assembler_.evaluate(x, {nullptr, &g_vol_, nullptr, false});
-      evaluated_at_.resize(0);  // g_vol_ now belongs to this x, not to the last evaluate()
-      const double err = target_volume_ - v.volume;
-      if (std::abs(err) <= 1e-14 * std::max(1.0, std::abs(target_volume_))) return x.allFinite();
-      refresh_tangents(x);
-      q_ = g_vol_;
-      project_vertices(q_);
-      const double qg = q_.dot(g_vol_);
-      if (!(qg > 0.0) || !std::isfinite(qg)) return false;
-      x.noalias() += (err / qg) * q_;
-      project_curves(x);
-    }
-    const energy::EnergyValues v = assembler_.evaluate(x, {nullptr, nullptr, nullptr, false});
-    return std::abs(target_volume_ - v.volume) <= 1e-11 * std::max(1.0, std::abs(target_volume_)) &&
-           x.allFinite();
+    projector_.to_constraints(x);
+    return constraints_.restore(
+        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
+        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
   }
 
   double max_step(const Eigen::VectorXd& d) override {
@@ -178,129 +483,443 @@ class CmcObjective final : public optim::ProjectedProblem {
 
   // The same from the gradients of the last evaluate(), which must have been at x.
   double stationary_t_last(const Eigen::VectorXd& x) {
-    refresh_tangents(x);
+    if (model_.is_cluster()) return 0.0;
+    projector_.refresh(x);
     ge_ = form_ == EnergyForm::Ecvt ? g_ecvt_
                                     : Eigen::VectorXd(g_ecvt_ / (2.0 * std::sqrt(fe_total_)));
     gv_ = 3.0 * g_vol_;
-    project_vertices(ge_);
-    project_vertices(gv_);
+    projector_.project(ge_, VertexProjector::Mode::Linear);
+    projector_.project(gv_, VertexProjector::Mode::Linear);
     const double vv = gv_.squaredNorm();
     return vv > 0.0 ? ge_.dot(gv_) / vv : 0.0;
-  }
-
-  // Least-squares p with grad A = p grad Vol over the free directions (the discrete pressure).
-  double measured_pressure(const Eigen::VectorXd& x) {
-    Eigen::VectorXd ga(x.size());
-    assembler_.evaluate(x, {nullptr, &g_vol_, &ga, false});
-    evaluated_at_.resize(0);
-    refresh_tangents(x);
-    Eigen::VectorXd gv = g_vol_;
-    project_vertices(ga);
-    project_vertices(gv);
-    const double vv = gv.squaredNorm();
-    return vv > 0.0 ? ga.dot(gv) / vv : 0.0;
   }
 
   const energy::EnergyValues& values() const { return values_; }
   void set_t(double t) { t_ = t; }
 
  private:
-  void refresh_tangents(const Eigen::VectorXd& x) {
-    const int n = static_cast<int>(x.size() / 3);
-    kink_.assign(n, 0);
-    for (int v = 0; v < n; ++v) {
-      const VertexConstraint& c = model_.constraints[v];
-      if (c.kind != VertexKind::OnCurve) continue;
-      const Curve& curve = model_.curves[c.curve];
-      const Vec3 p = x.segment<3>(3 * v);
-      tangents_.segment<3>(3 * v) = curve.tangent_at(p);
-      Vec3 fw, bw;
-      if (curve.kink_at(p, fw, bw)) {
-        kink_[v] = 1;
-        forward_.segment<3>(3 * v) = fw;
-        backward_.segment<3>(3 * v) = bw;
-      }
-    }
-  }
-
-  // Gradients: a vertex on a polyline kink can move only along one of two rays, so its
-  // projected gradient is that of the tangent cone (zero when both rays go uphill: a KKT
-  // point), not of a tangent line; elsewhere on a curve it is the tangential part.
-  enum class Mode { Linear, GradientCone, DirectionCone };
-  // Tangent-line projection: for linear uses (volume gradients, least-squares estimates).
-  void project_vertices(Eigen::VectorXd& g) const { project(g, Mode::Linear); }
-
-  void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) override {
-    refresh_tangents(x);
-    project(d, Mode::DirectionCone);
-    if (volume_constraint_) {
-      ensure_volume_gradient(x);
-      q_ = g_vol_;
-      project(q_, Mode::Linear);
-      const double qq = q_.squaredNorm();
-      if (qq > 0.0) d.noalias() -= (d.dot(q_) / qq) * q_;
-    }
-  }
-
-  void project(Eigen::VectorXd& g, Mode mode) const {
-    const int n = static_cast<int>(g.size() / 3);
-    for (int v = 0; v < n; ++v) {
-      const VertexConstraint& c = model_.constraints[v];
-      if (c.kind == VertexKind::Pinned) {
-        g.segment<3>(3 * v).setZero();
-      } else if (c.kind == VertexKind::OnCurve) {
-        const Vec3 gv = g.segment<3>(3 * v);
-        if (mode != Mode::Linear && !kink_.empty() && kink_[v]) {
-          const Vec3 fw = forward_.segment<3>(3 * v), bw = backward_.segment<3>(3 * v);
-          // Rate of change along each ray: for a direction, how far it moves that way; for a
-          // gradient, the slope (negative = downhill).
-          const double a = gv.dot(fw), b = gv.dot(bw);
-          if (mode == Mode::DirectionCone) {
-            g.segment<3>(3 * v) = (a >= b ? std::max(a, 0.0) * fw : std::max(b, 0.0) * bw);
-          } else {
-            g.segment<3>(3 * v) = (a <= b ? std::min(a, 0.0) * fw : std::min(b, 0.0) * bw);
-          }
-        } else {
-          const Vec3 tan = tangents_.segment<3>(3 * v);
-          g.segment<3>(3 * v) = tan.dot(gv) * tan;
-        }
-      }
-    }
-  }
-
-  void project_curves(Eigen::VectorXd& x) const {
-    const int n = static_cast<int>(x.size() / 3);
-    for (int v = 0; v < n; ++v) {
-      const VertexConstraint& c = model_.constraints[v];
-      if (c.kind == VertexKind::Pinned)
-        x.segment<3>(3 * v) = pinned_.segment<3>(3 * v);
-      else if (c.kind == VertexKind::OnCurve)
-        x.segment<3>(3 * v) = model_.curves[c.curve].closest_point(x.segment<3>(3 * v));
-    }
-  }
-
-  void ensure_volume_gradient(const Eigen::VectorXd& x) {
-    if (evaluated_at_.size() == x.size() && evaluated_at_ == x) return;
-    assembler_.evaluate(x, {nullptr, &g_vol_, nullptr, false});
-    evaluated_at_ = x;
-  }
+  LinearProjection linear() { return {&projector_}; }
 
   const Model& model_;
   energy::Assembler assembler_;
   EnergyForm form_;
-  bool volume_constraint_;
-  double target_volume_;
+  Holds holds_;
   double t_;
-  Eigen::VectorXd pinned_;
+  VertexProjector projector_;
+  ConstraintSet constraints_;
+  energy::BodyVolumes bodies_;
+  bool pressure_bodies_ = false;
   double step_cap_;
-  Eigen::VectorXd g_ecvt_, g_vol_, q_, tangents_, forward_, backward_, evaluated_at_, ge_, gv_;
-  std::vector<char> kink_;
+  Eigen::VectorXd g_ecvt_, g_vol_, ge_, gv_, body_values_;
+  Eigen::MatrixXd body_grads_;
   energy::EnergyValues values_;
   double scale_ = 1.0;
   std::vector<std::array<int, 2>> sliding_edges_;
   double slide_weight_ = 0.0;
   double fe_total_ = 0.0;  // F_ECVT plus the boundary term at the last evaluate()
 };
+
+
+// Least-squares multipliers of the area gradient against the constraint gradients, all
+// projected onto the vertices' allowed motions (borders free): grad A = p grad Vol for one
+// body, sum_b p_b grad Vol_b for a cluster, and - T_c grad L_c for each cable (T its tension
+// per unit surface tension). Measured on the surface itself, without the CVT term.
+struct Multipliers {
+  double pressure = 0.0;
+  std::vector<double> body_pressures;
+  std::vector<double> cable_tensions;
+};
+
+std::vector<Move> constraint_moves(const Model& model) {
+  std::vector<Move> moves(model.mesh.num_vertices(), Move::Free);
+  for (int v = 0; v < model.mesh.num_vertices(); ++v) {
+    switch (model.constraints[v].kind) {
+      case VertexKind::Pinned: moves[v] = Move::Fixed; break;
+      case VertexKind::OnCurve: moves[v] = Move::Curve; break;
+      case VertexKind::OnSurface: moves[v] = Move::Surface; break;
+      default: break;
+    }
+  }
+  return moves;
+}
+
+Multipliers measure_multipliers(const Model& model) {
+  const Eigen::VectorXd& x = model.mesh.x;
+  const int n3 = static_cast<int>(x.size());
+  energy::Assembler assembler(model);
+  Eigen::VectorXd ga(n3), gv(n3);
+  assembler.evaluate(x, {nullptr, &gv, &ga, false});
+  VertexProjector projector(model, constraint_moves(model));
+  projector.refresh(x);
+  const auto project = [&](Eigen::VectorXd& v) { projector.project(v, VertexProjector::Mode::Linear); };
+  energy::BodyVolumes bodies(model);
+  energy::CableLengths cables(model);
+  const int nb = model.is_cluster() ? bodies.count() : 1;
+  Eigen::MatrixXd cols(n3, nb + cables.count());
+  Eigen::VectorXd values;
+  if (model.is_cluster()) {
+    Eigen::MatrixXd g;
+    bodies.evaluate(x, values, &g);
+    cols.leftCols(nb) = g;
+  } else {
+    cols.col(0) = gv;
+  }
+  if (cables.count() > 0) {
+    Eigen::MatrixXd g;
+    cables.evaluate(x, values, &g);
+    cols.rightCols(cables.count()) = g;
+  }
+  Eigen::VectorXd col(n3);
+  for (int k = 0; k < cols.cols(); ++k) {
+    col = cols.col(k);
+    project(col);
+    cols.col(k) = col;
+  }
+  project(ga);
+  const Eigen::VectorXd lambda = cols.completeOrthogonalDecomposition().solve(ga);
+  Multipliers m;
+  if (model.is_cluster())
+    m.body_pressures.assign(lambda.data(), lambda.data() + nb);
+  else
+    m.pressure = lambda[0];
+  for (int c = 0; c < cables.count(); ++c) m.cable_tensions.push_back(-lambda[nb + c]);
+  return m;
+}
+
+// Border neighbours of each Plateau-border vertex (through edges with three or more faces).
+std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  std::vector<std::vector<int>> out(mesh.num_vertices());
+  for (int e = 0; e < topo.num_edges(); ++e) {
+    if (topo.edge_valence(e) <= 2) continue;
+    out[topo.edges[e][0]].push_back(topo.edges[e][1]);
+    out[topo.edges[e][1]].push_back(topo.edges[e][0]);
+  }
+  return out;
+}
+
+// The strip phase of a cluster (METHOD.md 7): plain area minimisation of the triangles along the
+// Plateau borders with the sheets' interiors fixed and the bodies' volumes held. A border vertex
+// moves in the plane normal to its border (moving along the border only redistributes the
+// vertices), and where the border meets the support, along the support in that plane; junctions
+// of several borders stay fixed. Pressure-controlled bodies: A - sum_b p_b Vol_b.
+class StripObjective final : public optim::ProjectedProblem {
+ public:
+  StripObjective(const Model& model, const Holds& holds, std::vector<Move> moves, Eigen::VectorXd dirs)
+      : model_(model),
+        assembler_(model),
+        projector_(model, std::move(moves), std::move(dirs)),
+        constraints_(model, holds),
+        bodies_(model),
+        step_cap_(0.1 * mean_edge_length(model.mesh)) {
+    for (const BodyControl& b : model.bodies)
+      pressures_.push_back(b.kind == BodyControl::Kind::Pressure ? b.value : 0.0);
+    g_area_.resize(model.mesh.x.size());
+  }
+
+  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    const energy::EnergyValues v = assembler_.evaluate(x, {nullptr, nullptr, &g_area_, false});
+    area_ = v.area;
+    double f = v.area;
+    g = g_area_;
+    bool any = false;
+    for (double p : pressures_) any = any || p != 0.0;
+    if (any) {
+      bodies_.evaluate(x, body_values_, &body_grads_);
+      for (int b = 0; b < bodies_.count(); ++b) {
+        if (pressures_[b] == 0.0) continue;
+        f -= pressures_[b] * body_values_[b];
+        g.noalias() -= pressures_[b] * body_grads_.col(b);
+      }
+    }
+    return f;
+  }
+
+  void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    projector_.refresh(x);
+    projector_.project(g, VertexProjector::Mode::Linear);
+    constraints_.remove_span(x, g, linear());
+  }
+
+  bool retract(Eigen::VectorXd& x) override {
+    projector_.to_constraints(x);
+    return constraints_.restore(
+        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
+        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
+  }
+
+  double max_step(const Eigen::VectorXd& d) override {
+    double dmax = 0.0;
+    for (Eigen::Index i = 0; i < d.size(); i += 3) dmax = std::max(dmax, d.segment<3>(i).norm());
+    return dmax > 0.0 ? step_cap_ / dmax : 1.0;
+  }
+
+  // max per-vertex projected gradient over the surface tension scale sqrt(A): dimensionless.
+  double scaled_gradient(const Eigen::VectorXd& g) const {
+    double gmax = 0.0;
+    for (Eigen::Index i = 0; i < g.size(); i += 3) gmax = std::max(gmax, g.segment<3>(i).norm());
+    return area_ > 0.0 ? gmax / std::sqrt(area_) : gmax;
+  }
+
+ private:
+  LinearProjection linear() { return {&projector_}; }
+
+  const Model& model_;
+  energy::Assembler assembler_;
+  VertexProjector projector_;
+  ConstraintSet constraints_;
+  energy::BodyVolumes bodies_;
+  std::vector<double> pressures_;
+  double step_cap_;
+  double area_ = 0.0;
+  Eigen::VectorXd g_area_, body_values_;
+  Eigen::MatrixXd body_grads_;
+};
+
+struct StripReport {
+  int iterations = 0;
+  double max_move = 0.0;  ///< largest border vertex displacement
+  bool converged = false;
+};
+
+StripReport relax_borders(Model& model, const Holds& holds, double tolerance, int max_iterations) {
+  StripReport report;
+  const int n = model.mesh.num_vertices();
+  const std::vector<std::vector<int>> nb = border_neighbours(model.mesh);
+  std::vector<Move> moves(n, Move::Fixed);
+  Eigen::VectorXd dirs = Eigen::VectorXd::Zero(3 * n);
+  bool any = false;
+  for (int v = 0; v < n; ++v) {
+    const VertexConstraint& c = model.constraints[v];
+    if (nb[v].empty() || c.kind == VertexKind::Pinned || c.kind == VertexKind::OnCurve) continue;
+    const bool on_support = c.kind == VertexKind::OnSurface;
+    Vec3 t;
+    if (nb[v].size() == 2)
+      t = model.mesh.point(nb[v][1]) - model.mesh.point(nb[v][0]);
+    else if (nb[v].size() == 1 && on_support)
+      t = model.mesh.point(nb[v][0]) - model.mesh.point(v);
+    else
+      continue;  // a junction of borders
+    if (!(t.norm() > 0.0)) continue;
+    t.normalize();
+    if (on_support) {
+      const Vec3 line = model.surfaces[c.surface].normal_at(model.mesh.point(v)).cross(t);
+      if (!(line.norm() > 1e-9)) continue;
+      moves[v] = Move::Line;
+      dirs.segment<3>(3 * v) = line.normalized();
+    } else {
+      moves[v] = Move::Plane;
+      dirs.segment<3>(3 * v) = t;
+    }
+    any = true;
+  }
+  if (!any) {
+    report.converged = true;
+    return report;
+  }
+  StripObjective objective(model, holds, moves, dirs);
+  optim::LbfgsOptions lo;
+  lo.max_iterations = max_iterations;
+  optim::Lbfgs lbfgs(lo);
+  Eigen::VectorXd x = model.mesh.x;
+  optim::LbfgsCallbacks cb;
+  cb.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
+    return objective.scaled_gradient(g) <= tolerance;
+  };
+  const optim::LbfgsResult r = lbfgs.minimize(objective, x, cb);
+  if (!x.allFinite()) return report;
+  for (int v = 0; v < n; ++v)
+    report.max_move = std::max(report.max_move, (x.segment<3>(3 * v) - model.mesh.x.segment<3>(3 * v)).norm());
+  model.mesh.x = x;
+  report.iterations = r.iterations;
+  report.converged = r.status == optim::LbfgsStatus::Converged;
+  return report;
+}
+
+// The film's unit tangent at vertex v leaving v into the film, in the plane normal to `line`
+// (the boundary or border direction at v), from a quadratic fit of `points` (nearby film
+// vertices): in the frame of the mean chord direction u0 the film is the graph
+// r = a s + b c + q_ss s^2 + q_sc s c + q_cc c^2 over (s along u0, c along the line), and the
+// tangent is u0 turned by atan(a). Second order in the spacing; the chord alone is first order.
+Vec3 film_tangent(const Vec3& v, const Vec3& line, const std::vector<Vec3>& points) {
+  Vec3 chord = Vec3::Zero();
+  for (const Vec3& p : points) {
+    Vec3 d = p - v;
+    d -= d.dot(line) * line;
+    if (d.norm() > 0.0) chord += d.normalized();
+  }
+  if (!(chord.norm() > 0.0)) return chord;
+  const Vec3 u = chord.normalized();
+  const Vec3 w = line.cross(u);
+  if (points.size() < 6) return u;
+  Eigen::MatrixXd a(points.size(), 5);
+  Eigen::VectorXd r(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec3 d = points[i] - v;
+    const double s = d.dot(u), c = d.dot(line);
+    a.row(i) << s, c, s * s, s * c, c * c;
+    r[i] = d.dot(w);
+  }
+  const Eigen::VectorXd coef = a.colPivHouseholderQr().solve(r);
+  if (!coef.allFinite()) return u;
+  return (u + coef[0] * w).normalized();
+}
+
+// Film vertices within two rings of v among the faces `allowed` accepts (one sheet, or the whole
+// film), v excluded.
+template <class Allowed>
+std::vector<Vec3> nearby_points(const Mesh& mesh, const Topology& topo, int v, Allowed&& allowed) {
+  std::vector<int> ring{v}, seen{v};
+  for (int depth = 0; depth < 2; ++depth) {
+    std::vector<int> next;
+    for (int u : ring)
+      for (int k = topo.vertex_face_offsets[u]; k < topo.vertex_face_offsets[u + 1]; ++k) {
+        const int f = topo.vertex_face_list[k][0];
+        if (!allowed(f)) continue;
+        for (int w : mesh.faces[f])
+          if (std::find(seen.begin(), seen.end(), w) == seen.end()) {
+            seen.push_back(w);
+            next.push_back(w);
+          }
+      }
+    ring = std::move(next);
+  }
+  std::vector<Vec3> points;
+  for (std::size_t i = 1; i < seen.size(); ++i) points.push_back(mesh.point(seen[i]));
+  return points;
+}
+
+// Contact angles per support surface (ContactResult): at each contact-line vertex, the angle
+// inside the enclosed side (opposite the film's normal) between the support's tangent plane and
+// the film's fitted tangent; 90 deg for a hemisphere on a plane.
+std::vector<ContactResult> measure_contacts(const Model& model) {
+  std::vector<ContactResult> out;
+  if (model.surfaces.empty()) return out;
+  const Mesh& mesh = model.mesh;
+  const Topology topo = build_topology(mesh);
+  std::vector<std::array<int, 2>> along(mesh.num_vertices(), {-1, -1});  // boundary prev, next
+  for (const BoundaryHalfedge& h : topo.boundary) {
+    along[h.from][1] = h.to;
+    along[h.to][0] = h.from;
+  }
+  std::vector<std::vector<double>> angles(model.surfaces.size());
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    const VertexConstraint& c = model.constraints[v];
+    if (c.kind != VertexKind::OnSurface || along[v][0] < 0 || along[v][1] < 0) continue;
+    const Vec3 p = mesh.point(v);
+    const Vec3 ns = model.surfaces[c.surface].normal_at(p);
+    Vec3 t = mesh.point(along[v][1]) - mesh.point(along[v][0]);
+    t -= t.dot(ns) * ns;
+    if (!(t.norm() > 0.0)) continue;
+    t.normalize();
+    Vec3 nf = Vec3::Zero();  // area-weighted film normal at v
+    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+      const Face& f = mesh.faces[topo.vertex_face_list[k][0]];
+      nf += (mesh.point(f[1]) - mesh.point(f[0])).cross(mesh.point(f[2]) - mesh.point(f[0]));
+    }
+    Vec3 m = ns.cross(t);
+    if (m.dot(-nf) < 0.0) m = -m;  // toward the enclosed side
+    const Vec3 tangent = film_tangent(p, t, nearby_points(mesh, topo, v, [](int) { return true; }));
+    if (!(tangent.norm() > 0.0)) continue;
+    angles[c.surface].push_back(std::atan2(tangent.dot(ns), tangent.dot(m)) * 180.0 / kPi);
+  }
+  for (std::size_t s = 0; s < angles.size(); ++s) {
+    if (angles[s].empty()) continue;
+    ContactResult r;
+    r.surface = static_cast<int>(s);
+    double sum = 0.0;
+    r.min_deg = 1e300;
+    r.max_deg = -1e300;
+    for (double a : angles[s]) {
+      sum += a;
+      r.min_deg = std::min(r.min_deg, a);
+      r.max_deg = std::max(r.max_deg, a);
+    }
+    r.mean_deg = sum / static_cast<double>(angles[s].size());
+    out.push_back(r);
+  }
+  return out;
+}
+
+// Angles between the sheets meeting at the Plateau borders of a cluster: at each border vertex
+// with two border neighbours, each sheet's fitted tangent in the plane normal to the border, and
+// the angles between consecutive tangents around the border (120 deg each at equilibrium).
+std::optional<AngleSummary> measure_borders(const Model& model) {
+  if (!model.is_cluster()) return std::nullopt;
+  const Mesh& mesh = model.mesh;
+  const Topology topo = build_topology(mesh);
+  const std::vector<std::vector<int>> nb = border_neighbours(mesh);
+  // Sheets: faces connected through two-face edges.
+  std::vector<int> sheet(mesh.num_faces(), -1);
+  int sheets = 0;
+  for (int f0 = 0; f0 < mesh.num_faces(); ++f0) {
+    if (sheet[f0] >= 0) continue;
+    std::vector<int> stack{f0};
+    sheet[f0] = sheets;
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
+        for (int j = topo.vertex_face_offsets[a]; j < topo.vertex_face_offsets[a + 1]; ++j) {
+          const int g = topo.vertex_face_list[j][0];
+          if (sheet[g] >= 0) continue;
+          const Face& tg = mesh.faces[g];
+          if (std::find(tg.begin(), tg.end(), b) == tg.end()) continue;
+          // Shared edge (a, b): cross it only when it has exactly two faces.
+          int count = 0;
+          for (int i = topo.vertex_face_offsets[a]; i < topo.vertex_face_offsets[a + 1]; ++i) {
+            const Face& ti = mesh.faces[topo.vertex_face_list[i][0]];
+            if (std::find(ti.begin(), ti.end(), b) != ti.end()) ++count;
+          }
+          if (count != 2) continue;
+          sheet[g] = sheet[f];
+          stack.push_back(g);
+        }
+      }
+    }
+    ++sheets;
+  }
+  std::vector<double> angles;
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    if (nb[v].size() != 2) continue;
+    Vec3 t = mesh.point(nb[v][1]) - mesh.point(nb[v][0]);
+    if (!(t.norm() > 0.0)) continue;
+    t.normalize();
+    std::vector<int> here;
+    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+      const int s = sheet[topo.vertex_face_list[k][0]];
+      if (std::find(here.begin(), here.end(), s) == here.end()) here.push_back(s);
+    }
+    if (here.size() < 3) continue;
+    std::vector<double> dirs;
+    const Vec3 e1 = t.unitOrthogonal(), e2 = t.cross(e1);
+    for (int s : here) {
+      const Vec3 tan = film_tangent(mesh.point(v), t,
+                                    nearby_points(mesh, topo, v, [&](int f) { return sheet[f] == s; }));
+      if (!(tan.norm() > 0.0)) continue;
+      dirs.push_back(std::atan2(tan.dot(e2), tan.dot(e1)));
+    }
+    std::sort(dirs.begin(), dirs.end());
+    for (std::size_t i = 0; i < dirs.size(); ++i) {
+      double d = (i + 1 < dirs.size() ? dirs[i + 1] : dirs[0] + 2.0 * kPi) - dirs[i];
+      angles.push_back(d * 180.0 / kPi);
+    }
+  }
+  if (angles.empty()) return std::nullopt;
+  AngleSummary r;
+  double sum = 0.0;
+  r.min_deg = 1e300;
+  r.max_deg = -1e300;
+  for (double a : angles) {
+    sum += a;
+    r.min_deg = std::min(r.min_deg, a);
+    r.max_deg = std::max(r.max_deg, a);
+  }
+  r.mean_deg = sum / static_cast<double>(angles.size());
+  r.count = static_cast<int>(angles.size());
+  return r;
+}
 
 double implied_pressure(EnergyForm form, double t, double area, double ecvt) {
   if (!(ecvt > 0.0)) return 0.0;
@@ -326,7 +945,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   const auto start = Clock::now();
   const auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
   const Control& control = problem_.control;
-  const bool volume_mode = control.kind == Control::Kind::Volume;
+  const bool cluster = model_.is_cluster();
+  const bool volume_mode = !cluster && control.kind == Control::Kind::Volume;
   const EnergyForm form = problem_.energy;
 
   SolveResult result;
@@ -338,7 +958,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   events_.clear();
 
   {  // Initial t: the control's own, the t0 estimate, or the one matching the pressure.
-    CmcObjective probe(model_, form, false, 0.0, 0.0);
+    CmcObjective probe(model_, form, Holds{}, 0.0);
     Eigen::VectorXd g(model_.mesh.x.size());
     probe.evaluate(model_.mesh.x, g);
     if (control.kind == Control::Kind::TAuto) t_ = probe.stationary_t(model_.mesh.x);
@@ -372,11 +992,21 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     energy::Assembler probe(model_);
     volume_target = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).volume;
   }
+  // Clusters: each volume-controlled body approaches its target the same way.
+  const int num_bodies = static_cast<int>(model_.bodies.size());
+  std::vector<double> body_targets(num_bodies, std::numeric_limits<double>::quiet_NaN());
+  if (cluster) {
+    const std::vector<double> v0 = body_volumes(model_);
+    for (int b = 0; b < num_bodies; ++b)
+      if (model_.bodies[b].kind == BodyControl::Kind::Volume) body_targets[b] = v0[b];
+  }
+  int strip_iterations = 0;
   // Density control (issue 9 item 3): the count that a fixed edge length needs on the current
   // area, or the count the run starts with (a generated mesh has about problem.vertices; the
   // model may also be a mesh file's or a warm start's, which problem.vertices does not describe).
   const int held_count = model_.mesh.num_vertices();
-  bool density_on = options_.density_control;
+  // Clusters keep their count: the splits and collapses do not carry face sides (yet).
+  bool density_on = options_.density_control && !cluster;
   int density_rounds = 0;
 
   int regular_rounds = 0;
@@ -392,8 +1022,31 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       continuing = volume_target != control.value;
     }
     if (!continuing && round >= kMaxContinuationSteps) volume_target = control.value;
+    Holds holds;
+    holds.volume = volume_mode;
+    holds.volume_target = volume_target;
+    if (cluster) {
+      energy::Assembler probe(model_);
+      const energy::EnergyValues pv = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, true});
+      const double max_change = kVolumeStepEdges * mean_edge_length(model_.mesh) * pv.area;
+      holds.body_t.assign(num_bodies, 0.0);
+      for (int b = 0; b < num_bodies; ++b) {
+        const BodyControl& bc = model_.bodies[b];
+        if (bc.kind == BodyControl::Kind::Pressure) {
+          holds.body_t[b] = t_for_pressure(form, bc.value, pv.area, pv.ecvt);
+          continue;
+        }
+        const double gap = bc.value - body_targets[b];
+        if (round >= kMaxContinuationSteps || std::abs(gap) <= max_change)
+          body_targets[b] = bc.value;
+        else
+          body_targets[b] += std::copysign(max_change, gap);
+        if (body_targets[b] != bc.value) continuing = true;
+      }
+      holds.body_targets = body_targets;
+    }
     if (!continuing && ++regular_rounds > options_.max_rounds) break;
-    CmcObjective objective(model_, form, volume_mode, volume_target, t_);
+    CmcObjective objective(model_, form, holds, t_);
     const int remaining = problem_.max_iterations - status.iteration;
     if (remaining <= 0) {
       reason = StopReason::IterationLimit;
@@ -473,6 +1126,17 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       fill_status(f);
     }
     if (stop) break;
+
+    // Clusters: the strip phase moves the Plateau borders the CVT round held fixed (METHOD.md 7).
+    bool borders_moved = false;
+    if (cluster) {
+      const double h = mean_edge_length(model_.mesh);
+      const StripReport sr = relax_borders(model_, holds, std::max(problem_.tolerance, 1e-9),
+                                           options_.max_round_iterations);
+      strip_iterations += sr.iterations;
+      borders_moved = sr.max_move > kBorderSettled * h;
+      x = model_.mesh.x;
+    }
 
     // Density: the CVT relaxation evens out edge lengths by itself, so the density step
     // controls only the count. Local edge-length rules (split above 4/3 h, collapse below 4/5 h)
@@ -561,7 +1225,9 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
 
     const int before_flips = model_.mesh.num_vertices();
-    const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_);
+    remesh::FlipOptions flip_options;
+    flip_options.surgery = !cluster;  // surgery does not carry face sides
+    const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_, flip_options);
     status.flips += fr.flips;
     if (fr.topology_changed()) {
       status.topology_events += static_cast<int>(fr.events.size());
@@ -612,7 +1278,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
     if (continuing) continue;
-    if (fr.flips == 0 && !t_moved && !topology_changed && !density_changed) {
+    if (fr.flips == 0 && !t_moved && !topology_changed && !density_changed && !borders_moved) {
       if (converged_round) {
         reason = StopReason::Converged;
         std::ostringstream os;
@@ -642,7 +1308,14 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
 
   // Final metrics on the final connectivity.
   {
-    CmcObjective final_obj(model_, form, volume_mode, volume_target, t_);
+    Holds holds;
+    holds.volume = volume_mode;
+    holds.volume_target = volume_target;
+    if (cluster) {
+      holds.body_targets = body_targets;
+      holds.body_t.assign(num_bodies, 0.0);
+    }
+    CmcObjective final_obj(model_, form, holds, t_);
     Eigen::VectorXd g(model_.mesh.x.size());
     const double f = final_obj.evaluate(model_.mesh.x, g);
     final_obj.project_gradient(model_.mesh.x, g);
@@ -659,13 +1332,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.vertices = model_.mesh.num_vertices();
     status.faces = model_.mesh.num_faces();
     status.components = build_topology(model_.mesh).components;
-    result.pressure_measured = final_obj.measured_pressure(model_.mesh.x);
+    const Multipliers mult = measure_multipliers(model_);
+    result.pressure_measured = mult.pressure;
   }
 
   // The polish (METHOD.md section 6): only from a converged CVT-CMC state, whose tangential
   // distribution it keeps. It works on a copy and only a finite result replaces the model, so a
   // failure leaves the converged state as the result.
-  if (problem_.polish && reason == StopReason::Converged) {
+  if (problem_.polish && reason == StopReason::Converged && cluster) {
+    message += "; polish: not run on clusters (the strip phase relaxed the borders)";
+  } else if (problem_.polish && reason == StopReason::Converged) {
     Model polished = model_;
     PolishOptions popt = options_.polish;
     bool cancelled = false, timed_out = false;
@@ -688,8 +1364,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         model_.mesh.x = polished.mesh.x;
         status.area = pr.area_after;
         status.volume = pr.volume_after;
-        CmcObjective after(model_, form, false, 0.0, t_);
-        result.pressure_measured = after.measured_pressure(model_.mesh.x);
+        result.pressure_measured = measure_multipliers(model_).pressure;
         std::ostringstream os;
         os << "; polish: " << pr.message;
         message += os.str();
@@ -707,6 +1382,31 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     status.polishing = false;
     status.seconds = elapsed();
+  }
+  // Bodies, cables, contact and border angles of the final state.
+  {
+    const Multipliers mult = measure_multipliers(model_);
+    if (cluster) {
+      const std::vector<double> v = body_volumes(model_);
+      for (int b = 0; b < num_bodies; ++b) {
+        BodyResult br;
+        br.volume = v[b];
+        br.target = model_.bodies[b].kind == BodyControl::Kind::Volume ? model_.bodies[b].value : v[b];
+        br.pressure = mult.body_pressures[b];
+        result.bodies.push_back(br);
+      }
+      status.volume = 0.0;
+      for (double vb : v) status.volume += vb;
+    }
+    if (!model_.cables.empty()) {
+      energy::CableLengths lengths(model_);
+      Eigen::VectorXd len;
+      lengths.evaluate(model_.mesh.x, len, nullptr);
+      for (int c = 0; c < lengths.count(); ++c)
+        result.cables.push_back({len[c], model_.cables[c].length, mult.cable_tensions[c]});
+    }
+    result.contacts = measure_contacts(model_);
+    result.border_angles = measure_borders(model_);
   }
   result.model = model_;
   result.status = status;

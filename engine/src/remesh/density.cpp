@@ -68,7 +68,7 @@ struct Fan {
 class DensityEditor {
  public:
   DensityEditor(const Model& model, const Limits& limits)
-      : limits_(limits), curves_(model.curves), constraints_(model.constraints) {
+      : limits_(limits), curves_(model.curves), surfaces_(model.surfaces), constraints_(model.constraints) {
     const Mesh& mesh = model.mesh;
     const int n = mesh.num_vertices();
     points_.resize(n);
@@ -266,8 +266,26 @@ class DensityEditor {
     }
     // Between a free and a constrained vertex, or two curves, nothing says where the boundary
     // runs.
-    if (ca.kind == VertexKind::Free || cb.kind == VertexKind::Free || ca.curve != cb.curve)
-      return false;
+    if (ca.kind == VertexKind::Free || cb.kind == VertexKind::Free) return false;
+    // A contact line on a support: the midpoint projected onto the support.
+    if (ca.kind == VertexKind::OnSurface || cb.kind == VertexKind::OnSurface) {
+      if (ca.kind != cb.kind || ca.surface != cb.surface) return false;
+      p = surfaces_[ca.surface].closest_point(mid);
+      c = ca;
+      return true;
+    }
+    // A cable runs straight between its vertices (and its pinned ends).
+    if (ca.kind == VertexKind::Cable || cb.kind == VertexKind::Cable) {
+      const VertexConstraint& cc = ca.kind == VertexKind::Cable ? ca : cb;
+      const VertexConstraint& other = ca.kind == VertexKind::Cable ? cb : ca;
+      if (!(other.kind == VertexKind::Pinned ||
+            (other.kind == VertexKind::Cable && other.cable == cc.cable)))
+        return false;
+      p = mid;
+      c = cc;
+      return true;
+    }
+    if (ca.curve != cb.curve) return false;
     const bool pinned = ca.kind == VertexKind::Pinned && cb.kind == VertexKind::Pinned;
     if (pinned && !limits_.split_pinned) return false;
     c.kind = pinned ? VertexKind::Pinned : VertexKind::OnCurve;
@@ -339,7 +357,12 @@ class DensityEditor {
     // on the boundary too, pinch the surface into a non-manifold vertex.
     if (u_boundary && !boundary_edge) return false;
     if (cu.kind == VertexKind::Free) return !u_boundary || cv.kind == VertexKind::Free;
-    return cv.kind != VertexKind::Free && cv.curve == cu.curve;
+    if (cu.kind == VertexKind::OnSurface)
+      return cv.kind == VertexKind::OnSurface && cv.surface == cu.surface;
+    if (cu.kind == VertexKind::Cable)
+      return (cv.kind == VertexKind::Cable && cv.cable == cu.cable) || cv.kind == VertexKind::Pinned;
+    return cv.kind != VertexKind::Free && cv.kind != VertexKind::OnSurface &&
+           cv.kind != VertexKind::Cable && cv.curve == cu.curve;
   }
 
   bool collapse_edge(int u, int v) {
@@ -427,6 +450,7 @@ class DensityEditor {
   Limits limits_;
   const std::vector<Curve>& curves_;
   std::vector<Vec3> points_;
+  std::vector<Surface> surfaces_;
   std::vector<VertexConstraint> constraints_;
   std::vector<Face> faces_;
   std::vector<char> alive_;

@@ -118,12 +118,18 @@ class FlipPass {
     for (int v : mesh().faces[f1])
       if (v != a && v != b) l = v;
     if (l < 0 || k == l) return;
+    // A cluster's faces carry their sides: an edge between faces of different sheets is a seam
+    // where sheets meet (never flipped), and surgery would lose the sides.
+    const bool sided = !model_.face_bodies.empty();
+    if (sided && (model_.face_bodies[f0].inside != model_.face_bodies[f1].inside ||
+                  model_.face_bodies[f0].outside != model_.face_bodies[f1].outside))
+      return;
     if (!violates_delaunay(mesh().point(a), mesh().point(b), mesh().point(k), mesh().point(l),
                            options_.angle_tolerance))
       return;
     const auto kl = edges_.find(key(k, l));
     if (kl != edges_.end()) {
-      if (!options_.surgery || !oriented || surgeries_ >= options_.max_surgeries ||
+      if (!options_.surgery || sided || !oriented || surgeries_ >= options_.max_surgeries ||
           !repair(f0, f1, a, b, k, l, kl->second))
         ++report_.refused;
       return;

@@ -74,7 +74,10 @@ struct PolishResult {
 ///    stable on the whole branch and keeps the state's volume. The multiplier is reported.
 /// Pinned and curve-sliding vertices stay where they are: normal motion would leave the curve, and
 /// tangential motion lets the area drag them into slivers (measured: it only hits the angle guard).
-/// Vertices on boundary or non-manifold edges are held too. Allocates per pass, not per
+/// Vertices on boundary or non-manifold edges are held too, except contact-line vertices on a
+/// plane support (VertexKind::OnSurface): they move in the plane across the contact line, so the
+/// contact angle is part of the stationarity (90 deg for a film that does not wet the support).
+/// Cable vertices and contact lines on curved supports are held. Allocates per pass, not per
 /// iteration; the assembly runs on all cores. Precondition: check_model passes. Throws
 /// InvalidInput (model left unchanged) for an unusable model or a non-finite area gradient.
 PolishResult polish(Model& model, const Control& control, const PolishOptions& options = {});

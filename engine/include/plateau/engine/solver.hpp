@@ -57,6 +57,14 @@ struct SolverEvent {
 enum class StopReason { Converged, IterationLimit, TimeLimit, Cancelled, Stalled, NumericalFailure };
 const char* to_string(StopReason reason);
 
+/// Spread of a measured angle over the vertices where it was measured.
+struct AngleSummary {
+  double mean_deg = 0.0;
+  double min_deg = 0.0;
+  double max_deg = 0.0;
+  int count = 0;
+};
+
 /// One body of a cluster at the end of a run.
 struct BodyResult {
   double volume = 0.0;
@@ -100,6 +108,9 @@ struct SolveResult {
   std::vector<BodyResult> bodies;       ///< clusters: per body
   std::vector<CableResult> cables;      ///< per cable
   std::vector<ContactResult> contacts;  ///< per support surface that holds a contact line
+  /// Clusters: angles between consecutive sheets around the Plateau borders (120 deg at
+  /// equilibrium), from each sheet's fitted tangent in the plane normal to the border.
+  std::optional<AngleSummary> border_angles;
 };
 
 /// Called after every iteration with the current state; must not keep references past the call.
