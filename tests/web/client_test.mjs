@@ -18,7 +18,13 @@
 //    pointer /boundaries/0/radius to the radius field);
 //  - dragging a ring's centre handle edits the ring and warm-starts the live session;
 //  - export over the session gives a file; a batch job finishes and lists download links;
-//  - a dropped connection reconnects and says so.
+//  - a dropped connection reconnects and says so;
+//  - issue 7: a cable shorter than its chord is refused beside its length field (the client's
+//    check, with the server's pointer /boundaries/1/length); bodies are added and removed; the
+//    cluster's table is drawn; the bubble on a table (volume 2 pi / 3) ends with the contact angle
+//    shown and the area within 0.3 % of the hemisphere's 2 pi; the square frame's cable ends with
+//    its reported length and the length measured on the last frame both within 1e-3 of 1.2
+//    (these two runs need the engine and protocol of issue 7).
 import { spawn } from 'node:child_process';
 import { mkdtempSync, mkdirSync, rmSync, readFileSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -208,6 +214,51 @@ async function main() {
     await page.waitForSelector('#conn[data-state="open"]', { timeout: 15000 }).catch(() => {});
     const backText = await page.textContent('#conn');
     check('a lost connection reconnects and says so', /lost/.test(lostText) && /reconnected/.test(backText), `"${lostText}" then "${backText}"`);
+
+    // Issue 7, in the page alone: the client's checks, bodies, the table.
+    await page.selectOption('#preset', 'square_cable');
+    await page.fill('#b1-length', '0.9');
+    await page.press('#b1-length', 'Enter');
+    const lenErr = (await page.textContent('#b1-length-err')).trim();
+    await page.click('#btn-start');
+    const refused = (await page.textContent('#run-err')).trim();
+    check('a cable shorter than its chord is refused beside its length field', /longer/.test(lenErr) && /\/boundaries\/1\/length/.test(lenErr) &&
+      /fix the fields/.test(refused), `${lenErr} | ${refused}`);
+    await page.fill('#b1-length', '1.2');
+    await page.press('#b1-length', 'Enter');
+    check('a valid cable length clears the error', (await page.textContent('#b1-length-err')).trim() === '');
+    await page.selectOption('#preset', 'double_bubble');
+    await page.click('#btn-add-body');
+    const added = await page.locator('#bodies .boundary').count();
+    await page.click('#body2-remove');
+    const removed = await page.locator('#bodies .boundary').count();
+    check('a body is added and removed', added === 3 && removed === 2, `${added} then ${removed} bodies`);
+    await page.selectOption('#preset', 'cluster_table');
+    const supports = await page.evaluate(() => window.plateau.viewer.supports.children.length);
+    check('the cluster\'s table is drawn as a ground plane', supports > 0, `${supports} objects`);
+
+    // Issue 7 runs (need the engine's free boundaries and cables).
+    await page.selectOption('#preset', 'bubble_table');
+    await page.click('#btn-start');
+    let contact = NaN, tableArea = NaN;
+    try {
+      await page.waitForSelector('#r-contact0-mean[data-value]:not([data-value=""])', { timeout: 120000 });
+      contact = Number(await page.getAttribute('#r-contact0-mean', 'data-value'));
+      tableArea = Number(await page.getAttribute('#m-area', 'data-value'));
+    } catch { /* reported below */ }
+    check('the bubble on a table ends with its contact angle shown and the area within 0.3 % of 2 pi',
+      Number.isFinite(contact) && Math.abs(tableArea - 2 * Math.PI) < 3e-3 * 2 * Math.PI,
+      `contact ${contact} deg, area ${tableArea}; ${(await page.textContent('#events')).slice(0, 200)}`);
+    await page.selectOption('#preset', 'square_cable');
+    await page.click('#btn-start');
+    let reported = NaN, onFrame = NaN;
+    try {
+      await page.waitForSelector('#r-cable0-tension[data-value]:not([data-value=""])', { timeout: 120000 });
+      reported = Number(await page.getAttribute('#r-cable0-length', 'data-value'));
+      onFrame = Number(await page.getAttribute('#b1-now', 'data-value'));
+    } catch { /* reported below */ }
+    check('the cable\'s reported length and its length on the last frame are within 1e-3 of 1.2',
+      Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3, `reported ${reported}, on the frame ${onFrame}`);
 
     check('no script errors during the run', pageErrors.length === 0, pageErrors.slice(0, 3).join('; '));
   } finally {

@@ -1,16 +1,19 @@
-// Drag handles for the boundaries: a ring's centre, radius and normal, a polyline's points.
-// A drag moves the handle in the plane through it facing the camera and reports the edited
-// boundary through onEdit(index, final).
+// Drag handles for the boundaries: a ring's centre, radius and normal, a polyline's points (the
+// ends of an open polyline carry the cable ends that meet them), an on_surface boundary's
+// contact-circle centre and radius, a cluster body's centre. A drag moves the handle in the
+// plane through it facing the camera and reports the edit through onEdit(index, final).
 import * as THREE from 'three';
-import { ringPoint, sub, dot, norm, normalize, add, scale, cross, rotateBetween } from './geometry.js';
+import { ringPoint, sub, dot, norm, normalize, add, scale, cross, rotateBetween, surfaceClosestPoint,
+  contactCirclePoints } from './geometry.js';
 
-const COLOURS = { center: 0xff8800, radius: 0x0077cc, normal: 0x22aa44, point: 0x8844cc };
+const COLOURS = { center: 0xff8800, radius: 0x0077cc, normal: 0x22aa44, point: 0x8844cc, body: 0xc0306a };
 const MAX_POINT_HANDLES = 400;
 
 export class BoundaryEditor {
-  constructor(viewer, getBoundaries, onEdit) {
+  constructor(viewer, getBoundaries, onEdit, getBodies = () => []) {
     this.viewer = viewer;
     this.getBoundaries = getBoundaries;
+    this.getBodies = getBodies;
     this.onEdit = onEdit;
     this.size = 0.04;
     this.enabled = true;
@@ -45,10 +48,14 @@ export class BoundaryEditor {
         add3(tip, 'normal', i);
         const g = new THREE.BufferGeometry().setFromPoints([new THREE.Vector3(...b.center), new THREE.Vector3(...tip)]);
         group.add(new THREE.Line(g, new THREE.LineBasicMaterial({ color: COLOURS.normal })));
-      } else if (b.points.length <= MAX_POINT_HANDLES) {
+      } else if (b.type === 'on_surface') {
+        add3(surfaceClosestPoint(b.surface, b.center), 'center', i);
+        add3(contactCirclePoints(b, 8)[1], 'radius', i);
+      } else if (b.type === 'polyline' && b.points.length <= MAX_POINT_HANDLES) {
         b.points.forEach((p, k) => add3(p, 'point', i, k));
       }
     });
+    this.getBodies().forEach((body, i) => add3(body.center, 'body', i));
     this.viewer.requestRender();
   }
 
@@ -96,8 +103,15 @@ export class BoundaryEditor {
 
   /** Applies a handle moved to p to its boundary. */
   apply({ kind, b, k }, p) {
+    if (kind === 'body') {
+      this.getBodies()[b].center = p;
+      return;
+    }
     const bd = this.getBoundaries()[b];
-    if (kind === 'center') {
+    if (bd.type === 'on_surface') {
+      if (kind === 'center') bd.center = surfaceClosestPoint(bd.surface, p);
+      else bd.radius = Math.max(1e-3, norm(sub(surfaceClosestPoint(bd.surface, p), surfaceClosestPoint(bd.surface, bd.center))));
+    } else if (kind === 'center') {
       bd.center = p;
     } else if (kind === 'radius') {
       const d = sub(p, bd.center);
@@ -106,7 +120,16 @@ export class BoundaryEditor {
     } else if (kind === 'normal') {
       setRingNormal(bd, sub(p, bd.center));
     } else if (kind === 'point') {
+      const old = bd.points[k];
       bd.points[k] = p;
+      // An open polyline's end is a cable's end too: the loop stays closed.
+      if (bd.closed === false && (k === 0 || k === bd.points.length - 1)) {
+        for (const c of this.getBoundaries()) {
+          if (c.type !== 'cable') continue;
+          if (norm(sub(c.from, old)) < 1e-12) c.from = p.slice();
+          if (norm(sub(c.to, old)) < 1e-12) c.to = p.slice();
+        }
+      }
     }
   }
 }

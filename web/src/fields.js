@@ -7,8 +7,12 @@ const $ = (id) => document.getElementById(id);
 
 export const localErrors = new Map();  // element id -> message of the client's own checks
 
+// The boundaries errors are placed against ("/cables/0/..." names a cable among them).
+let boundariesForPointers = () => null;
+export function setPointerContext(getBoundaries) { boundariesForPointers = getBoundaries; }
+
 function errorElementFor(pointer, fallbackId) {
-  for (const id of errorSlotsForPointer(pointer)) {
+  for (const id of errorSlotsForPointer(pointer, boundariesForPointers())) {
     if (id === 'run-err' && fallbackId) return $(fallbackId);
     if ($(id)) return $(id);
   }
@@ -24,6 +28,24 @@ export function showServerError(err, fallbackId) {
   const input = el.previousElementSibling;
   if (input && input.matches && input.matches('input, .row, .vec')) {
     for (const i of input.matches('input') ? [input] : input.querySelectorAll('input[type=text]')) i.setAttribute('aria-invalid', 'true');
+  }
+}
+
+/**
+ * Shows the client's problem checks (checks.js: {pointer, message}) in the slots the server's
+ * errors would take, replacing the last ones; a slot that already shows a field's own number
+ * error keeps it.
+ */
+export function showChecks(findings) {
+  for (const el of document.querySelectorAll('.err[data-source="check"]')) {
+    el.textContent = '';
+    delete el.dataset.source;
+  }
+  for (const f of findings) {
+    const el = errorElementFor(f.pointer, null);
+    if (el.dataset.source === 'client' || el.dataset.source === 'check') continue;
+    el.textContent = `${f.message} (${f.pointer})`;
+    el.dataset.source = 'check';
   }
 }
 

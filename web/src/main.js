@@ -3,12 +3,15 @@
 import { Connection } from './connection.js';
 import { Viewer } from './viewer.js';
 import { BoundaryEditor } from './editor.js';
-import { renderBoundaryPanel, syncPanelValues } from './boundary_panel.js';
-import { localErrors, showServerError, clearServerErrors, readNumber, num } from './fields.js';
+import { renderBoundaryPanel, syncPanelValues, addBody } from './boundary_panel.js';
+import { localErrors, showServerError, clearServerErrors, readNumber, num, showChecks, setPointerContext } from './fields.js';
 import * as THREE from 'three';
 import { PRESETS, analyticArea, bandMesh, ring as presetRing } from './presets.js';
 import * as P from './protocol.js';
-import { boundaryPoints, angleHistogram, sub, norm, add, scale } from './geometry.js';
+import { boundaryPoints, boundaryCloses, angleHistogram, sub, norm, add, scale, dot, normalize, ringPoint,
+  bodyStartRadius, cableLengthsFromMesh } from './geometry.js';
+import { checkProblem } from './checks.js';
+import { resultsView, renderResults } from './results.js';
 import { linePlot, histogramPlot } from './plots.js';
 import { drawLegend } from './colormap.js';
 import { importFile, parseMesh } from './importer.js';
@@ -20,6 +23,10 @@ const $ = (id) => document.getElementById(id);
 const state = {
   presetId: 'catenoid',
   boundaries: [],
+  bodies: [],             // a bubble cluster's bodies: {center, mode: volume | pressure, value, radius}
+  support: null,          // the table a cluster rests on: {type: 'plane', point, normal}
+  process: null,          // a boundary process: {to: [boundaries], steps}
+  frameCables: [],        // cable lengths measured on the last frame
   initial: { type: 'auto' },
   control: { mode: 't', value: 0 },
   ranges: {},
@@ -76,11 +83,18 @@ const sendControl = throttle(() => {
 }, 150);
 
 const sendBoundaries = throttle(() => {
-  if (live()) send(P.setBoundariesMessage(state.boundaries.map(P.boundaryJson), true));
+  if (live() && P.liveEditable(state)) send(P.setBoundariesMessage(state.boundaries.map(P.boundaryJson), true));
 }, 150);
 
+/** The client's problem checks beside their fields; true when there is nothing to fix. */
+function runChecks() {
+  const findings = checkProblem(state);
+  showChecks(findings);
+  return findings.length === 0;
+}
+
 function start() {
-  if (localErrors.size) {
+  if (localErrors.size || !runChecks()) {
     $('run-err').textContent = 'fix the fields marked in red first';
     return;
   }
@@ -97,6 +111,9 @@ function start() {
   state.report = null;
   state.components = 0;
   state.fitPending = true;
+  state.frameCables = [];
+  state.editNoted = false;
+  viewer.setOverlays([]);
   if (!send(P.startMessage(problem, { frame_format: state.frameFormat, max_frame_rate: 20 }))) return;
   state.started = true;
   state.session = 'starting';
@@ -109,7 +126,8 @@ function start() {
 }
 
 function describeProblem() {
-  const c = state.control.mode === 't_auto' ? 't = auto' : `${state.control.mode} = ${state.control.value}`;
+  const c = state.bodies.length ? state.bodies.map((b) => `${b.mode} ${b.value}`).join(', ')
+    : state.control.mode === 't_auto' ? 't = auto' : `${state.control.mode} = ${state.control.value}`;
   return `${PRESETS[state.presetId] ? PRESETS[state.presetId].label : 'imported'}, ${c}`;
 }
 
@@ -153,17 +171,22 @@ function onStatus(s) {
   }
   state.components = s.components;
   showMetrics();
+  showResults();
   updateButtons();
   schedulePlots();
 }
 
 function onEvent(e) {
+  // Events of a process carry their step (the first solve is step 0).
+  const step = e.step !== undefined ? e.step : (e.data && e.data.step);
+  if (Number.isInteger(step)) state.eventStep = step;
+  const at = Number.isInteger(step) && state.process ? `step ${step}: ` : '';
   if (e.kind === 'topology_change') {
-    logEvent(`topology change: ${e.message}`);
+    logEvent(`${at}topology change: ${e.message}`);
   } else if (e.kind === 'converged') {
     logEvent(`converged: ${e.message}`);
   } else {
-    logEvent(`${e.kind.replace(/_/g, ' ')}: ${e.message}`);
+    logEvent(`${at}${e.kind.replace(/_/g, ' ')}: ${e.message}`);
   }
 }
 
@@ -182,6 +205,7 @@ function onDone(d) {
   state.session = d.reason === 'converged' ? 'converged' : 'stopped';
   logEvent(`done (${d.reason}) after ${d.report.iterations} iterations: area ${d.report.area}`);
   showMetrics();
+  showResults();
   updateButtons();
 }
 
@@ -215,6 +239,7 @@ function onSurface(stats, geometry) {
   const pos = geometry.attributes.position.array;
   const idx = geometry.index ? geometry.index.array : null;
   if (idx) state.angles = angleHistogram(pos, idx);
+  measureCables(stats, pos, idx);
   if (state.fitPending) {
     state.fitPending = false;
     fitView();
@@ -227,8 +252,93 @@ function onSurface(stats, geometry) {
   document.body.dataset.frames = String(Number(document.body.dataset.frames || 0) + 1);
 }
 
+/**
+ * Each cable's current length: from the frame's extras when the server puts it there, else
+ * measured on the frame's mesh (its boundary run between the cable's ends, geometry.js), and
+ * its path drawn over the film.
+ */
+function measureCables(stats, pos, idx) {
+  const cables = state.boundaries.filter((b) => b.type === 'cable');
+  if (!cables.length || !idx) return;
+  const measured = cableLengthsFromMesh(pos, idx, state.boundaries);
+  const extras = (stats.extras && stats.extras.cables) || [];
+  state.frameCables = cables.map((_, i) => (extras[i] && Number.isFinite(extras[i].length) ? extras[i].length
+    : measured[i] ? measured[i].length : null));
+  viewer.setOverlays(measured.filter(Boolean).map((m) => ({ points: m.points, closed: false, colour: CABLE_COLOUR })));
+  let k = 0;
+  state.boundaries.forEach((b, i) => {
+    if (b.type !== 'cable') return;
+    const el = $(`b${i}-now`);
+    const v = state.frameCables[k++];
+    if (el) {
+      el.textContent = v === null ? '–' : num(Number(v.toPrecision(7)));
+      el.dataset.value = v === null ? '' : String(v);
+    }
+  });
+  showResults();
+}
+
 // ---------------------------------------------------------------------------------------------
 // Showing.
+
+const CABLE_COLOUR = 0x0a7fc4;
+const BODY_COLOUR = 0xc0306a;
+const TARGET_COLOUR = 0x7a8596;
+
+/** Bodies, per-cable and contact results, the film's sides and the process step. */
+function showResults() {
+  renderResults($('results'), resultsView({ report: state.report, status: state.status, frameCables: state.frameCables, state }));
+}
+
+/** Three great circles of the sphere a body starts from (on a table: the part above it). */
+function bodyOutline(body) {
+  const r = bodyStartRadius(body, state.support);
+  if (!(r > 0)) return [];
+  const table = state.support;
+  const n = table ? normalize(table.normal) : null;
+  return [[[1, 0, 0], [0, 1, 0]], [[0, 1, 0], [0, 0, 1]], [[0, 0, 1], [1, 0, 0]]].map(([u, v]) => {
+    const pts = [];
+    for (let k = 0; k < 64; ++k) {
+      let p = ringPoint({ center: body.center, radius: r, u, v }, (2 * Math.PI * k) / 64);
+      const h = n ? dot(sub(p, table.point), n) : 0;
+      if (h < 0) p = sub(p, scale(n, h));  // below the table: onto it
+      pts.push(p);
+    }
+    return { points: pts, closed: true, colour: BODY_COLOUR, opacity: 0.7 };
+  });
+}
+
+/** The boundaries (cables in their own colour, dashed until a frame shows them), a process's
+ * target curves, the bodies' starting spheres and the support surfaces. */
+function drawScene() {
+  const items = state.boundaries.map((b) => ({
+    points: boundaryPoints(b), closed: boundaryCloses(b),
+    colour: b.type === 'cable' ? CABLE_COLOUR : undefined,
+    dashed: b.type === 'cable' ? 0.03 * Math.max(norm(sub(b.to, b.from)), 1e-3) : 0,
+  }));
+  if (state.process) {
+    for (const t of state.process.to) items.push({ points: boundaryPoints(t), closed: boundaryCloses(t), colour: TARGET_COLOUR, opacity: 0.6 });
+  }
+  for (const body of state.bodies) items.push(...bodyOutline(body));
+  viewer.setCurves(items);
+  const surfaces = state.boundaries.filter((b) => b.type === 'on_surface').map((b) => b.surface);
+  if (state.support && state.bodies.length) surfaces.push(state.support);
+  const b = sceneBounds();
+  viewer.setSupports(surfaces, b.center, b.radius);
+}
+
+/** A sphere about what the problem draws (boundaries, target curves, bodies). */
+function sceneBounds() {
+  const pts = state.boundaries.flatMap((bd) => boundaryPoints(bd, 32));
+  if (state.process) pts.push(...state.process.to.flatMap((bd) => boundaryPoints(bd, 32)));
+  for (const body of state.bodies) {
+    const r = bodyStartRadius(body, state.support) || 0.5;
+    for (const d of [[1, 0, 0], [0, 1, 0], [0, 0, 1]]) pts.push(add(body.center, scale(d, r)), add(body.center, scale(d, -r)));
+  }
+  if (pts.length === 0) return { center: [0, 0, 0], radius: 1.2 };
+  const c = scale(pts.reduce((a, p) => add(a, p), [0, 0, 0]), 1 / pts.length);
+  return { center: c, radius: Math.max(1e-3, ...pts.map((p) => norm(sub(p, c)))) };
+}
 
 const fmt = (v, digits = 7) => (v === null || v === undefined || !Number.isFinite(v) ? '–' : (Math.abs(v) !== 0 && (Math.abs(v) < 1e-4 || Math.abs(v) >= 1e6) ? v.toExponential(3) : Number(v.toPrecision(digits)).toString()));
 
@@ -263,6 +373,7 @@ function showMetrics() {
   }
   document.body.dataset.session = s.converged ? 'converged' : s.state;
   $('status-line').textContent = [
+    ...(Number.isInteger(s.step) && state.process ? [`step ${s.step} of ${state.process.steps}`] : []),
     `iteration ${s.iteration}`,
     s.converged ? 'converged' : s.state,
     `${s.components} component${s.components === 1 ? '' : 's'}`,
@@ -305,16 +416,7 @@ function drawLegendNow() {
 }
 
 function fitView() {
-  let b = viewer.surfaceBounds();
-  if (!b) {
-    const pts = state.boundaries.flatMap((bd) => boundaryPoints(bd, 32));
-    if (pts.length === 0) {
-      b = { center: [0, 0, 0], radius: 1.2 };
-    } else {
-      const c = scale(pts.reduce((a, p) => add(a, p), [0, 0, 0]), 1 / pts.length);
-      b = { center: c, radius: Math.max(...pts.map((p) => norm(sub(p, c)))) };
-    }
-  }
+  const b = viewer.surfaceBounds() || sceneBounds();
   viewer.fit(b.center, b.radius);
   editor.size = 0.03 * b.radius;
   editor.refresh();
@@ -337,15 +439,25 @@ const onPanelChange = (typing) => boundariesChanged(true, { keepPanel: typing })
 
 /** Redraws curves and handles; a final edit of a live session goes to the server. */
 function boundariesChanged(final, { keepPanel = null, fromDrag = false } = {}) {
-  viewer.setCurves(state.boundaries.map((b) => boundaryPoints(b)));
+  drawScene();
   editor.refresh();
   if (fromDrag) syncPanelValues(state);
   else if (!keepPanel) renderBoundaryPanel(state, onPanelChange);
   else syncPanelValues(state, keepPanel);
   if (state.initial.type === 'mesh' && !state.started) state.boundariesEdited = true;
   if (state.initial.type === 'band' && !state.started) showInitialPreview();
-  if (live()) sendBoundaries();
-  if (final) showMetrics();
+  if (live() && P.liveEditable(state)) {
+    sendBoundaries();
+  } else if (live() && final && !state.editNoted) {
+    state.editNoted = true;
+    logEvent('this problem takes its boundaries, bodies and process at the start: Restart to apply the edit');
+  }
+  if (final) {
+    runChecks();
+    syncControlWidgets();
+    showMetrics();
+    showResults();
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -355,7 +467,11 @@ function syncControlWidgets() {
   const mode = state.control.mode;
   const slider = $('control-slider'), field = $('control-value');
   const auto = mode === 't_auto';
-  slider.disabled = field.disabled = auto;
+  // A cluster has no shape control: each body has its own volume or pressure.
+  const cluster = state.bodies.length > 0;
+  slider.disabled = field.disabled = auto || cluster;
+  $('control-mode').disabled = cluster;
+  $('control-note').textContent = cluster ? 'A bubble cluster: each body has its own volume or pressure (Bodies).' : '';
   const [lo, hi] = state.ranges[mode === 't_auto' ? 't' : mode] || [-1, 1];
   slider.min = String(lo);
   slider.max = String(hi);
@@ -412,6 +528,7 @@ function bindControls() {
     }
   });
   $('boundary-mode').addEventListener('change', () => { state.boundaryMode = $('boundary-mode').value; });
+  $('btn-add-body').addEventListener('click', () => { addBody(state); boundariesChanged(true); });
   $('frame-format').addEventListener('change', () => { state.frameFormat = $('frame-format').value; });
   $('btn-start').addEventListener('click', start);
   $('btn-pause').addEventListener('click', () => {
@@ -459,8 +576,16 @@ function bindControls() {
 function applyImport(result, name) {
   if (result.kind === 'problem') {
     const d = result.doc;
-    state.boundaries = (d.boundaries || []).map((b) => (b.type === 'circle'
-      ? { ...presetRing(b.center, b.normal, b.radius) } : { type: 'polyline', points: b.points }));
+    const clientBoundary = (b) => (b.type === 'circle' ? { ...presetRing(b.center, b.normal, b.radius) }
+      : b.type === 'polyline' ? { type: 'polyline', points: b.points, ...(b.closed === false ? { closed: false } : {}) }
+        : JSON.parse(JSON.stringify(b)));
+    state.boundaries = (d.boundaries || []).map(clientBoundary);
+    state.bodies = (d.bodies || []).map((b) => ({
+      center: b.center, mode: b.pressure !== undefined ? 'pressure' : 'volume',
+      value: b.pressure !== undefined ? b.pressure : b.volume, radius: b.radius || 0,
+    }));
+    state.support = d.support || null;
+    state.process = d.process ? { to: (d.process.to || []).map(clientBoundary), steps: d.process.steps || 10 } : null;
     state.initial = d.initial || { type: 'auto' };
     if (d.control) {
       const [mode, value] = Object.entries(d.control)[0];
@@ -468,11 +593,13 @@ function applyImport(result, name) {
     }
     if (d.vertices) state.vertices = d.vertices;
   } else if (result.kind === 'mesh') {
+    Object.assign(state, { bodies: [], support: null, process: null });
     state.boundaries = result.boundaries;
     state.initial = result.initial;
     const m = result.mesh;
     state.vertices = m.positions.length / 3;
   } else {
+    Object.assign(state, { bodies: [], support: null, process: null });
     state.boundaries = result.boundaries;
     state.initial = { type: 'auto' };
   }
@@ -523,8 +650,12 @@ function resetSession() {
   state.components = 0;
   state.history = { iteration: [], energy: [], area: [], volume: [], grad: [] };
   state.fitPending = true;
+  state.frameCables = [];
+  state.eventStep = undefined;
   viewer.clearSurface();
+  viewer.setOverlays([]);
   clearServerErrors();
+  showResults();
   for (const id of ['m-iteration', 'm-state', 'm-area', 'm-analytic', 'm-volume', 'm-energy', 'm-grad', 'm-t', 'm-pressure', 'm-vertices', 'm-components', 'm-min-angle']) {
     $(id).textContent = '–';
     $(id).dataset.value = '';
@@ -534,7 +665,8 @@ function resetSession() {
 
 function refreshAll() {
   renderBoundaryPanel(state, onPanelChange);
-  viewer.setCurves(state.boundaries.map((b) => boundaryPoints(b)));
+  drawScene();
+  runChecks();
   editor.refresh();
   syncControlWidgets();
   $('vertices').value = String(state.vertices);
@@ -551,6 +683,9 @@ function loadPreset(id) {
   const made = preset.make();
   state.presetId = id;
   state.boundaries = made.boundaries;
+  state.bodies = made.bodies || [];
+  state.support = made.support || null;
+  state.process = made.process || null;
   state.initial = made.initial;
   state.control = made.control;
   state.ranges = made.ranges;
@@ -624,7 +759,8 @@ function init() {
   }
   viewer = new Viewer($('view'), { dracoPath: '/node_modules/three/examples/jsm/libs/draco/gltf/' });
   viewer.onSurface = onSurface;
-  editor = new BoundaryEditor(viewer, () => state.boundaries, (i, final) => boundariesChanged(final, { fromDrag: true }));
+  editor = new BoundaryEditor(viewer, () => state.boundaries, (i, final) => boundariesChanged(final, { fromDrag: true }), () => state.bodies);
+  setPointerContext(() => state.boundaries);
   jobs = new Jobs($('jobs').querySelector('tbody'), { onError: (err) => showServerError(err, 'jobs-err'), log: logEvent });
   window.plateau.viewer = viewer;
   // Where a boundary handle is on the page (tests drag it like a person would).

@@ -12,6 +12,27 @@ export function ring(center, normal, radius, u) {
 
 const COSH06 = Math.cosh(0.6);
 
+/**
+ * The Moebius band's boundary: the double loop c(s) = ((R + w cos(s/2)) cos s,
+ * (R + w cos(s/2)) sin s, w sin(s/2)), s in [0, 4 pi), at n points s_k = 4 pi k / n. It winds
+ * twice about the z axis and closes at s = 4 pi (c(4 pi) = c(0) = (R + w, 0, 0)); the points
+ * of the same k at two widths are the same parameter, so a process interpolates them point by
+ * point.
+ */
+export function moebiusCurve(R, w, n) {
+  const points = [];
+  for (let k = 0; k < n; ++k) {
+    const s = (4 * Math.PI * k) / n;
+    const r = R + w * Math.cos(s / 2);
+    points.push([r * Math.cos(s), r * Math.sin(s), w * Math.sin(s / 2)]);
+  }
+  return points;
+}
+
+const TABLE = () => ({ type: 'plane', point: [0, 0, 0], normal: [0, 0, 1] });
+const body = (center, volume) => ({ center, mode: 'volume', value: volume, radius: 0 });
+const CLUSTER_RANGES = { t: [-1, 1], pressure: [-3, 3], volume: [0.1, 4] };
+
 export const PRESETS = {
   catenoid: {
     label: 'Catenoid between two rings',
@@ -86,6 +107,104 @@ export const PRESETS = {
       control: { mode: 'volume', value: 1 },
       ranges: { t: [-3, 0], pressure: [0.5, 6], volume: [0.1, 4] },
       vertices: 6 * 13 * 13 + 2,
+    }),
+  },
+  bubble_table: {
+    label: 'Bubble on a table',
+    note: 'A free contact line on the table z = 0, starting as the circle of radius 1.3, under ' +
+      'volume 2π/3: the film becomes the hemisphere of radius 1 (area 2π) meeting the table at 90°.',
+    make: () => ({
+      boundaries: [{ type: 'on_surface', surface: TABLE(), center: [0, 0, 0], radius: 1.3 }],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: (2 * Math.PI) / 3 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.1, 6] },
+      vertices: 1000,
+    }),
+  },
+  square_cable: {
+    label: 'Square frame with a cable',
+    note: 'Three sides of the unit square are fixed; the fourth, from (1, 0, 0) to (1, 1, 0), ' +
+      'is a cable of length 1.2: the flat film pulls it into the circular arc of that length and chord.',
+    make: () => ({
+      boundaries: [
+        { type: 'polyline', closed: false, points: [[1, 1, 0], [0, 1, 0], [0, 0, 0], [1, 0, 0]] },
+        { type: 'cable', from: [1, 0, 0], to: [1, 1, 0], length: 1.2 },
+      ],
+      initial: { type: 'auto' },
+      control: { mode: 't', value: 0 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.05, 2] },
+      vertices: 1000,
+    }),
+  },
+  double_bubble: {
+    label: 'Double bubble (volumes 1 and 1)',
+    note: 'Two bodies of volume 1: the standard double bubble, three spherical caps meeting at ' +
+      '120° (the wall between equal bubbles is flat).',
+    make: () => ({
+      boundaries: [],
+      bodies: [body([-0.33, 0, 0], 1), body([0.33, 0, 0], 1)],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 1 },
+      ranges: CLUSTER_RANGES,
+      vertices: 1500,
+    }),
+  },
+  double_bubble_unequal: {
+    label: 'Unequal double bubble (volumes 1 and 0.5)',
+    note: 'Bodies of volume 1 and 0.5: the wall bulges into the larger bubble with curvature ' +
+      '1/r₃ = 1/r₂ - 1/r₁.',
+    make: () => ({
+      boundaries: [],
+      bodies: [body([-0.28, 0, 0], 1), body([0.34, 0, 0], 0.5)],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 1 },
+      ranges: CLUSTER_RANGES,
+      vertices: 1500,
+    }),
+  },
+  triple_bubble: {
+    label: 'Triple bubble (a chain of three)',
+    note: 'Three bodies of volume 1 in a row, each touching its neighbours: two walls, two ' +
+      'Plateau borders.',
+    make: () => ({
+      boundaries: [],
+      bodies: [body([-0.66, 0, 0], 1), body([0, 0, 0], 1), body([0.66, 0, 0], 1)],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 1 },
+      ranges: CLUSTER_RANGES,
+      vertices: 2000,
+    }),
+  },
+  cluster_table: {
+    label: 'Three bubbles on a table (Figure 17)',
+    note: 'Three bodies of volume 1 resting on the table z = 0, centres on a triangle of side ' +
+      '0.85: each pair shares a wall, the three walls meet on a border that ends on the table.',
+    make: () => {
+      const side = 0.85, rc = side / Math.sqrt(3);
+      const at = (k) => [rc * Math.cos((2 * Math.PI * k) / 3), rc * Math.sin((2 * Math.PI * k) / 3), 0];
+      return {
+        boundaries: [],
+        bodies: [body(at(0), 1), body(at(1), 1), body(at(2), 1)],
+        support: TABLE(),
+        initial: { type: 'auto' },
+        control: { mode: 'volume', value: 1 },
+        ranges: CLUSTER_RANGES,
+        vertices: 2000,
+      };
+    },
+  },
+  moebius: {
+    label: 'Moebius band process (Figure 12)',
+    note: 'The double loop c(s) = ((1 + w cos(s/2)) cos s, (1 + w cos(s/2)) sin s, w sin(s/2)), ' +
+      '160 points, w = 0.4, spanned by a one-sided film; the process widens it to w = 0.9 in 12 ' +
+      'steps, and the film turns two-sided on the way.',
+    make: () => ({
+      boundaries: [{ type: 'polyline', points: moebiusCurve(1, 0.4, 160) }],
+      process: { to: [{ type: 'polyline', points: moebiusCurve(1, 0.9, 160) }], steps: 12 },
+      initial: { type: 'auto' },
+      control: { mode: 't', value: 0 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.05, 3] },
+      vertices: 1200,
     }),
   },
 };
@@ -220,6 +339,20 @@ function catenoidNeck(h, R) {
 export function analyticArea(problem) {
   const bs = problem.boundaries;
   const c = problem.control;
+  const bodies = problem.bodies || [];
+  if (bodies.length === 2 && !problem.support && bodies.every((b) => b.mode === 'volume' && b.value > 0)) {
+    const d = standardDoubleBubble(bodies[0].value, bodies[1].value);
+    return { area: d.area, what: 'standard double bubble' };
+  }
+  if (bodies.length) return null;
+  if (problem.process) return null;
+  if (bs.length === 1 && bs[0].type === 'on_surface' && bs[0].surface.type === 'plane' &&
+      c.mode === 'volume' && c.value > 0) {
+    // Contact angle 90 degrees: the hemisphere of volume V, r = (3V / 2 pi)^(1/3), area 2 pi r².
+    const r = Math.cbrt((3 * c.value) / (2 * Math.PI));
+    return { area: 2 * Math.PI * r * r, what: 'hemisphere on the table' };
+  }
+  if (bs.some((b) => b.type !== 'circle' && b.type !== 'polyline')) return null;
   if (c.mode === 'volume' && (problem.initial.type === 'sphere' || problem.initial.generated === 'cube')) {
     return { area: Math.cbrt(36 * Math.PI * c.value * c.value), what: 'sphere of the same volume' };
   }
@@ -254,6 +387,49 @@ export function analyticArea(problem) {
     return { area: Math.PI * (R * R + h * h), what: 'spherical cap' };
   }
   return null;
+}
+
+const capVolume = (r, h) => (Math.PI * h * h * (3 * r - h)) / 3;
+
+/**
+ * The standard double bubble enclosing volumes v1 and v2 (METHOD.md section 8): outer spheres
+ * of radii r1 >= r2 whose centres are d apart with d² = r1² + r2² - r1 r2 (the caps meet at
+ * 120°), and the wall, a cap of radius r3 with 1/r3 = 1/r2 - 1/r1 bulging into the larger
+ * bubble. The shape depends on q = r2 / r1 only; q is found by bisection on v2 / v1 (increasing
+ * in q), then the size from v1. Returns {area, r1, r2, r3, d}, the bodies in the given order's
+ * sizes (r1 for max(v1, v2)).
+ */
+export function standardDoubleBubble(v1, v2) {
+  const big = Math.max(v1, v2), small = Math.min(v1, v2);
+  const shape = (r1, r2) => {
+    const d = Math.sqrt(r1 * r1 + r2 * r2 - r1 * r2);
+    const a = (r1 * r1 - r2 * r2 + d * d) / (2 * d);  // the junction circle's plane, from centre 1
+    const rho2 = r1 * r1 - a * a;                      // its radius squared
+    let lens = 0, wall = Math.PI * rho2, r3 = Infinity;
+    if (r2 < r1) {
+      r3 = 1 / (1 / r2 - 1 / r1);
+      const h3 = r3 - Math.sqrt(r3 * r3 - rho2);
+      lens = capVolume(r3, h3);
+      wall = 2 * Math.PI * r3 * h3;
+    }
+    const h1 = r1 - a, h2 = r2 - (d - a);  // the caps cut off each ball by the junction plane
+    return {
+      v1: (4 / 3) * Math.PI * r1 ** 3 - capVolume(r1, h1) - lens,
+      v2: (4 / 3) * Math.PI * r2 ** 3 - capVolume(r2, h2) + lens,
+      area: 4 * Math.PI * r1 * r1 - 2 * Math.PI * r1 * h1 + 4 * Math.PI * r2 * r2 - 2 * Math.PI * r2 * h2 + wall,
+      r3, d,
+    };
+  };
+  let lo = 1e-6, hi = 1;
+  for (let it = 0; it < 200; ++it) {
+    const q = 0.5 * (lo + hi);
+    const s = shape(1, q);
+    if (s.v2 / s.v1 < small / big) lo = q; else hi = q;
+  }
+  const q = 0.5 * (lo + hi);
+  const unit = shape(1, q);
+  const k = Math.cbrt(big / unit.v1);
+  return { area: unit.area * k * k, r1: k, r2: q * k, r3: unit.r3 * k, d: unit.d * k };
 }
 
 export { boundaryPoints };

@@ -38,7 +38,39 @@ export function boundaryJson(b) {
   if (b.type === 'circle') {
     return { type: 'circle', center: b.center.slice(), normal: b.normal.slice(), radius: b.radius };
   }
-  return { type: 'polyline', points: b.points.map((p) => p.slice()) };
+  if (b.type === 'on_surface') {
+    return { type: 'on_surface', surface: surfaceJson(b.surface), center: b.center.slice(), radius: b.radius };
+  }
+  if (b.type === 'cable') {
+    return { type: 'cable', from: b.from.slice(), to: b.to.slice(), length: b.length };
+  }
+  const out = { type: 'polyline', points: b.points.map((p) => p.slice()) };
+  if (b.closed === false) out.closed = false;
+  return out;
+}
+
+/** A support surface as the protocol has it: only the fields of its type. */
+export function surfaceJson(s) {
+  if (s.type === 'plane') return { type: 'plane', point: s.point.slice(), normal: s.normal.slice() };
+  if (s.type === 'sphere') return { type: 'sphere', center: s.center.slice(), radius: s.radius };
+  return { type: 'cylinder', point: s.point.slice(), axis: s.axis.slice(), radius: s.radius };
+}
+
+/** A cluster body: exactly one of volume and pressure; the radius when set (needed with pressure). */
+export function bodyJson(b) {
+  const out = { center: b.center.slice(), [b.mode]: b.value };
+  if (b.radius > 0 || b.mode === 'pressure') out.radius = b.radius;
+  return out;
+}
+
+/**
+ * Can a live session take boundary edits by set_boundaries (a warm start)? Only for fixed closed
+ * curves: on_surface boundaries, cables, open polylines, clusters and processes are edited
+ * before a start, and the edit applies at the next start.
+ */
+export function liveEditable(state) {
+  return !(state.bodies && state.bodies.length) && !state.process &&
+    state.boundaries.every((b) => b.type === 'circle' || (b.type === 'polyline' && b.closed !== false));
 }
 
 /**
@@ -53,6 +85,15 @@ export function problemJson(state) {
     max_iterations: state.maxIterations,
     tolerance: state.tolerance,
   };
+  if (state.bodies && state.bodies.length) {
+    // A cluster: each body has its own volume or pressure; a control would be refused (/control).
+    delete p.control;
+    p.bodies = state.bodies.map(bodyJson);
+    if (state.support) p.support = surfaceJson(state.support);
+  }
+  if (state.process) {
+    p.process = { to: state.process.to.map(boundaryJson), steps: state.process.steps };
+  }
   const initial = state.initial;
   if (initial.type === 'band') {
     const [a, b] = state.boundaries;
@@ -70,7 +111,7 @@ export function problemJson(state) {
   } else {
     p.initial = { ...initial };
     delete p.initial.generated;
-    p.boundaries = state.boundaries.map(boundaryJson);
+    if (!p.bodies) p.boundaries = state.boundaries.map(boundaryJson);
     p.vertices = state.vertices;
   }
   return p;
@@ -85,16 +126,49 @@ export function problemPointer(pointer) {
  * The ids of the error slots for an error's JSON pointer, most specific first: the page shows
  * the message in the first slot it has. "/problem/boundaries/0/radius" and the set_boundaries
  * pointer "/boundaries/0/radius" both give b0-radius-err, then b0-err, then boundaries-err.
+ * A support surface's fields: "/boundaries/0/surface/normal/1" gives b0-surface-normal-err,
+ * b0-surface-err, b0-err, boundaries-err; "/support/normal" support-normal-err, support-err.
+ * Bodies: "/bodies/1/volume" and "/bodies/1/pressure" give body1-value-err (one field with
+ * its kind beside it), then body1-err, bodies-err. Processes: "/process/steps" gives
+ * process-steps-err; "/process/to/0/points" process-to0-err, process-to-err, process-err.
+ *
+ * The engine keeps on_surface boundaries and cables in their own lists: should a pointer
+ * "/cables/k/..." or "/surface_boundaries/k/..." come back untranslated, `boundaries` (the
+ * document's boundaries, or the client's) turns it into "/boundaries/j/..." of the k-th cable
+ * or on_surface boundary.
  * Anything else ("", "/type", "/format") goes to run-err, which the caller may replace by
  * the slot of the action that failed (a batch job's).
  */
-export function errorSlotsForPointer(pointer) {
-  const p = problemPointer(pointer);
-  const m = /^\/boundaries\/(\d+)(?:\/(center|normal|radius|points))?/.exec(p);
+export function errorSlotsForPointer(pointer, boundaries = null) {
+  let p = problemPointer(pointer);
+  const engineList = /^\/(cables|surface_boundaries)\/(\d+)(.*)$/.exec(p);
+  if (engineList && boundaries) {
+    const kind = engineList[1] === 'cables' ? 'cable' : 'on_surface';
+    const at = boundaries.map((b, j) => (b.type === kind ? j : -1)).filter((j) => j >= 0)[Number(engineList[2])];
+    if (at !== undefined) p = `/boundaries/${at}${engineList[3]}`;
+  }
+  const surf = /^\/boundaries\/(\d+)\/surface(?:\/(type|point|normal|center|radius|axis))?/.exec(p);
+  if (surf) {
+    const i = surf[1];
+    return [...(surf[2] ? [`b${i}-surface-${surf[2]}-err`] : []), `b${i}-surface-err`, `b${i}-err`, 'boundaries-err'];
+  }
+  const m = /^\/boundaries\/(\d+)(?:\/(center|normal|radius|points|closed|from|to|length))?/.exec(p);
   if (m) return [...(m[2] ? [`b${m[1]}-${m[2]}-err`] : []), `b${m[1]}-err`, 'boundaries-err'];
+  const body = /^\/bodies\/(\d+)(?:\/(center|volume|pressure|radius))?/.exec(p);
+  if (body) {
+    const field = body[2] === 'volume' || body[2] === 'pressure' ? 'value' : body[2];
+    return [...(field ? [`body${body[1]}-${field}-err`] : []), `body${body[1]}-err`, 'bodies-err'];
+  }
+  const support = /^\/support(?:\/(type|point|normal))?/.exec(p);
+  if (support) return [...(support[1] ? [`support-${support[1]}-err`] : []), 'support-err'];
+  const to = /^\/process\/to(?:\/(\d+))?/.exec(p);
+  if (to) return [...(to[1] !== undefined ? [`process-to${to[1]}-err`] : []), 'process-to-err', 'process-err'];
+  if (/^\/process\/steps(\/|$)/.test(p)) return ['process-steps-err', 'process-err'];
   const table = [
     ['/control', 'control-err'], ['/vertices', 'vertices-err'], ['/boundaries', 'boundaries-err'],
     ['/initial', 'initial-err'], ['/boundary_mode', 'boundary-mode-err'], ['/options', 'options-err'],
+    ['/bodies', 'bodies-err'], ['/process', 'process-err'], ['/support', 'support-err'],
+    ['/cables', 'boundaries-err'], ['/surface_boundaries', 'boundaries-err'],
   ];
   for (const [prefix, id] of table) if (p === prefix || p.startsWith(prefix + '/')) return [id];
   return ['run-err'];

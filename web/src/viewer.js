@@ -40,6 +40,10 @@ export class Viewer {
     this.scene.add(this.curves);
     this.handles = new THREE.Group();
     this.scene.add(this.handles);
+    this.supports = new THREE.Group();  // support surfaces: translucent, drawn after the film
+    this.scene.add(this.supports);
+    this.overlays = new THREE.Group();  // curves measured on the frames (cables)
+    this.scene.add(this.overlays);
 
     this.options = { colour: 'curvature', wireframe: true, shaded: true };
     this.stats = { vertices: 0, faces: 0, components: 0, range: null };
@@ -171,14 +175,78 @@ export class Viewer {
     this.requestRender();
   }
 
-  /** Draws each boundary (a list of closed point loops). */
+  /**
+   * Draws each boundary: a closed point loop, or {points, closed, colour, dashed, opacity}
+   * (open polylines, cables, a process's target curves, body outlines).
+   */
   setCurves(loops) {
-    for (const c of this.curves.children) c.geometry.dispose();
-    this.curves.clear();
-    for (const pts of loops) {
-      if (pts.length < 2) continue;
-      const g = new THREE.BufferGeometry().setFromPoints(pts.map((p) => new THREE.Vector3(...p)));
-      this.curves.add(new THREE.LineLoop(g, new THREE.LineBasicMaterial({ color: 0xd0002a })));
+    Viewer.drawLines(this.curves, loops);
+    this.requestRender();
+  }
+
+  /** Curves measured on the frames (a cable's current path), drawn over the boundaries. */
+  setOverlays(lines) {
+    Viewer.drawLines(this.overlays, lines);
+    this.requestRender();
+  }
+
+  static drawLines(group, items) {
+    for (const c of group.children) { c.geometry.dispose(); c.material.dispose(); }
+    group.clear();
+    for (const item of items) {
+      const it = Array.isArray(item) ? { points: item, closed: true } : item;
+      if (!it.points || it.points.length < 2) continue;
+      const g = new THREE.BufferGeometry().setFromPoints(it.points.map((p) => new THREE.Vector3(...p)));
+      const colour = it.colour === undefined ? 0xd0002a : it.colour;
+      const opacity = it.opacity === undefined ? 1 : it.opacity;
+      const mat = it.dashed
+        ? new THREE.LineDashedMaterial({ color: colour, dashSize: it.dashed, gapSize: it.dashed, transparent: opacity < 1, opacity })
+        : new THREE.LineBasicMaterial({ color: colour, transparent: opacity < 1, opacity });
+      const line = it.closed ? new THREE.LineLoop(g, mat) : new THREE.Line(g, mat);
+      if (it.dashed) line.computeLineDistances();
+      group.add(line);
+    }
+  }
+
+  /**
+   * Draws the support surfaces ({type: plane | sphere | cylinder, ...}, geometry.js) about the
+   * scene centre: a plane as a translucent sheet with a grid (the table), a sphere or cylinder
+   * as a translucent solid. `extent` is the scene's radius.
+   */
+  setSupports(surfaces, center, extent) {
+    for (const o of this.supports.children) { o.geometry.dispose(); o.material.dispose(); }
+    this.supports.clear();
+    const c = new THREE.Vector3(...center);
+    const sheet = () => new THREE.MeshBasicMaterial({ color: 0x8a9bb0, transparent: true, opacity: 0.18, side: THREE.DoubleSide, depthWrite: false });
+    for (const s of surfaces) {
+      if (s.type === 'plane') {
+        const n = new THREE.Vector3(...s.normal).normalize();
+        if (!(n.lengthSq() > 0)) continue;
+        const p0 = new THREE.Vector3(...s.point);
+        const at = c.clone().sub(n.clone().multiplyScalar(c.clone().sub(p0).dot(n)));  // centre on the plane
+        const size = 4 * extent;
+        const plane = new THREE.Mesh(new THREE.PlaneGeometry(size, size), sheet());
+        plane.quaternion.setFromUnitVectors(new THREE.Vector3(0, 0, 1), n);
+        plane.position.copy(at);
+        const grid = new THREE.GridHelper(size, 20, 0x5a6b80, 0x9aa8b8);
+        grid.material.transparent = true;
+        grid.material.opacity = 0.5;
+        grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), n);
+        grid.position.copy(at);
+        this.supports.add(plane, grid);
+      } else if (s.type === 'sphere') {
+        const m = new THREE.Mesh(new THREE.SphereGeometry(s.radius, 48, 24), sheet());
+        m.position.set(...s.center);
+        this.supports.add(m);
+      } else if (s.type === 'cylinder') {
+        const a = new THREE.Vector3(...s.axis).normalize();
+        if (!(a.lengthSq() > 0)) continue;
+        const p0 = new THREE.Vector3(...s.point);
+        const m = new THREE.Mesh(new THREE.CylinderGeometry(s.radius, s.radius, 4 * extent, 48, 1, true), sheet());
+        m.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), a);
+        m.position.copy(p0.clone().add(a.clone().multiplyScalar(c.clone().sub(p0).dot(a))));
+        this.supports.add(m);
+      }
     }
     this.requestRender();
   }
