@@ -181,7 +181,10 @@ function onEvent(e) {
   const step = e.step !== undefined ? e.step : (e.data && e.data.step);
   if (Number.isInteger(step)) state.eventStep = step;
   const at = Number.isInteger(step) && state.process ? `step ${step}: ` : '';
-  if (e.kind === 'topology_change') {
+  if (e.kind === 'process_step') {
+    logEvent(`process: ${e.message}`);
+    showResults();
+  } else if (e.kind === 'topology_change') {
     logEvent(`${at}topology change: ${e.message}`);
   } else if (e.kind === 'converged') {
     logEvent(`converged: ${e.message}`);
