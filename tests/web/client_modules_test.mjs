@@ -12,6 +12,7 @@
 // bubble; the results panel's view of a report; pointers of the new fields.
 //
 // Usage: node tests/web/client_modules_test.mjs      (prints "N passed, N failed")
+//        PLATEAU_SCHEMA_DIR=DIR node tests/web/client_modules_test.mjs   (schemas from DIR)
 import path from 'node:path';
 import { readFileSync, readdirSync } from 'node:fs';
 import { fileURLToPath, pathToFileURL } from 'node:url';
@@ -161,7 +162,8 @@ function selfIntersections(positions, indices) {
 {
   const Ajv2020 = requireFromWeb('ajv/dist/2020').default;
   const ajv = new Ajv2020({ strict: true, strictRequired: false, strictTypes: false, allErrors: true });
-  const schemaDir = path.join(repoRoot, 'protocol', 'schema');
+  // PLATEAU_SCHEMA_DIR: validate against another checkout's schemas (a branch not merged yet).
+  const schemaDir = process.env.PLATEAU_SCHEMA_DIR || path.join(repoRoot, 'protocol', 'schema');
   let clientId = null;
   for (const name of readdirSync(schemaDir).filter((n) => n.endsWith('.schema.json'))) {
     const schema = JSON.parse(readFileSync(path.join(schemaDir, name), 'utf8'));

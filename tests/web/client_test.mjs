@@ -237,28 +237,37 @@ async function main() {
     const supports = await page.evaluate(() => window.plateau.viewer.supports.children.length);
     check('the cluster\'s table is drawn as a ground plane', supports > 0, `${supports} objects`);
 
-    // Issue 7 runs (need the engine's free boundaries and cables).
+    // Issue 7 runs (need the engine's free boundaries and cables). Each waits for its result or
+    // for an error in the event list (the newest entry comes first).
+    const resultOrError = (sel) => page.waitForFunction((s) => {
+      const el = document.querySelector(s);
+      if (el && el.dataset.value) return true;
+      const li = document.querySelector('#events li');
+      if (li && /error \(/.test(li.textContent)) throw new Error(li.textContent);
+      return false;
+    }, sel, { timeout: 120000 });
     await page.selectOption('#preset', 'bubble_table');
     await page.click('#btn-start');
     let contact = NaN, tableArea = NaN;
     try {
-      await page.waitForSelector('#r-contact0-mean[data-value]:not([data-value=""])', { timeout: 120000 });
+      await resultOrError('#r-contact0-mean');
       contact = Number(await page.getAttribute('#r-contact0-mean', 'data-value'));
       tableArea = Number(await page.getAttribute('#m-area', 'data-value'));
     } catch { /* reported below */ }
     check('the bubble on a table ends with its contact angle shown and the area within 0.3 % of 2 pi',
       Number.isFinite(contact) && Math.abs(tableArea - 2 * Math.PI) < 3e-3 * 2 * Math.PI,
-      `contact ${contact} deg, area ${tableArea}; ${(await page.textContent('#events')).slice(0, 200)}`);
+      `contact ${contact} deg, area ${tableArea}; ${await page.textContent('#events li')}`);
     await page.selectOption('#preset', 'square_cable');
     await page.click('#btn-start');
     let reported = NaN, onFrame = NaN;
     try {
-      await page.waitForSelector('#r-cable0-tension[data-value]:not([data-value=""])', { timeout: 120000 });
+      await resultOrError('#r-cable0-tension');
       reported = Number(await page.getAttribute('#r-cable0-length', 'data-value'));
       onFrame = Number(await page.getAttribute('#b1-now', 'data-value'));
     } catch { /* reported below */ }
     check('the cable\'s reported length and its length on the last frame are within 1e-3 of 1.2',
-      Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3, `reported ${reported}, on the frame ${onFrame}`);
+      Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3,
+      `reported ${reported}, on the frame ${onFrame}; ${await page.textContent('#events li')}`);
 
     check('no script errors during the run', pageErrors.length === 0, pageErrors.slice(0, 3).join('; '));
   } finally {
