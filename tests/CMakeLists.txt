@@ -18,6 +18,8 @@ add_executable(plateau_tests
   engine/optim_lbfgs_test.cpp
   engine/solver_test.cpp
   engine/solver_stages_test.cpp
+  engine/solver_free_test.cpp
+  engine/solver_cluster_test.cpp
   engine/io_test.cpp
   engine/quality_test.cpp
   engine/initial_test.cpp

@@ -1,0 +1,180 @@
+// Bubble clusters (issue 7): sheets meeting along Plateau borders, each body holding its volume,
+// against the standard double bubble (METHOD.md section 8).
+#include "plateau/engine/solver.hpp"
+
+#include "plateau/engine/initial.hpp"
+#include "plateau/engine/quality.hpp"
+
+#include <doctest/doctest.h>
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <map>
+#include <vector>
+
+using namespace plateau::engine;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The standard double bubble of outer radii r1 >= r2 (METHOD.md section 8): the outer caps meet
+// at 120 deg through the outside, so their outward normals at the junction make 60 deg and the
+// centres are d = sqrt(r1^2 + r2^2 - r1 r2) apart; the junction circle lies in the radical plane
+// x0 = (d^2 + r1^2 - r2^2) / (2d) from centre 1, radius a = sqrt(r1^2 - x0^2); the wall is the
+// cap of radius r3 = r1 r2 / (r1 - r2) (1/r3 = 1/r2 - 1/r1; flat when r1 = r2) spanning that
+// circle and bulging into the larger bubble. Volumes and area from the cap formulas: a cap of
+// height h on a sphere of radius r has area 2 pi r h and volume pi h^2 (3r - h) / 3.
+struct DoubleBubble {
+  double v1, v2, area;
+};
+DoubleBubble standard_double_bubble(double r1, double r2) {
+  const double d = std::sqrt(r1 * r1 + r2 * r2 - r1 * r2);
+  const double x0 = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
+  const double a2 = r1 * r1 - x0 * x0;
+  const double h1 = r1 + x0, h2 = r2 + d - x0;
+  const auto cap_volume = [](double r, double h) { return kPi * h * h * (3.0 * r - h) / 3.0; };
+  double wall_area = kPi * a2, wall_volume = 0.0;
+  if (r1 - r2 > 1e-12 * r1) {
+    const double r3 = r1 * r2 / (r1 - r2);
+    const double s = r3 - std::sqrt(r3 * r3 - a2);
+    wall_area = 2.0 * kPi * r3 * s;
+    wall_volume = cap_volume(r3, s);
+  }
+  return {cap_volume(r1, h1) - wall_volume, cap_volume(r2, h2) + wall_volume,
+          2.0 * kPi * r1 * h1 + 2.0 * kPi * r2 * h2 + wall_area};
+}
+
+// The radii whose double bubble has volumes v1 >= v2 (Newton with a difference Jacobian).
+DoubleBubble double_bubble_for(double v1, double v2) {
+  Eigen::Vector2d r(std::cbrt(3.0 * v1 / (4.0 * kPi)), std::cbrt(3.0 * v2 / (4.0 * kPi)));
+  for (int it = 0; it < 50; ++it) {
+    const DoubleBubble b = standard_double_bubble(r[0], r[1]);
+    const Eigen::Vector2d f(b.v1 - v1, b.v2 - v2);
+    if (f.norm() < 1e-14) break;
+    Eigen::Matrix2d j;
+    for (int k = 0; k < 2; ++k) {
+      Eigen::Vector2d rp = r;
+      rp[k] += 1e-7;
+      const DoubleBubble bp = standard_double_bubble(rp[0], rp[1]);
+      j(0, k) = (bp.v1 - b.v1) / 1e-7;
+      j(1, k) = (bp.v2 - b.v2) / 1e-7;
+    }
+    r -= j.inverse() * f;
+  }
+  return standard_double_bubble(r[0], r[1]);
+}
+
+// Surface A |x|^2 + d.x + e = 0 through the points (a sphere, or a plane when A = 0): the
+// smallest singular vector of the scaled design matrix.
+struct Quadric {
+  double a;
+  Vec3 d;
+  double e;
+  Vec3 normal(const Vec3& x) const { return (2.0 * a * x + d).normalized(); }
+};
+Quadric fit_quadric(const std::vector<Vec3>& pts) {
+  Eigen::MatrixXd m(pts.size(), 5);
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    m.row(i) << pts[i].squaredNorm(), pts[i].x(), pts[i].y(), pts[i].z(), 1.0;
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(m, Eigen::ComputeFullV);
+  const Eigen::VectorXd c = svd.matrixV().col(4);
+  return {c[0], Vec3(c[1], c[2], c[3]), c[4]};
+}
+
+struct ClusterAngles {
+  double min_deg = 1e9, max_deg = 0.0;
+};
+
+// Angles between the fitted sheets at every border vertex: each sheet's tangent across the
+// border (its fitted normal crossed with the border direction, pointing into the sheet).
+ClusterAngles fitted_border_angles(const Model& model) {
+  const Mesh& mesh = model.mesh;
+  std::map<std::pair<int, int>, std::vector<int>> sheet_faces;
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    sheet_faces[{model.face_bodies[f].inside, model.face_bodies[f].outside}].push_back(f);
+  std::map<std::pair<int, int>, Quadric> fits;
+  std::vector<std::map<std::pair<int, int>, Vec3>> inward(mesh.num_vertices());
+  for (const auto& [key, faces] : sheet_faces) {
+    std::vector<char> used(mesh.num_vertices(), 0);
+    std::vector<Vec3> pts;
+    for (int f : faces)
+      for (int v : mesh.faces[f])
+        if (!used[v]) {
+          used[v] = 1;
+          pts.push_back(mesh.point(v));
+        }
+    fits[key] = fit_quadric(pts);
+    for (int f : faces) {
+      const Face& t = mesh.faces[f];
+      const Vec3 c = (mesh.point(t[0]) + mesh.point(t[1]) + mesh.point(t[2])) / 3.0;
+      for (int v : t) inward[v][key] += c - mesh.point(v);
+    }
+  }
+  const Topology topo = build_topology(mesh);
+  std::vector<std::vector<int>> nb(mesh.num_vertices());
+  for (int e = 0; e < topo.num_edges(); ++e)
+    if (topo.edge_valence(e) == 3) {
+      nb[topo.edges[e][0]].push_back(topo.edges[e][1]);
+      nb[topo.edges[e][1]].push_back(topo.edges[e][0]);
+    }
+  ClusterAngles out;
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    if (nb[v].size() != 2 || inward[v].size() != 3) continue;
+    const Vec3 x = mesh.point(v);
+    const Vec3 t = (mesh.point(nb[v][1]) - mesh.point(nb[v][0])).normalized();
+    std::vector<Vec3> tau;
+    for (const auto& [key, dir] : inward[v]) {
+      Vec3 u = fits[key].normal(x).cross(t).normalized();
+      if (u.dot(dir) < 0.0) u = -u;
+      tau.push_back(u);
+    }
+    for (int i = 0; i < 3; ++i) {
+      const double ang = std::acos(std::clamp(tau[i].dot(tau[(i + 1) % 3]), -1.0, 1.0)) * 180.0 / kPi;
+      out.min_deg = std::min(out.min_deg, ang);
+      out.max_deg = std::max(out.max_deg, ang);
+    }
+  }
+  return out;
+}
+
+void check_double_bubble(double v1, double v2) {
+  Problem problem;
+  problem.bodies.push_back({Vec3(-0.6, 0, 0), 0.0, {BodyControl::Kind::Volume, v1}});
+  problem.bodies.push_back({Vec3(0.6, 0, 0), 0.0, {BodyControl::Kind::Volume, v2}});
+  problem.vertices = 1500;
+  Solver solver(build_initial_model(problem), problem);
+  const SolveResult r = solver.run();
+  REQUIRE(r.converged());
+  REQUIRE(r.bodies.size() == 2);
+  const DoubleBubble expected = double_bubble_for(std::max(v1, v2), std::min(v1, v2));
+  const ClusterAngles fitted = fitted_border_angles(r.model);
+  REQUIRE(r.border_angles.has_value());
+  MESSAGE("volumes " << v1 << ", " << v2 << ": N " << r.status.vertices << " area "
+                     << r.status.area << " expected " << expected.area << " rel "
+                     << r.status.area / expected.area - 1.0 << " volumes " << r.bodies[0].volume
+                     << ", " << r.bodies[1].volume << " pressures " << r.bodies[0].pressure
+                     << ", " << r.bodies[1].pressure << " border angles (local fit) "
+                     << r.border_angles->mean_deg << " [" << r.border_angles->min_deg << ", "
+                     << r.border_angles->max_deg << "] (sheet fits) [" << fitted.min_deg << ", "
+                     << fitted.max_deg << "] iterations " << r.status.iteration << " seconds "
+                     << r.status.seconds);
+  CHECK(r.bodies[0].volume == doctest::Approx(v1).epsilon(1e-6));
+  CHECK(r.bodies[1].volume == doctest::Approx(v2).epsilon(1e-6));
+  CHECK(std::abs(r.status.area / expected.area - 1.0) < 3e-3);
+  CHECK(fitted.min_deg > 119.0);
+  CHECK(fitted.max_deg < 121.0);
+  CHECK(std::abs(r.border_angles->mean_deg - 120.0) < 1.0);
+}
+
+}  // namespace
+
+TEST_CASE("solver: double bubble with equal volumes meets at 120 degrees with the standard area") {
+  // Equal volumes 1: r1 = r2, a flat wall (area from standard_double_bubble above).
+  check_double_bubble(1.0, 1.0);
+}
+
+TEST_CASE("solver: double bubble with volumes 1 and 0.5 meets at 120 degrees with the standard area") {
+  check_double_bubble(1.0, 0.5);
+}
