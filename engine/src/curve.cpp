@@ -39,35 +39,47 @@ constexpr int kLeafSegments = 8;
 }  // namespace
 
 Curve Curve::polyline(std::vector<Vec3> points, bool closed) {
-  if (!closed) throw InvalidInput("closed", "open polylines are not supported yet");
-  if (points.size() < 3) throw InvalidInput("points", "expected at least 3 points");
+  if (closed && points.size() < 3) throw InvalidInput("points", "expected at least 3 points");
+  if (!closed && points.size() < 2) throw InvalidInput("points", "expected at least 2 points");
   Curve c;
   c.kind_ = Kind::Polyline;
+  c.closed_ = closed;
   c.points_ = std::move(points);
   const std::size_t n = c.points_.size();
-  c.cumulative_.resize(n + 1);
+  const std::size_t segments = c.segment_count();
+  c.cumulative_.resize(segments + 1);
   c.cumulative_[0] = 0.0;
   Vec3 centroid = Vec3::Zero();
   for (std::size_t i = 0; i < n; ++i) {
+    if (!c.points_[i].allFinite()) throw InvalidInput("points", "point " + std::to_string(i) + " is not finite");
+    centroid += c.points_[i];
+  }
+  for (std::size_t i = 0; i < segments; ++i) {
     const double seg = (c.points_[(i + 1) % n] - c.points_[i]).norm();
     if (!(seg > 0.0)) throw InvalidInput("points", "consecutive points coincide at " + std::to_string(i));
     c.cumulative_[i + 1] = c.cumulative_[i] + seg;
-    centroid += c.points_[i];
   }
   c.center_ = centroid / static_cast<double>(n);
+  // An open polyline's normal is that of the polygon its chord closes.
   Vec3 area = Vec3::Zero();
   for (std::size_t i = 0; i < n; ++i)
     area += (c.points_[i] - c.center_).cross(c.points_[(i + 1) % n] - c.center_);
   c.normal_ = area.norm() > 0.0 ? Vec3(area.normalized()) : Vec3::UnitZ();
-  c.radius_ = c.cumulative_[n] / kTwoPi;
+  c.radius_ = c.cumulative_[segments] / kTwoPi;
   const double cos_limit = std::cos(kFeatureTurnDeg * kTwoPi / 360.0);
   for (std::size_t i = 0; i < n; ++i) {
+    // An open end has a single direction: a corner the boundary must keep a vertex on (the
+    // solver pins boundary vertices there, pin_feature_corners).
+    if (!closed && (i == 0 || i + 1 == n)) {
+      c.features_.push_back(static_cast<int>(i));
+      continue;
+    }
     const Vec3 in = (c.points_[i] - c.points_[(i + n - 1) % n]).normalized();
     const Vec3 out = (c.points_[(i + 1) % n] - c.points_[i]).normalized();
     if (in.dot(out) < cos_limit) c.features_.push_back(static_cast<int>(i));
   }
-  c.boxes_.reserve(2 * n / kLeafSegments + 2);
-  c.build_boxes(0, static_cast<int>(n));
+  c.boxes_.reserve(2 * segments / kLeafSegments + 2);
+  c.build_boxes(0, static_cast<int>(segments));
   return c;
 }
 
@@ -97,12 +109,19 @@ int Curve::build_boxes(int begin, int end) {
 bool Curve::kink_at(const Vec3& p, Vec3& forward, Vec3& backward) const {
   if (kind_ == Kind::Circle) return false;
   const std::size_t n = points_.size();
+  const std::size_t segments = segment_count();
   const double target = parameter_of(p) * cumulative_.back();
   const double eps = 1e-9 * cumulative_.back();
   const auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
-  std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, n - 1);
+  std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, segments - 1);
   if (cumulative_[i + 1] - target <= eps) i = (i + 1) % n;
   else if (target - cumulative_[i] > eps) return false;
+  if (!closed_ && (i == 0 || i + 1 == n)) {
+    // An open end: the one direction into the curve, reported as both rays so that the
+    // solver's cone projection lets the vertex move only inward.
+    forward = backward = (i == 0 ? points_[1] - points_[0] : points_[n - 2] - points_[n - 1]).normalized();
+    return true;
+  }
   forward = (points_[(i + 1) % n] - points_[i]).normalized();
   backward = (points_[(i + n - 1) % n] - points_[i]).normalized();
   return true;
@@ -119,14 +138,14 @@ double Curve::length() const {
 }
 
 Vec3 Curve::point_at(double s) const {
-  s = wrap01(s);
+  s = closed_ ? wrap01(s) : std::clamp(s, 0.0, 1.0);
   if (kind_ == Kind::Circle) {
     const double a = kTwoPi * s;
     return center_ + radius_ * (std::cos(a) * u_ + std::sin(a) * v_);
   }
   const double target = s * cumulative_.back();
   const auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
-  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, points_.size() - 1);
+  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, segment_count() - 1);
   const double seg = cumulative_[i + 1] - cumulative_[i];
   const double w = (target - cumulative_[i]) / seg;
   return (1.0 - w) * points_[i] + w * points_[(i + 1) % points_.size()];
@@ -176,7 +195,7 @@ double Curve::parameter_of(const Vec3& p) const {
       stack[top++] = node.right;
     }
   }
-  return wrap01(best_s);
+  return closed_ ? wrap01(best_s) : std::clamp(best_s, 0.0, 1.0);
 }
 
 Vec3 Curve::closest_point(const Vec3& p) const {
@@ -198,14 +217,16 @@ Vec3 Curve::tangent_at(const Vec3& p) const {
   const double target = parameter_of(p) * cumulative_.back();
   const auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
   const std::size_t n = points_.size();
-  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, n - 1);
+  const std::size_t segments = segment_count();
+  const std::size_t i = std::min<std::size_t>(it - cumulative_.begin() - 1, segments - 1);
   const Vec3 along = (points_[(i + 1) % n] - points_[i]).normalized();
   // At a polyline vertex the direction is one-sided; use the mean of the two so that a vertex
-  // sitting on a (mild) corner is not stuck with a tangent that only lets it move one way.
+  // sitting on a (mild) corner is not stuck with a tangent that only lets it move one way. An
+  // open end has only the one.
   const double eps = 1e-9 * cumulative_.back();
-  if (target - cumulative_[i] <= eps)
+  if (target - cumulative_[i] <= eps && (closed_ || i > 0))
     return (along + (points_[i] - points_[(i + n - 1) % n]).normalized()).normalized();
-  if (cumulative_[i + 1] - target <= eps)
+  if (cumulative_[i + 1] - target <= eps && (closed_ || i + 1 < segments))
     return (along + (points_[(i + 2) % n] - points_[(i + 1) % n]).normalized()).normalized();
   return along;
 }

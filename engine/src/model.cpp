@@ -19,7 +19,15 @@ Vec3 Model::loop_anchor(const std::vector<int>& loop) const {
   }
   Vec3 g = Vec3::Zero();
   for (int v : loop) g += mesh.point(v);
-  return loop.empty() ? g : Vec3(g / static_cast<double>(loop.size()));
+  if (!loop.empty()) g /= static_cast<double>(loop.size());
+  // A contact line on a support closes on the support: on a plane the cone then lies in the
+  // plane, and the volume is exactly the one between film and plane.
+  for (int v : loop) {
+    const VertexConstraint& c = constraints[v];
+    if (c.kind == VertexKind::OnSurface && c.surface >= 0 && c.surface < static_cast<int>(surfaces.size()))
+      return surfaces[c.surface].closest_point(g);
+  }
+  return g;
 }
 
 namespace {

@@ -2,6 +2,7 @@
 #include "plateau/engine/curve.hpp"
 
 #include "plateau/engine/errors.hpp"
+#include "plateau/engine/model.hpp"
 
 #include <doctest/doctest.h>
 
@@ -94,4 +95,118 @@ TEST_CASE("curve: polyline projection through the box tree equals a scan of ever
     CHECK((poly.closest_point(p) - p).squaredNorm() == doctest::Approx(best).epsilon(1e-12));
     CHECK(std::abs(poly.parameter_of(p) - best_s) <= 1e-12);
   }
+}
+
+TEST_CASE("curve: an open polyline ends at its last point and does not wrap") {
+  // An L: (0,0,0) -> (2,0,0) -> (2,2,0); length 4 (the chord back, 2 sqrt 2, is no segment).
+  const std::vector<Vec3> pts = {{0, 0, 0}, {2, 0, 0}, {2, 2, 0}};
+  const Curve open = Curve::polyline(pts, false);
+  CHECK_FALSE(open.closed());
+  CHECK(open.length() == doctest::Approx(4.0).epsilon(1e-15));
+  CHECK((open.point_at(0.25) - Vec3(1, 0, 0)).norm() < 1e-14);
+  CHECK((open.point_at(0.0) - pts[0]).norm() == 0.0);
+  CHECK((open.point_at(1.0) - pts[2]).norm() == 0.0);  // not wrapped back to the start
+  CHECK((open.point_at(-0.5) - pts[0]).norm() == 0.0);  // clamped
+  CHECK((open.point_at(1.5) - pts[2]).norm() == 0.0);
+  CHECK(open.parameter_of(Vec3(3, 3, 0)) == 1.0);
+  CHECK(open.parameter_of(Vec3(-1, 0, 0)) == 0.0);
+  CHECK(open.parameter_of(Vec3(1, 0.3, 0)) == doctest::Approx(0.25).epsilon(1e-15));
+  // (0.7, 1.2) is 0.28 from the chord but 1.2 from the bottom segment, 1.3 from the right one:
+  // the chord is not part of the curve.
+  CHECK((open.closest_point(Vec3(0.7, 1.2, 0)) - Vec3(0.7, 0, 0)).norm() < 1e-14);
+  // One-sided tangents at the ends, the mean of the two at the corner.
+  CHECK((open.tangent_at(pts[0]) - Vec3(1, 0, 0)).norm() < 1e-14);
+  CHECK((open.tangent_at(pts[2]) - Vec3(0, 1, 0)).norm() < 1e-14);
+  CHECK((open.tangent_at(Vec3(-0.5, 0.1, 0)) - Vec3(1, 0, 0)).norm() < 1e-14);
+  CHECK((open.tangent_at(pts[1]) - Vec3(1, 1, 0).normalized()).norm() < 1e-14);
+  // Normal of the polygon closed by the chord, counter-clockwise about +z; centroid.
+  CHECK((open.normal() - Vec3(0, 0, 1)).norm() < 1e-14);
+  CHECK((open.center() - Vec3(4.0 / 3, 2.0 / 3, 0)).norm() < 1e-14);
+  // The ends are feature corners, and so is the 90-degree turn.
+  CHECK(open.feature_corners() == std::vector<int>{0, 1, 2});
+  CHECK(open.feature_at(pts[2], 1e-9) == 2);
+  // Kinks: an end has one direction (into the curve), reported as both rays.
+  Vec3 fw, bw;
+  REQUIRE(open.kink_at(pts[0], fw, bw));
+  CHECK((fw - Vec3(1, 0, 0)).norm() < 1e-14);
+  CHECK((bw - Vec3(1, 0, 0)).norm() < 1e-14);
+  REQUIRE(open.kink_at(pts[2], fw, bw));
+  CHECK((fw - Vec3(0, -1, 0)).norm() < 1e-14);
+  CHECK((bw - Vec3(0, -1, 0)).norm() < 1e-14);
+  REQUIRE(open.kink_at(pts[1], fw, bw));
+  CHECK((fw - Vec3(0, 1, 0)).norm() < 1e-14);
+  CHECK((bw - Vec3(-1, 0, 0)).norm() < 1e-14);
+  CHECK_FALSE(open.kink_at(Vec3(1, 0, 0), fw, bw));
+  // A gentle open arc has only its ends as features.
+  std::vector<Vec3> arc;
+  for (int i = 0; i <= 20; ++i) arc.emplace_back(std::cos(0.05 * i), std::sin(0.05 * i), 0.0);
+  CHECK(Curve::polyline(arc, false).feature_corners() == std::vector<int>{0, 20});
+  // Two points make a segment; fewer are rejected, as is a repeated point.
+  const Curve segment = Curve::polyline({{0, 0, 0}, {0, 0, 3}}, false);
+  CHECK(segment.length() == 3.0);
+  CHECK((segment.closest_point(Vec3(1, 0, 5)) - Vec3(0, 0, 3)).norm() == 0.0);
+  CHECK(segment.feature_corners() == std::vector<int>{0, 1});
+  for (const std::vector<Vec3>& bad : {std::vector<Vec3>{{0, 0, 0}}, std::vector<Vec3>{{0, 0, 0}, {0, 0, 0}}}) {
+    try {
+      Curve::polyline(bad, false);
+      FAIL("expected InvalidInput");
+    } catch (const InvalidInput& e) {
+      CHECK(e.field() == "points");
+    }
+  }
+}
+
+TEST_CASE("curve: open polyline projection through the box tree equals a scan of its segments") {
+  // An open spiral of 700 points whose two ends are close together: the missing closing
+  // segment would be the nearest for points between the ends if it were (wrongly) included.
+  std::vector<Vec3> pts;
+  const int n = 700;
+  for (int i = 0; i < n; ++i) {
+    const double s = 1.98 * kPi * i / (n - 1);
+    pts.emplace_back(std::cos(s) * (1 + 0.05 * std::sin(13 * s)), std::sin(s), 0.2 * s);
+  }
+  const Curve poly = Curve::polyline(pts, false);
+  std::vector<double> cum(n, 0.0);
+  for (int i = 0; i + 1 < n; ++i) cum[i + 1] = cum[i] + (pts[i + 1] - pts[i]).norm();
+  CHECK(poly.length() == doctest::Approx(cum[n - 1]).epsilon(1e-14));
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 400; ++trial) {
+    const double spread = trial < 200 ? 0.01 : (trial < 350 ? 0.3 : 5.0);
+    const Vec3 p = poly.point_at(u(rng)) + spread * Vec3(noise(rng), noise(rng), noise(rng));
+    double best = std::numeric_limits<double>::infinity(), best_s = 0.0;
+    for (int i = 0; i + 1 < n; ++i) {
+      const Vec3 e = pts[i + 1] - pts[i];
+      const double w = std::clamp((p - pts[i]).dot(e) / e.squaredNorm(), 0.0, 1.0);
+      const double d2 = (pts[i] + w * e - p).squaredNorm();
+      if (d2 < best) {
+        best = d2;
+        best_s = (cum[i] + w * (cum[i + 1] - cum[i])) / cum[n - 1];
+      }
+    }
+    CAPTURE(trial);
+    CHECK((poly.closest_point(p) - p).squaredNorm() == doctest::Approx(best).epsilon(1e-12));
+    CHECK(std::abs(poly.parameter_of(p) - best_s) <= 1e-12);
+    const double s = poly.parameter_of(p);
+    CHECK((s >= 0.0 && s <= 1.0));
+  }
+}
+
+TEST_CASE("curve: the solver pins vertices at the ends of an open polyline") {
+  // pin_feature_corners turns OnCurve vertices on feature corners into Pinned ones; an open
+  // polyline's ends are features (vertices 0 and 2), a point inside a segment is not.
+  Model model;
+  model.mesh.x.resize(9);
+  model.mesh.set_point(0, Vec3(0, 0, 0));
+  model.mesh.set_point(1, Vec3(1, 0, 0));
+  model.mesh.set_point(2, Vec3(3, 3, 0));
+  model.mesh.faces = {{0, 1, 2}};
+  model.curves = {Curve::polyline({{0, 0, 0}, {3, 0, 0}, {3, 3, 0}}, false)};
+  model.constraints.assign(3, VertexConstraint{VertexKind::OnCurve, 0});
+  CHECK(pin_feature_corners(model) == 2);
+  CHECK(model.constraints[0].kind == VertexKind::Pinned);
+  CHECK(model.constraints[1].kind == VertexKind::OnCurve);
+  CHECK(model.constraints[2].kind == VertexKind::Pinned);
+  CHECK(model.constraints[2].curve == 0);
 }

@@ -4,7 +4,42 @@
 #include "plateau/engine/model.hpp"
 #include "plateau/engine/problem.hpp"
 
+#include <random>
+#include <vector>
+
 namespace plateau::engine::detail {
+
+// The disk builder's pieces (initial/initial.cpp), shared with the free-boundary films.
+
+/// Fewest boundary vertices of a generated loop.
+constexpr int kMinBoundary = 8;
+
+/// Edge length h of equilateral triangles covering `area` with about 2n faces.
+double target_edge_length(double area, int n);
+
+/// Boundary vertex counts for loops of the given lengths at spacing h (at least kMinBoundary
+/// each), leaving at least half of the budget n to the interior so a long, thin loop cannot eat
+/// every vertex.
+std::vector<int> boundary_counts(const std::vector<double>& lengths, double h, int n);
+
+/// Boundary samples of a disk's loop, in loop order.
+struct LoopSamples {
+  std::vector<double> param;  ///< curve parameter of each boundary vertex
+  std::vector<Vec3> points;   ///< the boundary vertices (curve.point_at(param), or exact points)
+};
+
+/// A disk of about `vertices` vertices spanning `loop` (a closed loop sampling `curve`): its
+/// vertices 0 .. nb - 1 are loop.points in order; interior samples (Poisson or random) inside
+/// the loop's projection onto the plane through curve.center() normal to curve.normal(),
+/// Delaunay, the heights harmonic (or, when that projection is no disk, the unit parameter
+/// disk mapped radially through curve.point_at and relaxed). Faces are not oriented. The planar
+/// parameter coordinates (x, y interleaved, one pair per vertex) go to uv_out when given.
+Mesh disk_over_loop(const Curve& curve, const LoopSamples& loop, int vertices, Sampling sampling,
+                    std::mt19937_64& rng, std::vector<double>* uv_out = nullptr);
+
+/// Replaces the positions of vertices fixed_count .. n - 1 by the discrete harmonic extension
+/// (cotangent weights of the parameter triangulation uv) of vertices 0 .. fixed_count - 1.
+void harmonic_extension(Mesh& mesh, const std::vector<double>& uv, int fixed_count);
 
 /// problem.bodies (two or more, or one on a support): the cluster of spheres about the bodies'
 /// centres, cut where they overlap by their radical planes (the walls) and by the support;

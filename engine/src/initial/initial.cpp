@@ -25,24 +25,13 @@
 #include <vector>
 
 namespace plateau::engine {
-namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTwoPi = 2.0 * kPi;
-constexpr int kMinVertices = 20;
-constexpr int kMaxVertices = 2000000;
-constexpr int kMinBoundary = 8;
-// Longest tube (loop distance / mean loop length) the annulus map can hold: its outer radius is
-// exp(2 pi L / C) and the in-circle predicate squares it twice.
-constexpr double kMaxTubeAspect = 16.0;
+namespace detail {
 
-// Edge length h of equilateral triangles covering `area` with about 2n faces.
 double target_edge_length(double area, int n) {
   return std::sqrt(2.0 * area / (std::sqrt(3.0) * n));
 }
 
-// Boundary vertex counts for loops of the given lengths at spacing h, leaving at least half of
-// the budget to the interior so a long, thin loop cannot eat every vertex.
 std::vector<int> boundary_counts(const std::vector<double>& lengths, double h, int n) {
   std::vector<int> counts;
   int total = 0;
@@ -56,6 +45,22 @@ std::vector<int> boundary_counts(const std::vector<double>& lengths, double h, i
   }
   return counts;
 }
+
+}  // namespace detail
+
+namespace {
+
+using detail::boundary_counts;
+using detail::LoopSamples;
+using detail::target_edge_length;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTwoPi = 2.0 * kPi;
+constexpr int kMinVertices = 20;
+constexpr int kMaxVertices = 2000000;
+// Longest tube (loop distance / mean loop length) the annulus map can hold: its outer radius is
+// exp(2 pi L / C) and the in-circle predicate squares it twice.
+constexpr double kMaxTubeAspect = 16.0;
 
 // Area of the cone from the curve's centre over the curve: the expected area of a spanning disk
 // (exact for a circle; the radial map below starts from this surface).
@@ -231,21 +236,14 @@ Mesh to_mesh(const std::vector<Vec3>& points, std::vector<Face> faces) {
 
 // ---------------------------------------------------------------------------------------------
 
-// Boundary samples of a disk's loop: equal arc-length fractions with a random phase.
-struct LoopSamples {
-  std::vector<double> param;  // curve parameter of each boundary vertex
-  std::vector<Vec3> points;   // curve.point_at(param)
-};
-
 // The disk as a graph over the loop's mean plane: samples inside the projected loop, Delaunay,
 // the triangles outside dropped; build_disk then solves the heights. Nothing can fold, even over
 // a non-convex loop (an L-shaped frame), which no map from a round parameter disk guarantees.
 // Fills the mesh (in the plane) and its plane coordinates, or returns false when the projection
 // does not carry a disk bounded by exactly the sampled loop (it crosses itself, or Delaunay
 // misses a boundary edge at a narrow neck).
-bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng, Mesh& out,
-                 std::vector<double>& out_uv) {
-  const Curve& curve = problem.boundaries[0];
+bool planar_disk(const Curve& curve, const LoopSamples& loop, int vertices, Sampling sampling,
+                 std::mt19937_64& rng, Mesh& out, std::vector<double>& out_uv) {
   const int nb = static_cast<int>(loop.points.size());
   const Vec3 c = curve.center(), normal = curve.normal();
   const Vec3 e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
@@ -275,7 +273,7 @@ bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_6
   domain.inside = [&polygon](double x, double y) { return polygon.interior(x, y); };
   const std::vector<double> interior =
       sample_interior(domain, std::max(area - perimeter * margin, 0.5 * area),
-                      problem.vertices - nb, uv, problem.sampling, rng);
+                      vertices - nb, uv, sampling, rng);
   uv.insert(uv.end(), interior.begin(), interior.end());
   // Outside triangles are found by flooding from the hull across non-loop edges, not by a
   // centroid test: three samples on one straight polyline segment are collinear up to rounding,
@@ -341,9 +339,8 @@ bool planar_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_6
 // The disk mapped from the unit parameter disk (boundary angle 2 pi s), radially from the
 // curve's centre as a first guess for the harmonic extension. Only for loops whose projection
 // onto their mean plane crosses itself: it is fold-free over convex planar loops alone.
-void parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt19937_64& rng,
-                    Mesh& out, std::vector<double>& uv) {
-  const Curve& curve = problem.boundaries[0];
+void parameter_disk(const Curve& curve, const LoopSamples& loop, int vertices, Sampling sampling,
+                    std::mt19937_64& rng, Mesh& out, std::vector<double>& uv) {
   const int nb = static_cast<int>(loop.points.size());
   uv.clear();
   for (double s : loop.param) uv.insert(uv.end(), {std::cos(kTwoPi * s), std::sin(kTwoPi * s)});
@@ -354,7 +351,7 @@ void parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt1993
   domain.x1 = domain.y1 = 1.0;
   domain.inside = [rmax](double x, double y) { return x * x + y * y < rmax * rmax; };
   const std::vector<double> interior =
-      sample_interior(domain, kPi * rmax * rmax, problem.vertices - nb, uv, problem.sampling, rng);
+      sample_interior(domain, kPi * rmax * rmax, vertices - nb, uv, sampling, rng);
   uv.insert(uv.end(), interior.begin(), interior.end());
   const int nv = static_cast<int>(uv.size() / 2);
   std::vector<Vec3> points(nv);
@@ -368,6 +365,36 @@ void parameter_disk(const Problem& problem, const LoopSamples& loop, std::mt1993
   out = to_mesh(points, delaunay_2d(uv));
 }
 
+}  // namespace
+
+namespace detail {
+
+Mesh disk_over_loop(const Curve& curve, const LoopSamples& loop, int vertices, Sampling sampling,
+                    std::mt19937_64& rng, std::vector<double>* uv_out) {
+  const int nb = static_cast<int>(loop.points.size());
+  Mesh mesh;
+  std::vector<double> uv;
+  if (!planar_disk(curve, loop, vertices, sampling, rng, mesh, uv))
+    parameter_disk(curve, loop, vertices, sampling, rng, mesh, uv);
+  std::vector<char> fixed(mesh.num_vertices(), 0);
+  std::fill(fixed.begin(), fixed.begin() + nb, 1);
+  // Over the mean plane the in-plane coordinates are linear, so this solves only the heights;
+  // from the parameter disk it replaces the radial first guess.
+  harmonic_relax(mesh, uv, fixed);
+  if (uv_out) *uv_out = std::move(uv);
+  return mesh;
+}
+
+void harmonic_extension(Mesh& mesh, const std::vector<double>& uv, int fixed_count) {
+  std::vector<char> fixed(mesh.num_vertices(), 0);
+  std::fill(fixed.begin(), fixed.begin() + fixed_count, 1);
+  harmonic_relax(mesh, uv, fixed);
+}
+
+}  // namespace detail
+
+namespace {
+
 Model build_disk(const Problem& problem, std::mt19937_64& rng) {
   const Curve& curve = problem.boundaries[0];
   const double h = target_edge_length(cone_area(curve), problem.vertices);
@@ -378,14 +405,7 @@ Model build_disk(const Problem& problem, std::mt19937_64& rng) {
     loop.param.push_back((k + phase) / nb);
     loop.points.push_back(curve.point_at(loop.param.back()));
   }
-  Mesh mesh;
-  std::vector<double> uv;
-  if (!planar_disk(problem, loop, rng, mesh, uv)) parameter_disk(problem, loop, rng, mesh, uv);
-  std::vector<char> fixed(mesh.num_vertices(), 0);
-  std::fill(fixed.begin(), fixed.begin() + nb, 1);
-  // Over the mean plane the in-plane coordinates are linear, so this solves only the heights;
-  // from the parameter disk it replaces the radial first guess.
-  harmonic_relax(mesh, uv, fixed);
+  Mesh mesh = detail::disk_over_loop(curve, loop, problem.vertices, problem.sampling, rng);
   Model model;
   model.mesh = std::move(mesh);
   // The faces' vector area equals the loop's, so its sign against the curve normal decides.

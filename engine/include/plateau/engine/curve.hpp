@@ -65,6 +65,8 @@ class Curve {
   };
   std::vector<BoxNode> boxes_;
   int build_boxes(int begin, int end);
+  // Polyline segments: one per point when closed, one fewer when open.
+  std::size_t segment_count() const { return closed_ ? points_.size() : points_.size() - 1; }
 };
 
 }  // namespace plateau::engine

@@ -47,7 +47,9 @@ struct Model {
   bool is_cluster() const { return !bodies.empty(); }
 
   /// Cone apex closing boundary loop `loop` (vertex cycle) for the volume functional: the centre
-  /// of the loop's curve, or the loop's vertex centroid when its vertices carry no curve.
+  /// of the loop's curve; for a contact line (OnSurface vertices, no curve) the point of their
+  /// support nearest the loop's vertex centroid (on a plane the cone then lies in the plane);
+  /// otherwise the loop's vertex centroid.
   Vec3 loop_anchor(const std::vector<int>& loop) const;
 };
 
