@@ -92,7 +92,8 @@ void check_surface_film(const Model& model, const Problem& p, const Vec3& inside
   // hemisphere, 17.4 for the tall cap below (the map's stretch grows past the hemisphere).
   CHECK(angle_stats(model.mesh).min_angle_deg > min_angle);
   MESSAGE("on_surface film: " << model.mesh.num_vertices() << " vertices, volume " << enclosed_volume(model)
-                              << " (target " << volume << "), min angle " << angle_stats(model.mesh).min_angle_deg
+                              << " (target " << volume << ", relative error "
+                              << std::abs(enclosed_volume(model) - volume) / volume << "), min angle " << angle_stats(model.mesh).min_angle_deg
                               << " deg, area " << surface_area(model.mesh));
 }
 
@@ -294,7 +295,7 @@ TEST_CASE("initial free: a square frame closed by a cable of length 1.2") {
     CHECK(zmax < 1e-9);
     MESSAGE("cable film: " << model.mesh.num_vertices() << " vertices, " << loop.size() << " on the loop, "
                            << m << " cable edges, loop length " << length << " (3 + " << chords
-                           << "), min angle " << min_angle << " deg");
+                           << ", off by " << std::abs(length - 3.0 - chords) << "), min angle " << min_angle << " deg");
   }
 }
 
