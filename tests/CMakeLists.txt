@@ -21,6 +21,7 @@ add_executable(plateau_tests
   engine/io_test.cpp
   engine/quality_test.cpp
   engine/initial_test.cpp
+  engine/initial_cluster_test.cpp
   protocol/problem_json_test.cpp
   protocol/messages_test.cpp
   protocol/frame_test.cpp
