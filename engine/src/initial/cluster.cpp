@@ -47,6 +47,12 @@ constexpr int kAreaSamples = 4096;  // quasi-uniform points per carrier for the 
 const double kPoissonPerSpacing = std::sqrt(kBridsonDensity * std::sqrt(3.0) / 2.0);
 // Interior samples keep this many spacings away from the border (as the disk builder does).
 constexpr double kClearance = 0.5;
+// Border edges shorter than this many spacings make the interior spacing graded around them.
+constexpr double kSmallFeature = 0.5;
+// ... but not below this many: the refinement around a feature of spacing l costs about
+// (2 pi / grading^2) ln(h / l) extra vertices, and an ever smaller feature is a degenerate layout
+// that no spacing repairs.
+constexpr double kSmallestSpacing = 0.03;
 
 std::string body_field(int k) { return "/bodies/" + std::to_string(k); }
 
@@ -398,43 +404,49 @@ Geometry build_geometry(const std::vector<Ball>& balls, const HalfSpace* support
   return g;
 }
 
-// Points on one carrier at least `radius` apart, through a hash grid of cells `radius` wide.
+// Points on one carrier, each with its own spacing radius; two points conflict when closer than
+// the mean of their radii. A hash grid of cells as wide as the largest radius answers queries.
 class SpacedPoints {
  public:
-  explicit SpacedPoints(double radius) : r_(radius) {}
-  bool clear_of(const Vec3& p, double min_distance) const {
-    const double r2 = min_distance * min_distance;
-    const int reach = static_cast<int>(std::ceil(min_distance / r_));
+  explicit SpacedPoints(double max_radius) : cell_(max_radius) {}
+  bool clear_of(const Vec3& p, double radius) const {
     const std::array<long long, 3> c = cell(p);
-    for (long long dx = -reach; dx <= reach; ++dx)
-      for (long long dy = -reach; dy <= reach; ++dy)
-        for (long long dz = -reach; dz <= reach; ++dz) {
+    for (long long dx = -1; dx <= 1; ++dx)
+      for (long long dy = -1; dy <= 1; ++dy)
+        for (long long dz = -1; dz <= 1; ++dz) {
           const auto it = cells_.find(key({c[0] + dx, c[1] + dy, c[2] + dz}));
           if (it == cells_.end()) continue;
-          for (int id : it->second)
-            if ((pts_[id] - p).squaredNorm() < r2) return false;
+          for (int id : it->second) {
+            const double d = 0.5 * (radius + radii_[id]);
+            if ((pts_[id] - p).squaredNorm() < d * d) return false;
+          }
         }
     return true;
   }
-  void add(const Vec3& p) {
+  void add(const Vec3& p, double radius) {
     cells_[key(cell(p))].push_back(static_cast<int>(pts_.size()));
     pts_.push_back(p);
+    radii_.push_back(radius);
   }
   const std::vector<Vec3>& points() const { return pts_; }
+  double radius(int i) const { return radii_[i]; }
 
  private:
   std::array<long long, 3> cell(const Vec3& p) const {
-    return {static_cast<long long>(std::floor(p.x() / r_)),
-            static_cast<long long>(std::floor(p.y() / r_)),
-            static_cast<long long>(std::floor(p.z() / r_))};
+    return {static_cast<long long>(std::floor(p.x() / cell_)),
+            static_cast<long long>(std::floor(p.y() / cell_)),
+            static_cast<long long>(std::floor(p.z() / cell_))};
   }
   static std::uint64_t key(const std::array<long long, 3>& c) {
-    const auto part = [](long long v) { return static_cast<std::uint64_t>(v + (1LL << 20)) & 0x1fffffULL; };
+    const auto part = [](long long v) {
+      return static_cast<std::uint64_t>(v + (1LL << 20)) & 0x1fffffULL;
+    };
     return part(c[0]) | part(c[1]) << 21 | part(c[2]) << 42;
   }
-  double r_;
+  double cell_;
   std::unordered_map<std::uint64_t, std::vector<int>> cells_;
   std::vector<Vec3> pts_;
+  std::vector<double> radii_;
 };
 
 Vec3 random_unit(std::mt19937_64& rng) {
@@ -456,14 +468,33 @@ Vec3 random_tangent(const Vec3& t1, const Vec3& t2, std::mt19937_64& rng) {
 
 // Interior samples of one sheet, clear of its border by kClearance spacings and of the border
 // samples `fixed`: Bridson's algorithm on the carrier (Poisson), or rejection-thinned uniform
-// points (Random).
+// points (Random). `fixed_spacing` is each border sample's border edge length: where it is
+// short (a small border circle, a short piece between close junctions) the Poisson spacing
+// shrinks to it and grows back to h at half the distance, so the triangles there stay shaped.
 std::vector<Vec3> sample_sheet(const Geometry& g, const Sheet& s, const std::vector<Vec3>& fixed,
-                               double h, Sampling sampling, std::mt19937_64& rng) {
-  const double clearance = kClearance * h;
-  auto admissible = [&](const Vec3& x) {
+                               const std::vector<double>& fixed_spacing,
+                               const std::vector<double>& piece_spacing, double h,
+                               Sampling sampling, std::mt19937_64& rng) {
+  constexpr double kGrading = 0.5;
+  std::vector<int> small;
+  for (std::size_t k = 0; k < fixed.size(); ++k)
+    if (fixed_spacing[k] < kSmallFeature * h) small.push_back(static_cast<int>(k));
+  auto spacing = [&](const Vec3& x) {
+    double sp = h;
+    for (int k : small) {
+      const double floor = std::max(fixed_spacing[k], kSmallestSpacing * h);
+      sp = std::min(sp, floor + kGrading * (x - fixed[k]).norm());
+    }
+    return sp;
+  };
+  // Clear of each border piece by half its own spacing too, or a sample beside a long border
+  // edge next to a small feature could sit in that edge's empty circle and Delaunay would drop it.
+  auto admissible = [&](const Vec3& x, double sp) {
     if (!s.contains(x, 0.0)) return false;
-    for (int p : s.pieces)
+    for (int p : s.pieces) {
+      const double clearance = kClearance * std::max(sp, std::min(h, piece_spacing[p]));
       if (piece_distance(g, g.pieces[p], x) < clearance) return false;
+    }
     return true;
   };
   auto uniform_point = [&]() -> Vec3 {
@@ -474,9 +505,12 @@ std::vector<Vec3> sample_sheet(const Geometry& g, const Sheet& s, const std::vec
     }
   };
   const bool random = sampling == Sampling::Random;
-  const double radius = random ? 0.3 * h : kPoissonPerSpacing * h;
-  SpacedPoints grid(radius);
-  for (const Vec3& p : fixed) grid.add(p);
+  const double max_radius = random ? 0.3 * h : kPoissonPerSpacing * h;
+  SpacedPoints grid(max_radius);
+  for (std::size_t k = 0; k < fixed.size(); ++k)
+    grid.add(fixed[k], random || fixed_spacing[k] >= kSmallFeature * h
+                           ? max_radius
+                           : kPoissonPerSpacing * std::max(fixed_spacing[k], kSmallestSpacing * h));
   const int num_fixed = static_cast<int>(fixed.size());
   if (random) {
     // As many points as equilateral triangles of side h would need over the sheet, less the
@@ -488,8 +522,8 @@ std::vector<Vec3> sample_sheet(const Geometry& g, const Sheet& s, const std::vec
     const long long attempts = 200 * std::max(count, 0LL) + 10000;
     for (long long a = 0; a < attempts && accepted < count; ++a) {
       const Vec3 x = uniform_point();
-      if (!admissible(x) || !grid.clear_of(x, radius)) continue;
-      grid.add(x);
+      if (!admissible(x, h) || !grid.clear_of(x, max_radius)) continue;
+      grid.add(x, max_radius);
       ++accepted;
     }
   } else {
@@ -497,17 +531,19 @@ std::vector<Vec3> sample_sheet(const Geometry& g, const Sheet& s, const std::vec
     for (int k = 0; k < num_fixed; ++k) active[k] = k;
     for (int attempt = 0; attempt < 1000; ++attempt) {
       const Vec3 x = uniform_point();
-      if (admissible(x) && grid.clear_of(x, radius)) {
+      const double sp = spacing(x);
+      if (admissible(x, sp) && grid.clear_of(x, kPoissonPerSpacing * sp)) {
         active.push_back(static_cast<int>(grid.points().size()));
-        grid.add(x);
+        grid.add(x, kPoissonPerSpacing * sp);
         break;
       }
     }
-    // Sphere candidates at geodesic distance [g, 2g], g the arc of chord `radius`.
-    const double arc = s.sphere ? 2.0 * std::asin(std::min(1.0, radius / (2.0 * s.ball.r))) : 0.0;
     while (!active.empty()) {
       const std::size_t pick = static_cast<std::size_t>(rng() % active.size());
       const Vec3 p = grid.points()[active[pick]];
+      const double radius = grid.radius(active[pick]);
+      // Sphere candidates at geodesic distance [g, 2g], g the arc of chord `radius`.
+      const double arc = s.sphere ? 2.0 * std::asin(std::min(1.0, radius / (2.0 * s.ball.r))) : 0.0;
       bool placed = false;
       for (int k = 0; k < kCandidates && !placed; ++k) {
         Vec3 q;
@@ -520,9 +556,10 @@ std::vector<Vec3> sample_sheet(const Geometry& g, const Sheet& s, const std::vec
           const double d = radius * std::sqrt(1.0 + 3.0 * uniform01(rng));
           q = p + d * random_tangent(s.disk.u, s.disk.v, rng);
         }
-        if (!admissible(q) || !grid.clear_of(q, radius)) continue;
+        const double sp = small.empty() ? h : spacing(q);
+        if (!admissible(q, sp) || !grid.clear_of(q, kPoissonPerSpacing * sp)) continue;
         active.push_back(static_cast<int>(grid.points().size()));
-        grid.add(q);
+        grid.add(q, kPoissonPerSpacing * sp);
         placed = true;
       }
       if (!placed) {
@@ -716,6 +753,20 @@ Built mesh_cluster(const Geometry& g, double h, const Problem& problem) {
     if (verts.front() == verts.back() && segments == 1) verts.pop_back();
   }
 
+  // Each border vertex's shortest border edge, and each piece's spacing.
+  std::vector<double> border_spacing(pts.size(), 1e300), piece_spacing(g.pieces.size(), h);
+  for (std::size_t pi = 0; pi < g.pieces.size(); ++pi) {
+    const std::vector<int>& verts = piece_vertices[pi];
+    const std::size_t m = verts.size();
+    const std::size_t edges = g.pieces[pi].closed ? m : m - 1;
+    if (edges > 0) piece_spacing[pi] = g.pieces[pi].length / static_cast<double>(edges);
+    for (std::size_t k = 0; k < edges; ++k) {
+      const int a = verts[k], b = verts[(k + 1) % m];
+      const double len = (pts[a] - pts[b]).norm();
+      border_spacing[a] = std::min(border_spacing[a], len);
+      border_spacing[b] = std::min(border_spacing[b], len);
+    }
+  }
   Built out;
   std::vector<int> face_sheet;
   for (std::size_t si = 0; si < g.sheets.size(); ++si) {
@@ -731,9 +782,14 @@ Built mesh_cluster(const Geometry& g, double h, const Problem& problem) {
       if (!s.sphere || !s.contains(s.ball.c + s.ball.r * Vec3::UnitZ(), 0.0)) continue;
     }
     std::vector<Vec3> local;
-    for (int v : global) local.push_back(pts[v]);
+    std::vector<double> local_spacing;
+    for (int v : global) {
+      local.push_back(pts[v]);
+      local_spacing.push_back(border_spacing[v]);
+    }
     const int num_border = static_cast<int>(local.size());
-    const std::vector<Vec3> interior = sample_sheet(g, s, local, h, problem.sampling, rng);
+    const std::vector<Vec3> interior =
+        sample_sheet(g, s, local, local_spacing, piece_spacing, h, problem.sampling, rng);
     for (const Vec3& x : interior) {
       local.push_back(x);
       global.push_back(static_cast<int>(pts.size()));
