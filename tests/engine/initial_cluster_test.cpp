@@ -249,6 +249,7 @@ Measured measure(const Model& m, const std::vector<Ball>& balls, const Surface* 
 // `exact_tol` (0 for closed forms, the quadrature's error otherwise).
 void check_cluster(const Model& m, const std::vector<Ball>& balls, const Surface* table, int target,
                    const std::vector<double>& exact, double exact_tol) {
+  CHECK_NOTHROW(check_model(m));
   const Measured r = measure(m, balls, table);
   std::string valences;
   for (const auto& [k, c] : r.valence) valences += " " + std::to_string(k) + ":" + std::to_string(c);
@@ -329,6 +330,18 @@ TEST_CASE("cluster: the volume deficit of the double bubble falls as h^2") {
   // Four times the vertices: h halves, the sagitta gap (h^2 / 8R per unit area) quarters.
   CHECK(deficit[0] / deficit[1] > 3.2);
   CHECK(deficit[0] / deficit[1] < 4.8);
+}
+
+TEST_CASE("cluster: a double bubble barely overlapping keeps its triangles shaped") {
+  // Radii 0.6204 at distance 1.239: the wall is a disk of radius sqrt(r^2 - (d/2)^2) = 0.032, a
+  // border circle of 0.20 at spacing h ~ 0.1, so its 6 edges are a third of a spacing: the
+  // interior spacing is graded down to them (25.3 deg measured; 12.4 deg without the grading).
+  const double r = free_radius(1.0), d = 1.239;
+  const Model m = build_initial_model(
+      cluster_problem({volume_body({0, 0, 0}, 1.0), volume_body({d, 0, 0}, 1.0)}));
+  const std::vector<Ball> balls = {{{0, 0, 0}, r}, {{d, 0, 0}, r}};
+  const double exact = two_ball_cell(balls[0], balls[1]);
+  check_cluster(m, balls, nullptr, 1000, {exact, exact}, 0.0);
 }
 
 TEST_CASE("cluster: a linear chain of three bubbles") {
