@@ -587,7 +587,7 @@ std::vector<Face> sheet_pieces(const std::vector<Face>& faces, const std::vector
   const int m = static_cast<int>(faces.size());
   std::vector<int> parent(m);
   for (int f = 0; f < m; ++f) parent[f] = f;
-  const std::function<int(int)> root = [&](int f) {
+  const auto root = [&](int f) {
     while (parent[f] != f) f = parent[f] = parent[parent[f]];
     return f;
   };
