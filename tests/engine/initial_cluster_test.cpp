@@ -16,6 +16,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <random>
 #include <set>
 #include <string>
 #include <vector>
@@ -468,6 +469,62 @@ TEST_CASE("cluster: four unequal bodies on a tilted table, off any symmetry") {
     balls.push_back({b.center, b.radius > 0.0 ? b.radius
                                               : cut_radius(b.control.value, table.signed_distance(b.center))});
   check_cluster(m, balls, &table, 2000, column_volumes(balls, &table, 400), 3e-5);
+}
+
+TEST_CASE("cluster: random layouts of one to six bodies, on a table or free") {
+  // Seeded layouts: centres in [-1, 1]^3 (on a table: heights in [0, 0.6], some on it),
+  // volumes 0.3-1.8, some radii given. Those the builder refuses (bodies apart, inside others,
+  // empty cells) are skipped; every mesh it builds must pass the structural and volume checks.
+  // Close junctions make short border pieces, so no angle bound holds in general: each mesh
+  // must only be free of degenerate triangles.
+  int built = 0;
+  for (int layout = 0; layout < 40; ++layout) {
+    CAPTURE(layout);
+    std::mt19937_64 rng(1000 + layout);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const int nb = 1 + static_cast<int>(u(rng) * 6);
+    const bool on_table = u(rng) < 0.5;
+    std::vector<BodySpec> bodies;
+    for (int k = 0; k < nb; ++k) {
+      Vec3 c(2.0 * u(rng) - 1.0, 2.0 * u(rng) - 1.0, on_table ? 0.6 * u(rng) : 2.0 * u(rng) - 1.0);
+      if (on_table && u(rng) < 0.3) c.z() = 0.0;
+      const double volume = 0.3 + 1.5 * u(rng);
+      bodies.push_back(volume_body(c, volume, u(rng) < 0.2 ? 0.5 + 0.5 * u(rng) : 0.0));
+    }
+    const Surface table = Surface::plane({0, 0, 0}, {0, 0, 1});
+    Problem p = cluster_problem(bodies, 1000, on_table ? std::optional<Surface>(table) : std::nullopt);
+    p.seed = layout;
+    Model m;
+    try {
+      m = build_initial_model(p);
+    } catch (const InvalidInput&) {
+      continue;
+    }
+    ++built;
+    std::vector<Ball> balls;
+    for (const BodySpec& b : bodies) {
+      const double z = on_table ? b.center.z() : std::numeric_limits<double>::infinity();
+      balls.push_back({b.center, b.radius > 0.0 ? b.radius : cut_radius(b.control.value, z)});
+    }
+    const Surface* t = on_table ? &table : nullptr;
+    CHECK_NOTHROW(check_model(m));
+    const Measured r = measure(m, balls, t);
+    CHECK(r.contact_edges_bad == 0);
+    CHECK(r.misoriented == 0);
+    CHECK(r.wrong_side == 0);
+    CHECK(r.off_carrier == 0);
+    CHECK(r.open_edges_off_support == 0);
+    CHECK(r.border_edges_bad == 0);
+    CHECK(r.min_angle > 1.0);
+    CHECK(std::abs(m.mesh.num_vertices() - 1000) <= 50);
+    const std::vector<double> exact = column_volumes(balls, t, 400), vol = body_volumes(m);
+    for (int b = 0; b < nb; ++b) {
+      CAPTURE(b);
+      CHECK(exact[b] - vol[b] <= 0.8 * r.deficit_bound[b] + 3e-5);
+      CHECK(exact[b] - vol[b] >= 0.6 * r.deficit_bound[b] - 3e-5);
+    }
+  }
+  CHECK(built >= 20);
 }
 
 TEST_CASE("cluster: the same seed gives the same mesh, another seed another") {
