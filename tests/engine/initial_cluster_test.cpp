@@ -267,6 +267,7 @@ void check_cluster(const Model& m, const std::vector<Ball>& balls, const Surface
   CHECK(r.wrong_side == 0);
   CHECK(r.off_carrier == 0);
   CHECK(r.open_edges_off_support == 0);
+  CHECK(is_orientable(m.mesh));  // the solver would report a non-orientable start as an event
   CHECK(r.min_angle > 20.0);
   const int nv = m.mesh.num_vertices();
   CAPTURE(nv);
