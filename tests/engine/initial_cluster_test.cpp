@@ -476,8 +476,9 @@ TEST_CASE("cluster: random layouts of one to six bodies, on a table or free") {
   // Seeded layouts: centres in [-1, 1]^3 (on a table: heights in [0, 0.6], some on it),
   // volumes 0.3-1.8, some radii given. Those the builder refuses (bodies apart, inside others,
   // empty cells) are skipped; every mesh it builds must pass the structural and volume checks.
-  // Close junctions make short border pieces, so no angle bound holds in general: each mesh
-  // must only be free of degenerate triangles.
+  // Close junctions make short border pieces and nearly touching cuts thin strips of sheet, so
+  // no angle bound holds in general: each mesh must only be free of degenerate triangles. (23 of
+  // the 40 build; 20 of those have a smallest angle over 15 deg, the others 2.2, 5.2, 7.3 deg.)
   int built = 0;
   for (int layout = 0; layout < 40; ++layout) {
     CAPTURE(layout);
@@ -516,6 +517,11 @@ TEST_CASE("cluster: random layouts of one to six bodies, on a table or free") {
     CHECK(r.off_carrier == 0);
     CHECK(r.open_edges_off_support == 0);
     CHECK(r.border_edges_bad == 0);
+    CHECK(r.mixed_edges == 0);
+    for (const auto& [k, c] : r.valence) {
+      CAPTURE(k);
+      CHECK((k == 2 || k == 3 || (k == 1 && on_table)));
+    }
     CHECK(r.min_angle > 1.0);
     CHECK(std::abs(m.mesh.num_vertices() - 1000) <= 50);
     const std::vector<double> exact = column_volumes(balls, t, 400), vol = body_volumes(m);

@@ -27,6 +27,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <optional>
 #include <random>
 #include <string>
@@ -753,6 +754,29 @@ Built mesh_cluster(const Geometry& g, double h, const Problem& problem) {
     if (verts.front() == verts.back() && segments == 1) verts.pop_back();
   }
 
+  // Two one-edge pieces joining the same two junctions (an arc and the chord a triple line or
+  // contact line draws across it, at a spacing coarser than the sliver of sheet between them)
+  // would make one edge of both; a midpoint on all but one keeps their sheets apart.
+  {
+    std::map<std::pair<int, int>, int> single;
+    for (std::size_t pi = 0; pi < g.pieces.size(); ++pi) {
+      std::vector<int>& verts = piece_vertices[pi];
+      if (g.pieces[pi].closed || verts.size() != 2) continue;
+      const std::pair<int, int> key = std::minmax(verts[0], verts[1]);
+      if (single.emplace(key, static_cast<int>(pi)).second) continue;
+      // Prefer splitting an arc; a segment stays straight.
+      std::size_t split = pi;
+      if (!g.pieces[pi].on_circle && g.pieces[single[key]].on_circle) {
+        split = static_cast<std::size_t>(single[key]);
+        single[key] = static_cast<int>(pi);
+      }
+      const Piece& p = g.pieces[split];
+      pts.push_back(piece_point(g, p, 0.5 * (p.t0 + p.t1)));
+      on_support.push_back(p.on_support);
+      std::vector<int>& sv = piece_vertices[split];
+      sv.insert(sv.begin() + 1, static_cast<int>(pts.size()) - 1);
+    }
+  }
   // Each border vertex's shortest border edge, and each piece's spacing.
   std::vector<double> border_spacing(pts.size(), 1e300), piece_spacing(g.pieces.size(), h);
   for (std::size_t pi = 0; pi < g.pieces.size(); ++pi) {
