@@ -926,7 +926,9 @@ Model build_cluster(const Problem& problem) {
         throw InvalidInput(body_field(i), "lies inside body " + std::to_string(j));
     }
   }
-  // Bodies connected through overlaps of their balls above the support.
+  // Bodies connected through overlaps of their balls. With both centres on the film's side of
+  // the support, an overlap always reaches above it (it holds the stretch of the line of centres
+  // between the two spheres).
   {
     std::vector<char> reached(n, 0);
     std::vector<int> stack = {0};
