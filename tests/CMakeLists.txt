@@ -6,6 +6,7 @@ add_executable(plateau_tests
   support/test_meshes.cpp
   support/solver_cases.cpp
   support/temp_dir.cpp
+  support/moebius.cpp
   engine/mesh_test.cpp
   engine/curve_test.cpp
   engine/energy_ecvt_test.cpp
@@ -20,6 +21,8 @@ add_executable(plateau_tests
   engine/solver_stages_test.cpp
   engine/io_test.cpp
   engine/quality_test.cpp
+  engine/remesh_bridge_test.cpp
+  engine/process_test.cpp
   engine/initial_test.cpp
   protocol/problem_json_test.cpp
   protocol/messages_test.cpp

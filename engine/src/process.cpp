@@ -37,8 +37,15 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
       throw InvalidInput("/process/to", "needs " + std::to_string(problem.boundaries.size()) +
                                             " curves, as /boundaries has");
     if (steps < 1 || steps > 10000) throw InvalidInput("/process/steps", "must be between 1 and 10000");
-    for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
-      interpolate(problem.boundaries[c], problem.process->to[c], 1.0, static_cast<int>(c));
+    // Every curve of every step, before anything is solved: a ring turned by 180 degrees fails
+    // only halfway, and must not end a long process there.
+    for (std::size_t c = 0; c < problem.boundaries.size(); ++c) {
+      const Curve& a = problem.boundaries[c];
+      const Curve& b = problem.process->to[c];
+      const bool ring = a.kind() == Curve::Kind::Circle && b.kind() == Curve::Kind::Circle;
+      for (int step = ring ? 1 : steps; step <= steps; ++step)
+        interpolate(a, b, static_cast<double>(step) / steps, static_cast<int>(c));
+    }
   }
   ProcessResult out;
   std::vector<SolverEvent> events;
