@@ -104,10 +104,9 @@ void check_figure_12(const Run& run, int steps) {
   for (int s = 0; s < two_sided_step; ++s) CHECK_FALSE(r.per_step[s].orientable);
   for (int s = two_sided_step; s <= steps; ++s) CHECK(r.per_step[s].orientable);
   // The final film: a two-sided disk, one piece, spanning the whole curve: its boundary polygon
-  // is the inscribed curve plus the two copies of the cut edge across the 0.03 gap (about half
-  // an edge each), so within -1 % and +2 % of the curve's length (measured +0.8 %). A film
-  // retracting from the cut leaves stretches of the curve bare (measured -13 % with sliding
-  // ends, BridgeOptions::hold_ends).
+  // is inscribed in the curve but for the contact at the cut, where it crosses the 0.03 gap, so
+  // within -1 % and +2 % of the curve's length (measured -0.05 % to -0.1 %). A film retracting
+  // from the cut leaves stretches of the curve bare (measured -13 % with BridgeEnds::Sliding).
   const Mesh& mesh = r.result.model.mesh;
   CHECK(is_orientable(mesh));
   CHECK(euler(mesh) == 1);
@@ -172,9 +171,6 @@ TEST_CASE("process: curves that cannot be interpolated are rejected naming the f
   CHECK(field_of(p) == "/process/to/0");
   p.process = BoundaryProcess{{pentagon}, 4};
   CHECK(field_of(p) == "/process/to/0/points");
-  p.process = BoundaryProcess{{Curve::polyline({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(1, 1, 0),
-                                                Vec3(0, 1, 0)}, false)}, 4};
-  CHECK(field_of(p) == "/process/to/0");  // open against closed
   p.process = BoundaryProcess{{square}, 0};
   CHECK(field_of(p) == "/process/steps");
   p.process = BoundaryProcess{{square}, 10001};

@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 using namespace plateau::engine;
 using namespace plateau::test;
@@ -38,15 +39,23 @@ void check_manifold(const Mesh& mesh) {
   }
 }
 
-double max_curve_distance(const Model& model) {
-  double worst = 0.0;
-  for (int v = 0; v < model.mesh.num_vertices(); ++v) {
-    const VertexConstraint& c = model.constraints[v];
-    if (c.curve < 0) continue;
-    const Vec3 p = model.mesh.point(v);
-    worst = std::max(worst, (model.curves[c.curve].closest_point(p) - p).norm());
+// Whether the faces agree across every two-face edge (they run it in opposite directions).
+bool consistently_oriented(const Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  const auto runs = [&](int f, int u, int v) {
+    const Face& t = mesh.faces[f];
+    for (int k = 0; k < 3; ++k)
+      if (t[k] == u && t[(k + 1) % 3] == v) return true;
+    return false;
+  };
+  for (int e = 0; e < topo.num_edges(); ++e) {
+    if (topo.edge_valence(e) != 2) continue;
+    const int f = topo.edge_face_list[topo.edge_face_offsets[e]];
+    const int g = topo.edge_face_list[topo.edge_face_offsets[e] + 1];
+    const auto [a, b] = topo.edges[e];
+    if (runs(f, a, b) == runs(g, a, b)) return false;
   }
-  return worst;
+  return true;
 }
 
 // A band of rim vertices only (every rung an interior edge between the two rims), about the
@@ -64,8 +73,9 @@ Model rim_band(double pinch) {
 }  // namespace
 
 TEST_CASE("bridge: a Moebius band pinched to one short rung is cut there into a disk") {
-  for (const bool hold : {true, false}) {
-    CAPTURE(hold);
+  using plateau::engine::remesh::BridgeEnds;
+  for (const BridgeEnds ends : {BridgeEnds::Contact, BridgeEnds::Held, BridgeEnds::Sliding}) {
+    CAPTURE(static_cast<int>(ends));
     Model model = rim_band(0.9);
     const Model before = model;
     REQUIRE(euler(model.mesh) == 0);
@@ -74,51 +84,77 @@ TEST_CASE("bridge: a Moebius band pinched to one short rung is cut there into a 
     // h = 0.2: rungs below 0.1 are bridges (the one at pi, 0.06); the ends of the rung at pi
     // are half the loop (about 6.3) apart along the boundary, far above 4 h.
     BridgeOptions options;
-    options.hold_ends = hold;
+    options.ends = ends;
     const BridgeReport r = cut_thin_bridges(model, 0.2, options);
     REQUIRE(r.cuts == 1);
     REQUIRE(r.descriptions.size() == 1);
     CHECK(r.descriptions[0].find("bridge cut") != std::string::npos);
     check_manifold(model.mesh);
-    CHECK(model.mesh.num_vertices() == before.mesh.num_vertices() + 2);
-    CHECK(model.mesh.num_faces() == before.mesh.num_faces());
     CHECK(euler(model.mesh) == 1);
     CHECK(is_orientable(model.mesh));
+    // ... and its faces are turned to agree (before the cut they disagree across the seam).
+    CHECK_FALSE(consistently_oriented(before.mesh));
+    CHECK(consistently_oriented(model.mesh));
     REQUIRE(model.constraints.size() == static_cast<std::size_t>(model.mesh.num_vertices()));
-    CHECK(max_curve_distance(model) < 1e-12);
-    // The cut is at theta = pi, and the copies sit on their originals (the new boundary edges
-    // are copies of the 0.06 rung).
-    const int n = before.mesh.num_vertices();
-    int held = 0;
+    const Topology topo = build_topology(model.mesh);
+    std::vector<std::vector<int>> boundary_neighbours(model.mesh.num_vertices());
+    for (int e = 0; e < topo.num_edges(); ++e) {
+      if (topo.edge_valence(e) != 1) continue;
+      boundary_neighbours[topo.edges[e][0]].push_back(topo.edges[e][1]);
+      boundary_neighbours[topo.edges[e][1]].push_back(topo.edges[e][0]);
+    }
+    int pinned = 0;
     for (int v = 0; v < model.mesh.num_vertices(); ++v) {
       const VertexConstraint& c = model.constraints[v];
       CHECK(c.curve == 0);
-      if (c.kind == VertexKind::Pinned) ++held;
-      if (v >= n) {
-        const Vec3 p = model.mesh.point(v);
-        CHECK(std::abs(std::atan2(p.y(), p.x())) > 3.14);
-        CHECK(c.kind == (hold ? VertexKind::Pinned : VertexKind::OnCurve));
+      CHECK(boundary_neighbours[v].size() == 2);  // every vertex is on the rim
+      const Vec3 p = model.mesh.point(v);
+      const double off = (model.curves[0].closest_point(p) - p).norm();
+      if (c.kind == VertexKind::OnCurve) {
+        CHECK(off < 1e-12);
+        continue;
+      }
+      REQUIRE(c.kind == VertexKind::Pinned);
+      ++pinned;
+      CHECK(std::abs(std::atan2(p.y(), p.x())) > 3.14);  // at theta = pi
+      if (ends == BridgeEnds::Contact) {
+        // At the rung's middle, half the 0.06 gap from either stretch, and its boundary runs
+        // from one stretch (z > 0 near theta = pi) to the other (z < 0).
+        CHECK(off == doctest::Approx(0.03).epsilon(0.02));
+        const double z0 = model.mesh.point(boundary_neighbours[v][0]).z();
+        const double z1 = model.mesh.point(boundary_neighbours[v][1]).z();
+        CHECK(z0 * z1 < 0.0);
+      } else {
+        CHECK(off < 1e-12);
       }
     }
-    CHECK(held == (hold ? 4 : 0));
-    // The two new boundary edges are the only ones whose ends are far apart along the curve.
-    const Topology topo = build_topology(model.mesh);
-    int across = 0;
-    for (int e = 0; e < topo.num_edges(); ++e) {
-      if (topo.edge_valence(e) != 1) continue;
-      const auto [a, b] = topo.edges[e];
-      const double len = (model.mesh.point(a) - model.mesh.point(b)).norm();
-      double gap = std::abs(model.curves[0].parameter_of(model.mesh.point(a)) -
-                            model.curves[0].parameter_of(model.mesh.point(b)));
-      gap = std::min(gap, 1.0 - gap);
-      if (gap > 0.1) {
-        ++across;
-        CHECK(len == doctest::Approx(0.06).epsilon(0.02));
+    if (ends == BridgeEnds::Contact) {
+      CHECK(model.mesh.num_vertices() == before.mesh.num_vertices());
+      CHECK(model.mesh.num_faces() == before.mesh.num_faces() - 2);
+      CHECK(pinned == 2);
+    } else {
+      CHECK(model.mesh.num_vertices() == before.mesh.num_vertices() + 2);
+      CHECK(model.mesh.num_faces() == before.mesh.num_faces());
+      CHECK(pinned == (ends == BridgeEnds::Held ? 4 : 0));
+      // The two new boundary edges are copies of the 0.06 rung, the only boundary edges whose
+      // ends are far apart along the curve.
+      int across = 0;
+      for (int e = 0; e < topo.num_edges(); ++e) {
+        if (topo.edge_valence(e) != 1) continue;
+        const auto [a, b] = topo.edges[e];
+        double gap = std::abs(model.curves[0].parameter_of(model.mesh.point(a)) -
+                              model.curves[0].parameter_of(model.mesh.point(b)));
+        gap = std::min(gap, 1.0 - gap);
+        if (gap > 0.1) {
+          ++across;
+          CHECK((model.mesh.point(a) - model.mesh.point(b)).norm() ==
+                doctest::Approx(0.06).epsilon(0.02));
+        }
       }
+      CHECK(across == 2);
     }
-    CHECK(across == 2);
     // A second call finds nothing: the neighbouring rungs (0.113) are wider than 0.1, and any
-    // rung now has its ends close along the boundary through the new edges.
+    // rung now has its ends close along the boundary, through the cut.
     Model again = model;
     CHECK(cut_thin_bridges(again, 0.2, options).cuts == 0);
     CHECK(again.mesh.faces == model.mesh.faces);
@@ -175,11 +211,53 @@ TEST_CASE("bridge: a thin disk is never cut in two") {
   CHECK(model.mesh.num_vertices() == before.mesh.num_vertices());
 }
 
+TEST_CASE("bridge: a sliver ear on a boundary is not a bridge") {
+  // A ribbon 4 long and 1 wide (4 squares, split), and an ear: face (1, 2, 10) on the top edge
+  // (1, 2) of the second square, vertex 10 at (0.6, 1.02), so that (1, 2) becomes a rung with
+  // a sliver on one side. Across it the film is thin: the boundary edge (2, 10) passes vertex 1
+  // at 0.02 * 0.4 / 1.4 = 0.0057 (< 0.5 h = 0.1), and the rung's ends are
+  // |1 - 10| + |10 - 2| = 0.4005 + 1.4001 = 1.80 apart along the boundary (> 4 h = 0.8); but
+  // that is only 1.8 rung lengths (< 4): an ear, not a bridge.
+  Model model;
+  model.mesh.x.resize(3 * 11);
+  for (int i = 0; i < 5; ++i) {
+    model.mesh.set_point(i, Vec3(i, 1.0, 0.0));      // top row 0..4
+    model.mesh.set_point(5 + i, Vec3(i, 0.0, 0.0));  // bottom row 5..9
+  }
+  model.mesh.set_point(10, Vec3(0.6, 1.02, 0.0));
+  for (int i = 0; i < 4; ++i) {
+    model.mesh.faces.push_back({5 + i, 6 + i, i + 1});
+    model.mesh.faces.push_back({5 + i, i + 1, i});
+  }
+  model.mesh.faces.push_back({1, 2, 10});
+  model.constraints.resize(11);
+  REQUIRE(euler(model.mesh) == 1);
+  check_manifold(model.mesh);
+  using plateau::engine::remesh::BridgeEnds;
+  for (const BridgeEnds ends : {BridgeEnds::Contact, BridgeEnds::Held, BridgeEnds::Sliding}) {
+    CAPTURE(static_cast<int>(ends));
+    BridgeOptions options;
+    options.ends = ends;
+    Model m = model;
+    CHECK(cut_thin_bridges(m, 0.2, options).cuts == 0);
+    CHECK(m.mesh.faces == model.mesh.faces);
+    // With the gap requirement lowered to 1.5 (0.3 and 1.5 rung lengths, both passed) the ear
+    // is a candidate, and the cut is still refused: it would cut the ear off (Held, Sliding:
+    // a second component) or leave its tip without a face (Contact).
+    options.min_boundary_gap_edges = 1.5;
+    CHECK(cut_thin_bridges(m, 0.2, options).cuts == 0);
+    CHECK(m.mesh.faces == model.mesh.faces);
+  }
+}
+
 TEST_CASE("bridge: solves of a catenoid and of a disk on a square frame never cut") {
   SUBCASE("catenoid") {
     const Problem problem = catenoid_problem(0.6, 400);
     const SolveResult r = Solver(build_initial_model(problem), problem).run();
+    MESSAGE("catenoid: " << r.status.vertices << " vertices, " << r.status.iteration
+                         << " iterations, area " << r.status.area);
     CHECK(r.converged());
+    CHECK(r.status.vertices > 300);
     for (const SolverEvent& ev : r.events) CHECK(ev.description.find("bridge") == std::string::npos);
     CHECK(euler(r.model.mesh) == 0);
     CHECK(r.status.components == 1);
@@ -191,7 +269,10 @@ TEST_CASE("bridge: solves of a catenoid and of a disk on a square frame never cu
         {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(1, 1, 0.3), Vec3(0, 1, 0.3)}, true)};
     problem.vertices = 300;
     const SolveResult r = Solver(build_initial_model(problem), problem).run();
+    MESSAGE("square: " << r.status.vertices << " vertices, " << r.status.iteration
+                       << " iterations, area " << r.status.area);
     CHECK(r.converged());
+    CHECK(r.status.vertices > 200);
     for (const SolverEvent& ev : r.events) CHECK(ev.description.find("bridge") == std::string::npos);
     CHECK(euler(r.model.mesh) == 1);
     CHECK(r.status.components == 1);

@@ -93,6 +93,12 @@ double width_across(const Mesh& mesh, const BoundaryWalk& w, int a, int b) {
   return width;
 }
 
+int third_vertex(const Face& t, int a, int b) {
+  for (int v : t)
+    if (v != a && v != b) return v;
+  return -1;
+}
+
 bool has_vertex(const Face& t, int v) { return t[0] == v || t[1] == v || t[2] == v; }
 
 // The faces of v reached from face `from` by crossing edges (v, w) other than (v, blocked);
@@ -115,6 +121,61 @@ std::vector<int> fan_piece(const Mesh& mesh, const Topology& topo, int v, int fr
   return piece;
 }
 
+// Once the film is two-sided, turns its faces so that they agree across every two-face edge
+// (the doc of Mesh: a sheet's faces are counter-clockwise about its normal), turning the smaller
+// share in each component. A component that is still one-sided is left as it is.
+void orient_consistently(Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  const int m = mesh.num_faces();
+  const auto runs = [&](int f, int u, int v) {
+    const Face& t = mesh.faces[f];
+    for (int k = 0; k < 3; ++k)
+      if (t[k] == u && t[(k + 1) % 3] == v) return true;
+    return false;
+  };
+  std::vector<signed char> flip(m, -1);
+  std::vector<int> component, stack;
+  for (int start = 0; start < m; ++start) {
+    if (flip[start] >= 0) continue;
+    component.assign(1, start);
+    flip[start] = 0;
+    stack.assign(1, start);
+    bool consistent = true;
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      const Face& t = mesh.faces[f];
+      for (int k = 0; k < 3; ++k) {
+        const int u = t[k], v = t[(k + 1) % 3];
+        // The other faces of edge (u, v), through u's fan.
+        int others = 0, g = -1;
+        for (int q = topo.vertex_face_offsets[u]; q < topo.vertex_face_offsets[u + 1]; ++q) {
+          const int h = topo.vertex_face_list[q][0];
+          if (h != f && has_vertex(mesh.faces[h], v)) {
+            ++others;
+            g = h;
+          }
+        }
+        if (others != 1) continue;  // boundary, or a border of three or more faces
+        const signed char want = static_cast<signed char>(flip[f] ^ (runs(g, u, v) ? 1 : 0));
+        if (flip[g] < 0) {
+          flip[g] = want;
+          component.push_back(g);
+          stack.push_back(g);
+        } else if (flip[g] != want) {
+          consistent = false;
+        }
+      }
+    }
+    if (!consistent) continue;  // one-sided: nothing to agree with
+    std::size_t turned = 0;
+    for (int f : component) turned += flip[f] == 1;
+    const signed char which = turned * 2 <= component.size() ? 1 : 0;
+    for (int f : component)
+      if (flip[f] == which) std::swap(mesh.faces[f][1], mesh.faces[f][2]);
+  }
+}
+
 struct Candidate {
   double length;
   double width;
@@ -125,7 +186,7 @@ struct Candidate {
 // Cuts the edge (a, b) on a copy of the mesh; false (model untouched) when the fans of a and b
 // do not split into two pieces at the edge or the result is not the same number of components
 // with no new non-manifold vertex.
-bool cut_edge(Model& model, const Topology& topo, int a, int b, bool hold) {
+bool cut_edge(Model& model, const Topology& topo, int a, int b, BridgeEnds ends) {
   const Mesh& mesh = model.mesh;
   std::vector<int> ab;
   for (int k = topo.vertex_face_offsets[a]; k < topo.vertex_face_offsets[a + 1]; ++k) {
@@ -145,27 +206,60 @@ bool cut_edge(Model& model, const Topology& topo, int a, int b, bool hold) {
            static_cast<int>(p.size() + q.size()) == all;
   };
   if (!splits(a1, a2, fan_a, f2) || !splits(b1, b2, fan_b, f2)) return false;
+  const bool contact = ends == BridgeEnds::Contact;
+  if (contact) {
+    // The rung's faces go: their third vertices must keep faces of their own (no ear is cut off).
+    const int o1 = third_vertex(mesh.faces[f1], a, b), o2 = third_vertex(mesh.faces[f2], a, b);
+    const auto valence = [&](int v) {
+      return topo.vertex_face_offsets[v + 1] - topo.vertex_face_offsets[v];
+    };
+    if (o1 == o2 || valence(o1) < 2 || valence(o2) < 2) return false;
+  }
 
   Model cut = model;
   const int n = mesh.num_vertices();
+  // Contact: side 1 of a and b becomes vertex n, side 2 vertex n + 1, both at the rung's middle.
+  // Otherwise a and b keep side 1 and their copies n, n + 1 take side 2.
   cut.mesh.x.conservativeResize(3 * static_cast<Eigen::Index>(n + 2));
-  cut.mesh.set_point(n, mesh.point(a));
-  cut.mesh.set_point(n + 1, mesh.point(b));
+  const Vec3 mid = 0.5 * (mesh.point(a) + mesh.point(b));
+  cut.mesh.set_point(n, contact ? mid : mesh.point(a));
+  cut.mesh.set_point(n + 1, contact ? mid : mesh.point(b));
   cut.constraints.push_back(model.constraints[a]);
-  cut.constraints.push_back(model.constraints[b]);
-  for (int f : a2)
-    for (int& v : cut.mesh.faces[f])
-      if (v == a) v = n;
-  for (int f : b2)
-    for (int& v : cut.mesh.faces[f])
-      if (v == b) v = n + 1;
-  if (hold)
+  cut.constraints.push_back(model.constraints[contact ? a : b]);
+  const auto move = [&](const std::vector<int>& faces, int from, int to) {
+    for (int f : faces)
+      for (int& v : cut.mesh.faces[f])
+        if (v == from) v = to;
+  };
+  if (contact) {
+    move(a1, a, n);
+    move(b1, b, n);
+    move(a2, a, n + 1);
+    move(b2, b, n + 1);
+    std::vector<Face> faces;
+    faces.reserve(mesh.faces.size() - 2);
+    for (int f = 0; f < mesh.num_faces(); ++f)
+      if (f != f1 && f != f2) faces.push_back(cut.mesh.faces[f]);
+    cut.mesh.faces = std::move(faces);
+  } else {
+    move(a2, a, n);
+    move(b2, b, n + 1);
+  }
+  if (ends != BridgeEnds::Sliding)
     for (int v : {a, b, n, n + 1})
       if (cut.constraints[v].kind == VertexKind::OnCurve) cut.constraints[v].kind = VertexKind::Pinned;
   const Topology after = build_topology(cut.mesh);
   if (after.components != topo.components || after.non_manifold_edges > topo.non_manifold_edges ||
       after.non_manifold_vertices > topo.non_manifold_vertices)
     return false;
+  if (contact) {  // a and b have no faces left
+    const std::vector<int> remap = compact_vertices(cut.mesh);
+    std::vector<VertexConstraint> constraints(cut.mesh.num_vertices());
+    for (std::size_t v = 0; v < remap.size(); ++v)
+      if (remap[v] >= 0) constraints[remap[v]] = cut.constraints[v];
+    cut.constraints = std::move(constraints);
+  }
+  orient_consistently(cut.mesh);
   model = std::move(cut);
   return true;
 }
@@ -196,8 +290,11 @@ BridgeReport cut_thin_bridges(Model& model, double edge_length, const BridgeOpti
         const double d = std::abs(walk.arc[a] - walk.arc[b]);
         gap = std::min(d, walk.length[walk.loop[a]] - d);
       }
-      if (!(gap >= min_gap)) continue;
-      candidates.push_back({(mesh.point(a) - mesh.point(b)).norm(), width, a, b, gap});
+      // Far apart along the boundary: in edge lengths, and in rung lengths too, so that a sliver
+      // ear (a triangle with two boundary edges, its third a long rung) is no bridge.
+      const double rung = (mesh.point(a) - mesh.point(b)).norm();
+      if (!(gap >= min_gap) || !(gap >= options.min_boundary_gap_edges * rung)) continue;
+      candidates.push_back({rung, width, a, b, gap});
     }
     // The shortest rung first (the new boundary edges are its copies; ties by index, so the
     // choice is deterministic).
@@ -207,7 +304,7 @@ BridgeReport cut_thin_bridges(Model& model, double edge_length, const BridgeOpti
     bool cut_one = false;
     for (const Candidate& c : candidates) {
       const int before = model.mesh.num_vertices();
-      if (!cut_edge(model, topo, c.a, c.b, options.hold_ends)) continue;
+      if (!cut_edge(model, topo, c.a, c.b, options.ends)) continue;
       std::ostringstream os;
       os << "bridge cut: the film was " << c.width << " wide (" << c.width / edge_length
          << " h) between two stretches of its boundary ";
@@ -215,8 +312,8 @@ BridgeReport cut_thin_bridges(Model& model, double edge_length, const BridgeOpti
         os << c.gap << " apart along it";
       else
         os << "on different loops";
-      os << "; cut along the edge of length " << c.length << " (" << c.length / edge_length
-         << " h) between boundary vertices " << c.a << " and " << c.b << " split, " << before << " -> "
+      os << "; cut at the rung of length " << c.length << " (" << c.length / edge_length
+         << " h) between boundary vertices " << c.a << " and " << c.b << ", " << before << " -> "
          << model.mesh.num_vertices() << " vertices";
       report.descriptions.push_back(os.str());
       ++report.cuts;
