@@ -184,6 +184,10 @@ TEST_CASE("bridge: a wide band and ends close along the boundary are left alone"
   BridgeOptions far;
   far.min_boundary_gap_edges = 40.0;
   CHECK(cut_thin_bridges(pinched, 0.2, far).cuts == 0);
+  // Cable vertices are never cut (a cable's length is held along its chain of vertices).
+  Model cabled = rim_band(0.9);
+  for (VertexConstraint& c : cabled.constraints) c = {VertexKind::Cable, -1, -1, 0};
+  CHECK(cut_thin_bridges(cabled, 0.2).cuts == 0);
   // No edge length: nothing to compare with.
   CHECK(cut_thin_bridges(pinched, 0.0).cuts == 0);
   CHECK(cut_thin_bridges(pinched, std::nan("")).cuts == 0);
