@@ -58,12 +58,12 @@ struct Run {
 };
 
 // The Figure 12 process: the band's boundary (R = 1, w0 = 0.3, 240 points) pinched at
-// theta = pi in `steps` steps to pinch 0.95 (the strands 2 * 0.3 * 0.05 = 0.03 apart there),
-// from a columns x rows band, t = 0.
-Run moebius_process(int columns, int rows, int steps, std::uint64_t seed) {
+// theta = pi in `steps` steps to `pinch` (the strands 2 * 0.3 * (1 - pinch) apart there), from
+// a columns x rows band, t = 0.
+Run moebius_process(int columns, int rows, int steps, double pinch, std::uint64_t seed) {
   MoebiusCurve from;
   MoebiusCurve to = from;
-  to.pinch = 0.95;
+  to.pinch = pinch;
   Problem problem;
   problem.boundaries = {from.curve()};
   problem.process = BoundaryProcess{{to.curve()}, steps};
@@ -75,7 +75,8 @@ Run moebius_process(int columns, int rows, int steps, std::uint64_t seed) {
   return run;
 }
 
-void check_figure_12(const Run& run, int steps) {
+// Returns the step of the cut.
+int check_figure_12(const Run& run, int steps) {
   const ProcessResult& r = run.result;
   REQUIRE(r.per_step.size() == static_cast<std::size_t>(steps + 1));
   CHECK(r.steps_done == steps);
@@ -116,32 +117,41 @@ void check_figure_12(const Run& run, int steps) {
   CHECK(topo.non_manifold_vertices == 0);
   CHECK(boundary_length(mesh) > 0.99 * run.curve_length);
   CHECK(boundary_length(mesh) < 1.02 * run.curve_length);
-  // The area falls steadily as the pinch closes; the cut costs the film no jump in area (at
-  // most a rung's width times an edge length), so the last step's drop is like the others'.
+  // The area falls steadily as the pinch closes; the cut costs the film no jump in area (it
+  // removes two faces a rung wide), so the drop at the cut's step is like the steps' before.
   for (int s = 1; s <= steps; ++s) CHECK(r.per_step[s].area < r.per_step[s - 1].area);
-  const double drop = r.per_step[steps].area - r.per_step[steps - 1].area;
-  const double typical = (r.per_step[steps - 1].area - r.per_step[0].area) / (steps - 1);
-  CHECK(drop < 0.0);
-  CHECK(drop > 1.5 * typical);
+  if (two_sided_step >= 2) {
+    const int k = two_sided_step;
+    const double drop = r.per_step[k].area - r.per_step[k - 1].area;
+    const double typical = (r.per_step[k - 1].area - r.per_step[0].area) / (k - 1);
+    CHECK(drop < 0.0);
+    CHECK(drop > 1.5 * typical);
+  }
+  return two_sided_step;
 }
 
 }  // namespace
 
 TEST_CASE("process: the Moebius film pinched at one place becomes two-sided (paper Figure 12)") {
+  // Pinch 0.95 in 10 steps: the gap at theta = pi is 0.6 (1 - 0.095 k) at step k, 0.087
+  // (0.83 h, h = 0.105) at step 9 and 0.03 at step 10, where the cut happens.
   const int steps = 10;
-  const Run run = moebius_process(48, 6, steps, 1);
+  const Run run = moebius_process(48, 6, steps, 0.95, 1);
   const ProcessResult& r = run.result;
   MESSAGE("Moebius process: areas " << r.per_step.front().area << " -> "
                                     << r.per_step.back().area << ", vertices "
                                     << r.per_step.front().vertices << " -> "
                                     << r.per_step.back().vertices);
-  check_figure_12(run, steps);
+  CHECK(check_figure_12(run, steps) == steps);
 }
 
-TEST_CASE("process: the Moebius cut also happens from a coarser band and another seed") {
-  const int steps = 8;
-  const Run run = moebius_process(40, 5, steps, 7);
-  check_figure_12(run, steps);
+TEST_CASE("process: a coarser band (another seed) carries the cut film through the last step") {
+  // Pinch 0.99 in 20 steps: the gap is 0.6 (1 - 0.0495 k), 0.065 (0.53 h, h = 0.124) at step
+  // 18, 0.036 at step 19 and 0.006 at step 20: the cut comes before the last step (measured:
+  // at step 19), which is solved warm from the cut film.
+  const int steps = 20;
+  const Run run = moebius_process(40, 5, steps, 0.99, 7);
+  CHECK(check_figure_12(run, steps) < steps);
 }
 
 TEST_CASE("process: curves that cannot be interpolated are rejected naming the field") {
