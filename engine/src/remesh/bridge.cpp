@@ -296,7 +296,7 @@ BridgeReport cut_thin_bridges(Model& model, double edge_length, const BridgeOpti
       if (!(gap >= min_gap) || !(gap >= options.min_boundary_gap_edges * rung)) continue;
       candidates.push_back({rung, width, a, b, gap});
     }
-    // The shortest rung first (the new boundary edges are its copies; ties by index, so the
+    // The shortest rung first: the closest contact of the two stretches (ties by index, so the
     // choice is deterministic).
     std::sort(candidates.begin(), candidates.end(), [](const Candidate& p, const Candidate& q) {
       return std::tie(p.length, p.a, p.b) < std::tie(q.length, q.a, q.b);

@@ -19,10 +19,12 @@ namespace plateau::engine::remesh {
 ///  - Sliding: as Held, but the copies keep the originals' constraints (an OnCurve copy slides
 ///    on the same curve).
 /// Sliding ends let the film retract from the contact as if the new edges were a free boundary
-/// (measured on the pinched Moebius band, 48 x 6 vertices: area -6 %, 13 % of the curve left
-/// bare, the new edges stretched from 0.46 h to 2.2 h). Held ends stop that, but the rung's two
-/// thin faces stay and a neighbour of a held end can slide away until a face next to it
-/// degenerates and the line search stalls (2 runs of 10 measured); Contact removes them.
+/// (measured on the pinched Moebius band of tests/support/moebius.hpp, 48 x 6 vertices: area
+/// -6 %, 13 % of the curve left bare, the new edges stretched from 0.46 h to 2.2 h). Held ends
+/// stop that, but the rung's two thin faces stay, and a neighbour of a held end can slide away
+/// until a face next to it degenerates and the line search stalls (2 of 12 runs, 128 to 450
+/// vertices); Contact removes those faces (13 of 13 runs of 180 to 550 vertices converge; both
+/// runs of 128 vertices stall, h = 0.16 being too coarse for the pinch).
 enum class BridgeEnds { Contact, Held, Sliding };
 
 struct BridgeOptions {
