@@ -25,11 +25,14 @@ add_executable(plateau_tests
   protocol/messages_test.cpp
   protocol/frame_test.cpp
   protocol/schema_test.cpp
+  protocol/issue7_json_test.cpp
   server/cli_solve_test.cpp
   server/server_harness.cpp
   server/jobs_test.cpp
   server/http_test.cpp
   server/session_test.cpp
+  server/process_test.cpp
+  server/issue7_e2e_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine

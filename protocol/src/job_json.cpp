@@ -190,7 +190,9 @@ json job_record_json(const JobRecord& job) {
                      {"volume", number(st.volume)}, {"t", number(st.t)},
                      {"pressure", number(st.pressure)}, {"grad_norm", number(st.grad_norm)},
                      {"flips", st.flips}, {"vertices", st.vertices},
-                     {"faces", st.faces}, {"seconds", number(st.seconds)}};
+                     {"faces", st.faces}, {"seconds", number(st.seconds)},
+                     {"orientable", st.orientable}};
+    if (job.step) doc["status"]["step"] = *job.step;
   } else {
     doc["status"] = nullptr;
   }
@@ -228,7 +230,7 @@ JobRecord parse_job_record(const json& doc) {
     const json& st = require_object(doc["status"], "/status");
     check_fields(st, "/status",
                  {"iteration", "round", "energy", "area", "volume", "t", "pressure", "grad_norm",
-                  "flips", "vertices", "faces", "seconds"});
+                  "flips", "vertices", "faces", "seconds", "orientable", "step"});
     const auto count = [&st](const char* name) {
       return read_int(require_member(st, "/status", name, "a non-negative integer"),
                       std::string("/status/") + name, 0, std::numeric_limits<int>::max());
@@ -250,6 +252,8 @@ JobRecord parse_job_record(const json& doc) {
     s.vertices = count("vertices");
     s.faces = count("faces");
     s.seconds = metric("seconds");
+    if (st.contains("orientable")) s.orientable = detail::read_bool(st["orientable"], "/status/orientable");
+    if (st.contains("step")) job.step = count("step");
     job.status = s;
   }
   if (job.state == JobState::Done && !job.report.is_object()) {

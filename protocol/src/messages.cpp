@@ -74,7 +74,7 @@ ClientMessage read_client(const json& doc, const std::string& type) {
     StartMessage m;
     const json& problem = require_member(doc, "", "problem", "a problem object");
     try {
-      m.problem = parse_problem(problem);
+      m.problem = parse_problem(problem, m.sources);
     } catch (const ProblemError& e) {
       throw ProblemError("/problem" + e.field(), e.message());
     } catch (const engine::InvalidInput& e) {
@@ -135,7 +135,8 @@ StatusMessage read_status(const json& doc) {
   check_fields(doc, "",
                {"protocol", "type", "iteration", "energy", "ecvt", "area", "volume", "t",
                 "pressure", "grad_norm", "min_angle_deg", "frac_min_angle_below_30",
-                "vertices", "faces", "components", "flips", "converged", "state", "seconds"});
+                "vertices", "faces", "components", "flips", "converged", "state", "seconds",
+                "orientable", "step"});
   StatusMessage m;
   m.iteration = read_count(doc, "iteration");
   m.energy = read_metric(doc, "energy");
@@ -154,6 +155,10 @@ StatusMessage read_status(const json& doc) {
   m.converged = read_bool(require_member(doc, "", "converged", "true or false"), "/converged");
   m.state = parse_session_state(require_member(doc, "", "state", "a session state"), "/state");
   m.seconds = read_metric(doc, "seconds");
+  if (doc.contains("orientable")) m.orientable = read_bool(doc["orientable"], "/orientable");
+  if (doc.contains("step")) {
+    m.step = read_int(doc["step"], "/step", 0, std::numeric_limits<int>::max());
+  }
   return m;
 }
 
@@ -219,6 +224,8 @@ json status_json(const StatusMessage& m) {
   doc["converged"] = m.converged;
   doc["state"] = to_string(m.state);
   doc["seconds"] = number(m.seconds);
+  doc["orientable"] = m.orientable;
+  if (m.step >= 0) doc["step"] = m.step;
   return doc;
 }
 
@@ -428,6 +435,7 @@ StatusMessage make_status(const engine::IterationStatus& status, const engine::M
   m.converged = state == SessionState::Converged;
   m.state = state;
   m.seconds = status.seconds;
+  m.orientable = status.orientable;
   return m;
 }
 

@@ -5,10 +5,12 @@
 
 #include "plateau/engine/io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -55,13 +57,16 @@ engine::Curve read_circle(const json& b, const std::string& ptr) {
 }
 
 engine::Curve read_polyline(const json& b, const std::string& ptr) {
-  check_fields(b, ptr, {"type", "points"});
+  check_fields(b, ptr, {"type", "points", "closed"});
+  const bool closed = b.contains("closed") ? read_bool(b["closed"], child(ptr, "closed")) : true;
+  const int min_points = closed ? kMinPolylinePoints : kMinOpenPolylinePoints;
   const std::string points_ptr = child(ptr, "points");
   const json& points = require_member(b, ptr, "points", "an array of points");
-  if (!points.is_array() || points.size() < static_cast<std::size_t>(kMinPolylinePoints) ||
+  if (!points.is_array() || points.size() < static_cast<std::size_t>(min_points) ||
       points.size() > static_cast<std::size_t>(kMaxPolylinePoints)) {
-    fail(points_ptr, "expected an array of " + std::to_string(kMinPolylinePoints) + " to " +
-                         std::to_string(kMaxPolylinePoints) + " points");
+    fail(points_ptr, "expected an array of " + std::to_string(min_points) + " to " +
+                         std::to_string(kMaxPolylinePoints) + " points" +
+                         (closed ? "" : " (an open polyline)"));
   }
   std::vector<Vec3> p;
   p.reserve(points.size());
@@ -71,6 +76,21 @@ engine::Curve read_polyline(const json& b, const std::string& ptr) {
       fail(child(points_ptr, i),
            "equal to the previous point; expected consecutive points to "
            "differ");
+    }
+  }
+  if (!closed) {
+    if (p.back() == p.front()) {
+      fail(child(points_ptr, p.size() - 1),
+           "equal to the first point; an open polyline's two ends must differ");
+    }
+    // Curve::polyline names its argument ("closed", "points") without a pointer.
+    try {
+      return engine::Curve::polyline(std::move(p), false);
+    } catch (const engine::InvalidInput& e) {
+      const std::string what = e.what();
+      const std::string prefix = e.field() + ": ";
+      fail(e.field().empty() ? ptr : child(ptr, e.field()),
+           what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
     }
   }
   if (p.back() == p.front()) {
@@ -98,21 +118,196 @@ engine::Curve read_polyline(const json& b, const std::string& ptr) {
   return engine::Curve::polyline(std::move(p));
 }
 
-std::vector<engine::Curve> read_boundaries(const json& value, const std::string& ptr) {
+// Surface::plane/sphere/cylinder name their argument ("normal", "radius") without a pointer.
+template <typename Make>
+engine::Surface make_surface(const std::string& ptr, Make make) {
+  try {
+    return make();
+  } catch (const engine::InvalidInput& e) {
+    const std::string what = e.what();
+    const std::string prefix = e.field() + ": ";
+    fail(e.field().empty() ? ptr : child(ptr, e.field()),
+         what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
+  }
+}
+
+engine::Surface read_surface(const json& value, const std::string& ptr) {
+  const json& s = require_object(value, ptr);
+  const std::size_t type =
+      read_enum(require_member(s, ptr, "type", "\"plane\", \"sphere\" or \"cylinder\""),
+                child(ptr, "type"), {"plane", "sphere", "cylinder"});
+  const char* const kVec = "an array of 3 finite numbers";
+  const char* const kDir = "a non-zero array of 3 finite numbers";
+  if (type == 0) {
+    check_fields(s, ptr, {"type", "point", "normal"});
+    const Vec3 point = read_vec3(require_member(s, ptr, "point", kVec), child(ptr, "point"));
+    const Vec3 normal = read_normal(require_member(s, ptr, "normal", kDir), child(ptr, "normal"));
+    return make_surface(ptr, [&] { return engine::Surface::plane(point, normal); });
+  }
+  if (type == 1) {
+    check_fields(s, ptr, {"type", "center", "radius"});
+    const Vec3 center = read_vec3(require_member(s, ptr, "center", kVec), child(ptr, "center"));
+    const double radius =
+        read_length(require_member(s, ptr, "radius", "a positive number"), child(ptr, "radius"));
+    return make_surface(ptr, [&] { return engine::Surface::sphere(center, radius); });
+  }
+  check_fields(s, ptr, {"type", "point", "axis", "radius"});
+  const Vec3 point = read_vec3(require_member(s, ptr, "point", kVec), child(ptr, "point"));
+  const Vec3 axis = read_normal(require_member(s, ptr, "axis", kDir), child(ptr, "axis"));
+  const double radius =
+      read_length(require_member(s, ptr, "radius", "a positive number"), child(ptr, "radius"));
+  return make_surface(ptr, [&] { return engine::Surface::cylinder(point, axis, radius); });
+}
+
+engine::SurfaceBoundary read_on_surface(const json& b, const std::string& ptr) {
+  check_fields(b, ptr, {"type", "surface", "center", "radius"});
+  engine::SurfaceBoundary out;
+  out.surface = read_surface(require_member(b, ptr, "surface", "a surface object"),
+                             child(ptr, "surface"));
+  out.center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
+                         child(ptr, "center"));
+  out.radius =
+      read_length(require_member(b, ptr, "radius", "a positive number"), child(ptr, "radius"));
+  return out;
+}
+
+engine::CableSpec read_cable(const json& b, const std::string& ptr) {
+  check_fields(b, ptr, {"type", "from", "to", "length"});
+  engine::CableSpec out;
+  out.from = read_vec3(require_member(b, ptr, "from", "an array of 3 finite numbers"),
+                       child(ptr, "from"));
+  out.to = read_vec3(require_member(b, ptr, "to", "an array of 3 finite numbers"),
+                     child(ptr, "to"));
+  out.length =
+      read_length(require_member(b, ptr, "length", "a positive number"), child(ptr, "length"));
+  const double chord = (out.to - out.from).norm();
+  if (!(chord > 0.0)) fail(child(ptr, "to"), "equal to \"from\"; a cable joins two different points");
+  // A cable no longer than its chord would be a straight bar under infinite tension.
+  if (!(out.length > chord)) {
+    fail(child(ptr, "length"), "expected a length greater than the distance between \"from\" and "
+                               "\"to\" (" + json(chord).dump() + ")");
+  }
+  return out;
+}
+
+// The document's boundaries, split the engine's way.
+struct Boundaries {
+  std::vector<engine::Curve> curves;
+  std::vector<engine::SurfaceBoundary> surfaces;
+  std::vector<engine::CableSpec> cables;
+  BoundarySources sources;
+  std::vector<int> kind;  // per document item: 0 circle, 1 polyline, 2 on_surface, 3 cable
+};
+
+// `all`: a problem's "boundaries" (every type); otherwise fixed closed curves only.
+Boundaries read_boundary_items(const json& value, const std::string& ptr, bool all) {
   if (!value.is_array()) fail(ptr, "expected an array of boundaries");
   if (value.size() > static_cast<std::size_t>(kMaxBoundaries)) {
     fail(ptr, "expected at most " + std::to_string(kMaxBoundaries) + " boundaries");
   }
-  std::vector<engine::Curve> curves;
+  Boundaries out;
   for (std::size_t i = 0; i < value.size(); ++i) {
     const std::string bptr = child(ptr, i);
     const json& b = require_object(value[i], bptr);
-    const std::size_t type =
-        read_enum(require_member(b, bptr, "type", "\"circle\" or \"polyline\""),
-                  child(bptr, "type"), {"circle", "polyline"});
-    curves.push_back(type == 0 ? read_circle(b, bptr) : read_polyline(b, bptr));
+    const int index = static_cast<int>(i);
+    std::size_t type = 0;
+    if (all) {
+      type = read_enum(require_member(b, bptr, "type",
+                                      "one of \"circle\", \"polyline\", \"on_surface\", \"cable\""),
+                       child(bptr, "type"), {"circle", "polyline", "on_surface", "cable"});
+    } else {
+      type = read_enum(require_member(b, bptr, "type", "\"circle\" or \"polyline\""),
+                       child(bptr, "type"), {"circle", "polyline"});
+    }
+    out.kind.push_back(static_cast<int>(type));
+    switch (type) {
+      case 0:
+        out.curves.push_back(read_circle(b, bptr));
+        out.sources.curves.push_back(index);
+        break;
+      case 1:
+        out.curves.push_back(read_polyline(b, bptr));
+        if (!all && !out.curves.back().closed()) {
+          fail(child(bptr, "closed"),
+               "expected true here: an open polyline is part of a loop closed by cables, which "
+               "only a problem document has");
+        }
+        out.sources.curves.push_back(index);
+        break;
+      case 2:
+        out.surfaces.push_back(read_on_surface(b, bptr));
+        out.sources.surfaces.push_back(index);
+        break;
+      default:
+        out.cables.push_back(read_cable(b, bptr));
+        out.sources.cables.push_back(index);
+        break;
+    }
   }
-  return curves;
+  return out;
+}
+
+std::vector<engine::Curve> read_boundaries(const json& value, const std::string& ptr) {
+  return read_boundary_items(value, ptr, false).curves;
+}
+
+// Open polylines and cables must close one loop end to end: every piece end meets exactly one
+// other piece end (within 1e-9 of the loop's coordinate scale), and walking from piece to piece
+// visits them all. Either direction of travel along a piece is fine.
+void check_cable_loop(const Boundaries& b, const std::string& ptr) {
+  struct End {
+    int item;           // document index
+    std::string field;  // pointer of the end ("/boundaries/2/to", "/boundaries/0/points/4")
+    Vec3 point;
+  };
+  std::vector<End> ends;  // 2 per piece: piece k has ends 2k and 2k + 1
+  for (std::size_t c = 0; c < b.curves.size(); ++c) {
+    const engine::Curve& curve = b.curves[c];
+    const int item = b.sources.curves[c];
+    const std::string iptr = child(ptr, static_cast<std::size_t>(item));
+    if (curve.closed()) {
+      fail(iptr, "a film held by cables spans one loop of open polylines and cables; a closed "
+                 "curve cannot be part of it");
+    }
+    ends.push_back({item, child(child(iptr, "points"), std::size_t{0}), curve.points().front()});
+    ends.push_back({item, child(child(iptr, "points"), curve.points().size() - 1),
+                    curve.points().back()});
+  }
+  for (std::size_t c = 0; c < b.cables.size(); ++c) {
+    const int item = b.sources.cables[c];
+    const std::string iptr = child(ptr, static_cast<std::size_t>(item));
+    ends.push_back({item, child(iptr, "from"), b.cables[c].from});
+    ends.push_back({item, child(iptr, "to"), b.cables[c].to});
+  }
+  double scale = 1.0;
+  for (const End& e : ends) scale = std::max(scale, e.point.cwiseAbs().maxCoeff());
+  const double tolerance = 1e-9 * scale;
+  const std::size_t n = ends.size();
+  std::vector<std::size_t> partner(n, n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j / 2 == i / 2 || (ends[i].point - ends[j].point).norm() > tolerance) continue;
+      if (partner[i] != n) {
+        fail(ends[i].field, "meets more than one other end; the open polylines and cables must "
+                            "form one loop, each end meeting exactly one other");
+      }
+      partner[i] = j;
+    }
+    if (partner[i] == n) {
+      fail(ends[i].field, "meets no other end; the open polylines and cables must form one "
+                          "closed loop end to end");
+    }
+  }
+  // Walk the loop from piece 0: enter each piece at one end, leave by the other.
+  std::size_t visited = 0, at = 0;
+  do {
+    ++visited;
+    const std::size_t out_end = at ^ 1;  // the piece's other end
+    at = partner[out_end];
+  } while (at / 2 != 0 && visited <= n / 2);
+  if (visited != n / 2) {
+    fail(ptr, "the open polylines and cables form more than one loop; expected exactly one");
+  }
 }
 
 // Engine errors from the mesh reader keep their field when it lies inside /initial/data, and
@@ -247,20 +442,175 @@ void check_boundary_count(const engine::Problem& problem) {
   }
 }
 
+double read_volume(const json& v, const std::string& vptr) {
+  const double value = read_positive(v, vptr);
+  const double max_volume = kMaxCoordinate * kMaxCoordinate * kMaxCoordinate;
+  if (value < 1.0 / max_volume || value > max_volume) {
+    fail(vptr, "expected a positive number between 1e-27 and 1e27");
+  }
+  return value;
+}
+
+engine::BodySpec read_body(const json& value, const std::string& ptr) {
+  const json& b = require_object(value, ptr);
+  check_fields(b, ptr, {"center", "volume", "pressure", "radius"});
+  engine::BodySpec out;
+  out.center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
+                         child(ptr, "center"));
+  const bool by_volume = b.contains("volume");
+  if (by_volume == b.contains("pressure")) {
+    fail(ptr, "expected exactly one of \"volume\", \"pressure\"");
+  }
+  const std::string rptr = child(ptr, "radius");
+  if (by_volume) {
+    out.control = {engine::BodyControl::Kind::Volume, read_volume(b["volume"], child(ptr, "volume"))};
+    // 0 (or no radius) asks for the radius whose ball has the volume.
+    if (b.contains("radius") && !(is_finite_number(b["radius"]) && b["radius"].get<double>() == 0.0)) {
+      out.radius = read_length(b["radius"], rptr);
+    }
+  } else {
+    const std::string pptr = child(ptr, "pressure");
+    const double p = read_positive(b["pressure"], pptr);
+    if (p > kMaxCoordinate) fail(pptr, "expected a positive number up to 1e9");
+    out.control = {engine::BodyControl::Kind::Pressure, p};
+    // Under a pressure the sphere of radius 2 / p balances it, and is unstable: the start
+    // decides which way the bubble goes, so the client must choose it.
+    out.radius = read_length(require_member(b, ptr, "radius", "a positive number (required with "
+                                                               "\"pressure\")"),
+                             rptr);
+  }
+  return out;
+}
+
+std::vector<engine::BodySpec> read_bodies(const json& value, const std::string& ptr) {
+  if (!value.is_array()) fail(ptr, "expected an array of bodies");
+  if (value.size() > static_cast<std::size_t>(kMaxBodies)) {
+    fail(ptr, "expected at most " + std::to_string(kMaxBodies) + " bodies");
+  }
+  std::vector<engine::BodySpec> out;
+  for (std::size_t i = 0; i < value.size(); ++i) out.push_back(read_body(value[i], child(ptr, i)));
+  return out;
+}
+
+const char* kind_name(int kind) {
+  static const char* const kNames[] = {"circle", "polyline", "on_surface", "cable"};
+  return kNames[kind];
+}
+
+engine::BoundaryProcess read_process(const json& value, const std::string& ptr,
+                                     const Boundaries& from, bool has_bodies) {
+  const json& doc = require_object(value, ptr);
+  check_fields(doc, ptr, {"to", "steps"});
+  engine::BoundaryProcess out;
+  const std::string to_ptr = child(ptr, "to");
+  const Boundaries to = read_boundary_items(
+      require_member(doc, ptr, "to", "an array of circles and polylines"), to_ptr, false);
+  if (doc.contains("steps")) {
+    out.steps = read_int(doc["steps"], child(ptr, "steps"), 1, kMaxProcessSteps);
+  }
+  if (has_bodies) fail(ptr, "a process moves boundary curves, and a bubble cluster has none");
+  for (std::size_t i = 0; i < from.kind.size(); ++i) {
+    if (from.kind[i] >= 2) {
+      fail(ptr, std::string("a process moves circles and closed polylines; /boundaries/") +
+                    std::to_string(i) + " is " + (from.kind[i] == 2 ? "an on_surface boundary" : "a cable"));
+    }
+  }
+  if (from.curves.empty()) fail(ptr, "a process moves boundary curves, and this problem has none");
+  if (to.curves.size() != from.curves.size()) {
+    fail(to_ptr, "expected " + std::to_string(from.curves.size()) +
+                     " boundaries, as /boundaries has, got " + std::to_string(to.curves.size()));
+  }
+  for (std::size_t i = 0; i < to.curves.size(); ++i) {
+    const std::string iptr = child(to_ptr, i);
+    const engine::Curve& a = from.curves[i];
+    const engine::Curve& b = to.curves[i];
+    if (a.kind() != b.kind()) {
+      fail(child(iptr, "type"), std::string("expected \"") + kind_name(from.kind[i]) +
+                                    "\", as /boundaries/" + std::to_string(i) + " is");
+    }
+    if (a.kind() == engine::Curve::Kind::Polyline && a.points().size() != b.points().size()) {
+      fail(child(iptr, "points"), "expected " + std::to_string(a.points().size()) +
+                                      " points, as /boundaries/" + std::to_string(i) +
+                                      " has (the points move one to one)");
+    }
+    // Normals are interpolated linearly: opposite ones pass through zero half way.
+    if (a.kind() == engine::Curve::Kind::Circle && a.normal().dot(b.normal()) < -1.0 + 1e-12) {
+      fail(child(iptr, "normal"), "opposite to /boundaries/" + std::to_string(i) +
+                                      "/normal; a ring cannot be turned over by 180 degrees");
+    }
+  }
+  out.to = to.curves;
+  return out;
+}
+
+// What the engine needs of the combination of boundaries, bodies, support, control and initial
+// surface (initial/initial.cpp, initial/builders.hpp), checked before any work is queued.
+void check_combination(const json& doc, const engine::Problem& p, const Boundaries& b) {
+  const bool auto_initial = p.initial.kind == engine::InitialSpec::Kind::Auto;
+  if (!p.bodies.empty()) {
+    if (!b.kind.empty()) {
+      fail("/boundaries", "expected no boundaries with bodies (a cluster may rest on /support)");
+    }
+    if (doc.contains("control")) {
+      fail("/control", "not used with bodies: each body holds its own volume or pressure");
+    }
+    if (!auto_initial) fail("/initial/type", "expected \"auto\" with bodies");
+  }
+  if (p.support) {
+    if (p.bodies.empty()) {
+      fail("/support", "only used with bodies (a film resting on a surface is an on_surface "
+                       "boundary)");
+    }
+    if (p.support->kind() != engine::Surface::Kind::Plane) {
+      fail("/support/type", "expected \"plane\": a cluster rests on a plane");
+    }
+  }
+  if (!b.surfaces.empty()) {
+    if (b.kind.size() != 1) {
+      fail("/boundaries/" + std::to_string(b.sources.surfaces[0]),
+           "an on_surface boundary must be the only boundary");
+    }
+    if (!auto_initial) fail("/initial/type", "expected \"auto\" with an on_surface boundary");
+    return;
+  }
+  bool open = false;
+  for (std::size_t c = 0; c < b.curves.size() && !open; ++c) open = !b.curves[c].closed();
+  if (open || !b.cables.empty()) {
+    if (b.cables.empty()) {
+      for (std::size_t c = 0; c < b.curves.size(); ++c) {
+        if (!b.curves[c].closed()) {
+          fail("/boundaries/" + std::to_string(b.sources.curves[c]) + "/closed",
+               "an open polyline is only valid as part of a loop closed by cables");
+        }
+      }
+    }
+    if (!auto_initial) fail("/initial/type", "expected \"auto\" with cables");
+    check_cable_loop(b, "/boundaries");
+    return;
+  }
+  if (p.bodies.empty()) check_boundary_count(p);
+}
+
 json vec3_json(const Vec3& v) {
   return json::array({v.x(), v.y(), v.z()});
 }
 
-}  // namespace
-
-engine::Problem parse_problem(const json& doc) {
+engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   if (!doc.is_object()) fail("", "expected a JSON object");
   check_fields(doc, "",
                {"boundaries", "initial", "vertices", "edge_length", "control", "boundary_mode",
                 "energy", "sampling", "max_iterations", "time_limit", "tolerance", "seed",
-                "polish"});
+                "polish", "bodies", "support", "process"});
   engine::Problem p;
-  if (doc.contains("boundaries")) p.boundaries = read_boundaries(doc["boundaries"], "/boundaries");
+  Boundaries b;
+  if (doc.contains("boundaries")) b = read_boundary_items(doc["boundaries"], "/boundaries", true);
+  p.boundaries = b.curves;
+  p.surface_boundaries = b.surfaces;
+  p.cables = b.cables;
+  if (doc.contains("bodies")) p.bodies = read_bodies(doc["bodies"], "/bodies");
+  if (doc.contains("support")) p.support = read_surface(doc["support"], "/support");
+
+
   if (doc.contains("initial")) p.initial = read_initial(doc["initial"], "/initial");
   if (doc.contains("vertices")) {
     p.vertices = read_int(doc["vertices"], "/vertices", kMinVertices, kMaxVertices);
@@ -295,12 +645,96 @@ engine::Problem parse_problem(const json& doc) {
   if (doc.contains("tolerance")) p.tolerance = read_positive(doc["tolerance"], "/tolerance");
   if (doc.contains("seed")) p.seed = read_seed(doc["seed"], "/seed");
   if (doc.contains("polish")) p.polish = read_bool(doc["polish"], "/polish");
-  check_boundary_count(p);
+  if (doc.contains("process")) {
+    p.process = read_process(doc["process"], "/process", b, !p.bodies.empty());
+  }
+  check_combination(doc, p, b);
+  sources = std::move(b.sources);
   return p;
+}
+
+}  // namespace
+
+engine::Problem parse_problem(const json& doc) {
+  BoundarySources sources;
+  return parse_problem_impl(doc, sources);
+}
+
+engine::Problem parse_problem(const json& doc, BoundarySources& sources) {
+  return parse_problem_impl(doc, sources);
 }
 
 engine::Problem parse_problem_text(const std::string& text) {
   return parse_problem(parse_json_strict(text));
+}
+
+engine::Problem parse_problem_text(const std::string& text, BoundarySources& sources) {
+  return parse_problem(parse_json_strict(text), sources);
+}
+
+BoundarySources BoundarySources::canonical(const engine::Problem& problem) {
+  BoundarySources out;
+  int next = 0;
+  for (std::size_t i = 0; i < problem.boundaries.size(); ++i) out.curves.push_back(next++);
+  for (std::size_t i = 0; i < problem.surface_boundaries.size(); ++i) out.surfaces.push_back(next++);
+  for (std::size_t i = 0; i < problem.cables.size(); ++i) out.cables.push_back(next++);
+  return out;
+}
+
+std::string document_pointer(const std::string& field, const BoundarySources& sources) {
+  // "/<name>/<index>[/rest]" with a mapped name: the index is replaced, the rest kept.
+  const auto remap = [&field](const std::string& name,
+                              const std::vector<int>& map) -> std::optional<std::string> {
+    const std::string prefix = "/" + name + "/";
+    if (field.rfind(prefix, 0) != 0) return std::nullopt;
+    std::size_t end = prefix.size();
+    while (end < field.size() && field[end] >= '0' && field[end] <= '9') ++end;
+    if (end == prefix.size() || end - prefix.size() > 9) return std::nullopt;
+    if (end < field.size() && field[end] != '/') return std::nullopt;
+    const std::size_t k = std::stoul(field.substr(prefix.size(), end - prefix.size()));
+    if (k >= map.size()) return std::nullopt;
+    return "/boundaries/" + std::to_string(map[k]) + field.substr(end);
+  };
+  if (auto p = remap("surface_boundaries", sources.surfaces)) return *p;
+  if (auto p = remap("cables", sources.cables)) return *p;
+  // With no curves, "/boundaries/K" can only mean the on_surface boundary K.
+  if (auto p = remap("boundaries", sources.curves.empty() ? sources.surfaces : sources.curves)) {
+    return *p;
+  }
+  return field;
+}
+
+engine::InvalidInput in_document(const engine::InvalidInput& error,
+                                 const BoundarySources& sources) {
+  std::string message = error.what();
+  const std::string prefix = error.field() + ": ";
+  if (const auto* problem = dynamic_cast<const ProblemError*>(&error)) {
+    message = problem->message();
+  } else if (!error.field().empty() && message.rfind(prefix, 0) == 0) {
+    message = message.substr(prefix.size());
+  }
+  const std::string field = document_pointer(error.field(), sources);
+  if (field == error.field()) return error;
+  return engine::InvalidInput(field, message);
+}
+
+engine::Surface parse_surface(const json& value, const std::string& pointer) {
+  return read_surface(value, pointer);
+}
+
+json surface_to_json(const engine::Surface& surface) {
+  switch (surface.kind()) {
+    case engine::Surface::Kind::Plane:
+      return {{"type", "plane"}, {"point", vec3_json(surface.point())},
+              {"normal", vec3_json(surface.axis())}};
+    case engine::Surface::Kind::Sphere:
+      return {{"type", "sphere"}, {"center", vec3_json(surface.point())},
+              {"radius", surface.radius()}};
+    case engine::Surface::Kind::Cylinder:
+      break;
+  }
+  return {{"type", "cylinder"}, {"point", vec3_json(surface.point())},
+          {"axis", vec3_json(surface.axis())}, {"radius", surface.radius()}};
 }
 
 engine::Control parse_control(const json& value, const std::string& pointer) {
@@ -336,7 +770,9 @@ json boundaries_to_json(const std::vector<engine::Curve>& boundaries) {
     } else {
       json points = json::array();
       for (const Vec3& q : c.points()) points.push_back(vec3_json(q));
-      out.push_back({{"type", "polyline"}, {"points", std::move(points)}});
+      json item = {{"type", "polyline"}, {"points", std::move(points)}};
+      if (!c.closed()) item["closed"] = false;
+      out.push_back(std::move(item));
     }
   }
   return out;
@@ -346,6 +782,35 @@ json problem_to_json(const engine::Problem& problem) {
   json doc = json::object();
 
   doc["boundaries"] = boundaries_to_json(problem.boundaries);
+  for (const engine::SurfaceBoundary& b : problem.surface_boundaries) {
+    doc["boundaries"].push_back({{"type", "on_surface"},
+                                 {"surface", surface_to_json(b.surface)},
+                                 {"center", vec3_json(b.center)},
+                                 {"radius", b.radius}});
+  }
+  for (const engine::CableSpec& c : problem.cables) {
+    doc["boundaries"].push_back({{"type", "cable"},
+                                 {"from", vec3_json(c.from)},
+                                 {"to", vec3_json(c.to)},
+                                 {"length", c.length}});
+  }
+  if (!problem.bodies.empty()) {
+    json bodies = json::array();
+    for (const engine::BodySpec& b : problem.bodies) {
+      json body = {{"center", vec3_json(b.center)}};
+      body[b.control.kind == engine::BodyControl::Kind::Volume ? "volume" : "pressure"] =
+          b.control.value;
+      // Radius 0 means "from the volume", which the format expresses by leaving it out.
+      if (b.radius > 0.0) body["radius"] = b.radius;
+      bodies.push_back(std::move(body));
+    }
+    doc["bodies"] = std::move(bodies);
+  }
+  if (problem.support) doc["support"] = surface_to_json(*problem.support);
+  if (problem.process) {
+    doc["process"] = {{"to", boundaries_to_json(problem.process->to)},
+                      {"steps", problem.process->steps}};
+  }
 
   using IKind = engine::InitialSpec::Kind;
   const engine::InitialSpec& init = problem.initial;
@@ -374,7 +839,8 @@ json problem_to_json(const engine::Problem& problem) {
   doc["vertices"] = problem.vertices;
   // 0 means "hold the count", which the format expresses by leaving edge_length out.
   if (problem.edge_length > 0.0) doc["edge_length"] = problem.edge_length;
-  doc["control"] = control_to_json(problem.control);
+  // A cluster's bodies hold their own volumes or pressures: it takes no control.
+  if (problem.bodies.empty()) doc["control"] = control_to_json(problem.control);
   doc["boundary_mode"] = problem.boundary_mode == engine::BoundaryMode::Slide ? "slide" : "pin";
   doc["energy"] = problem.energy == engine::EnergyForm::Ecvt ? "ecvt" : "sqrt_ecvt";
   doc["sampling"] = problem.sampling == engine::Sampling::Poisson ? "poisson" : "random";

@@ -18,6 +18,33 @@ json number(double x) {
   return std::isfinite(x) ? json(x) : json(nullptr);
 }
 
+json event_json(const engine::SolverEvent& e) {
+  return {{"iteration", e.iteration},
+          {"kind", e.kind == engine::SolverEvent::Kind::Topology ? "topology" : "vertex_count"},
+          {"description", e.description},
+          {"vertices_before", e.vertices_before},
+          {"vertices_after", e.vertices_after}};
+}
+
+json step_json(int step, const engine::IterationStatus& s) {
+  return {{"step", step},
+          {"iteration", s.iteration},
+          {"round", s.round},
+          {"energy", number(s.energy)},
+          {"area", number(s.area)},
+          {"volume", number(s.volume)},
+          {"t", number(s.t)},
+          {"pressure", number(s.pressure)},
+          {"grad_norm", number(s.grad_norm)},
+          {"flips", s.flips},
+          {"vertices", s.vertices},
+          {"faces", s.faces},
+          {"components", s.components},
+          {"topology_events", s.topology_events},
+          {"orientable", s.orientable},
+          {"seconds", number(s.seconds)}};
+}
+
 }  // namespace
 
 json make_report(const engine::SolveResult& result, const ReportExtras& extras) {
@@ -63,7 +90,33 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
       {"mean_curvature_mean", number(hs.mean)},
       {"mean_curvature_std", number(hs.std)},
       {"mean_curvature_count", hs.count},
+      {"orientable", s.orientable},
   };
+  json bodies = json::array();
+  for (const engine::BodyResult& b : result.bodies) {
+    bodies.push_back({{"volume", number(b.volume)},
+                      {"target", number(b.target)},
+                      {"pressure", number(b.pressure)}});
+  }
+  report["bodies"] = std::move(bodies);
+  json cables = json::array();
+  for (const engine::CableResult& c : result.cables) {
+    cables.push_back({{"length", number(c.length)},
+                      {"target", number(c.target)},
+                      {"tension", number(c.tension)}});
+  }
+  report["cables"] = std::move(cables);
+  json contacts = json::array();
+  for (const engine::ContactResult& c : result.contacts) {
+    contacts.push_back({{"surface", c.surface},
+                        {"mean_deg", number(c.mean_deg)},
+                        {"min_deg", number(c.min_deg)},
+                        {"max_deg", number(c.max_deg)}});
+  }
+  report["contacts"] = std::move(contacts);
+  json events = json::array();
+  for (const engine::SolverEvent& e : result.events) events.push_back(event_json(e));
+  report["events"] = std::move(events);
   if (result.polish) {
     const engine::PolishResult& p = *result.polish;
     report["polish"] = {
@@ -91,6 +144,23 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
     for (double x : h) per_vertex.push_back(number(x));
     report["vertex_mean_curvature"] = std::move(per_vertex);
   }
+  return report;
+}
+
+json make_report(const engine::ProcessResult& result, int planned_steps,
+                 const ReportExtras& extras) {
+  json report = make_report(result.result, extras);
+  json& events = report["events"];
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    events[i]["step"] = i < result.step_of_event.size() ? result.step_of_event[i] : 0;
+  }
+  json per_step = json::array();
+  for (std::size_t k = 0; k < result.per_step.size(); ++k) {
+    per_step.push_back(step_json(static_cast<int>(k), result.per_step[k]));
+  }
+  report["process"] = {{"steps", planned_steps},
+                       {"steps_done", result.steps_done},
+                       {"per_step", std::move(per_step)}};
   return report;
 }
 

@@ -2,6 +2,7 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
+#include "plateau/engine/process.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/problem_json.hpp"
@@ -41,7 +42,9 @@ constexpr auto kProgressInterval = std::chrono::milliseconds(100);
 const char* const kSolveUsage =
     "Usage: plateau solve PROBLEM.json -o OUT.obj|off|ply|stl|glb [options]\n"
     "\n"
-    "Finds the surface the problem file describes and writes it as a mesh.\n"
+    "Finds the surface the problem file describes and writes it as a mesh. A problem with a\n"
+    "\"process\" solves, then moves its boundaries step by step to process.to; the mesh is the\n"
+    "last step's and the report has every step.\n"
     "\n"
     "Options:\n"
     "  -o, --output FILE     mesh to write; the extension picks the format (.glb: Draco glTF)\n"
@@ -53,7 +56,7 @@ const char* const kSolveUsage =
     "\n"
     "Exit status: 0 converged; 3 stopped before converging by an iteration or time limit, a\n"
     "stall or Ctrl-C (outputs written); 2 bad input or usage; 1 numerical or internal failure\n"
-    "(last good state written).\n";
+    "(last good state written). A process's status is that of the last step it solved.\n";
 
 // A command-line mistake: reported with the usage text, exit code 2.
 struct UsageError : std::runtime_error {
@@ -211,6 +214,15 @@ class ProgressLine {
  public:
   ProgressLine(std::ostream& err, bool enabled) : err_(err), enabled_(enabled) {}
 
+  // A boundary process shows its step ("step 2/10  ") before each line; -1: no process.
+  void set_step(int step, int steps) {
+    if (step < 0) {
+      prefix_.clear();
+      return;
+    }
+    prefix_ = "step " + std::to_string(step) + "/" + std::to_string(steps) + "  ";
+  }
+
   void update(const engine::IterationStatus& s) {
     if (!enabled_) return;
     const Clock::time_point now = Clock::now();
@@ -226,7 +238,7 @@ class ProgressLine {
                     "iter %d  round %d  energy %.9g  area %.9g  grad %.3e  flips %d",
                     s.iteration, s.round, s.energy, s.area, s.grad_norm, s.flips);
     }
-    std::string line = buf;
+    std::string line = prefix_ + buf;
     const std::size_t length = line.size();
     if (line.size() < width_) line.resize(width_, ' ');
     width_ = length;
@@ -246,6 +258,7 @@ class ProgressLine {
   bool shown_ = false;
   std::size_t width_ = 0;
   Clock::time_point last_;
+  std::string prefix_;
 };
 
 // Writes through a hidden sibling file and renames it into place, so a run killed while writing
@@ -326,15 +339,29 @@ std::string summary_line(const engine::SolveResult& result) {
   return line;
 }
 
+// Engine errors name the engine's vectors ("/cables/0/length"); the user wrote one
+// "boundaries" array, so they are reported at the document's pointer.
+[[noreturn]] void rethrow_in_document(const engine::InvalidInput& e,
+                                      const protocol::BoundarySources& sources) {
+  throw protocol::in_document(e, sources);
+}
+
 int solve(const SolveArgs& args, std::ostream& err) {
   // Validate everything the user typed before any work, so a typo costs no solve.
   if (!is_glb(args.output_path)) engine::mesh_format_from_path(args.output_path, "-o");
   check_output_dir(args.output_path, "-o");
   if (!args.report_path.empty()) check_output_dir(args.report_path, "--report");
 
-  engine::Problem problem = protocol::parse_problem_text(read_problem_file(args.problem_path));
+  protocol::BoundarySources sources;
+  engine::Problem problem =
+      protocol::parse_problem_text(read_problem_file(args.problem_path), sources);
   if (args.seed) problem.seed = *args.seed;
-  engine::Model initial = engine::build_initial_model(problem);
+  engine::Model initial;
+  try {
+    initial = engine::build_initial_model(problem);
+  } catch (const engine::InvalidInput& e) {
+    rethrow_in_document(e, sources);
+  }
 
   ProgressLine progress(err, !args.quiet);
   engine::IterationStatus last_status;
@@ -344,24 +371,57 @@ int solve(const SolveArgs& args, std::ostream& err) {
   };
 
   engine::SolveResult result;
+  std::optional<engine::ProcessResult> process;
   {
     SignalGuard signals;
     engine::SolverOptions options;
     options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
-    engine::Solver solver(std::move(initial), problem, options);
-    try {
-      result = solver.run(observer, &g_cancel_requested);
-    } catch (const engine::InvalidInput&) {
-      progress.finish();
-      throw;
-    } catch (const std::exception& e) {
-      // The solver is meant to return NumericalFailure itself; should it throw instead, its
-      // model is still the last state it accepted, which the contract says to write.
-      progress.finish();
-      result.model = solver.model();
-      result.status = last_status;
-      result.reason = engine::StopReason::NumericalFailure;
-      result.message = e.what();
+    if (problem.process) {
+      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp).
+      // The last good state the CLI holds is the start of the step being solved, kept when the
+      // step changes (a copy per step, not per iteration).
+      const int steps = problem.process->steps;
+      int current = -1;
+      engine::Model held = initial;
+      const engine::ProcessObserver step_observer =
+          [&](int step, const engine::Model& m, const engine::IterationStatus& s) {
+            if (step != current) {
+              current = step;
+              held = m;
+              progress.set_step(step, steps);
+            }
+            observer(m, s);
+          };
+      try {
+        process = engine::solve_process(std::move(initial), problem, options, step_observer,
+                                        &g_cancel_requested);
+        result = process->result;
+      } catch (const engine::InvalidInput& e) {
+        progress.finish();
+        rethrow_in_document(e, sources);
+      } catch (const std::exception& e) {
+        progress.finish();
+        result.model = std::move(held);
+        result.status = last_status;
+        result.reason = engine::StopReason::NumericalFailure;
+        result.message = e.what();
+      }
+    } else {
+      engine::Solver solver(std::move(initial), problem, options);
+      try {
+        result = solver.run(observer, &g_cancel_requested);
+      } catch (const engine::InvalidInput& e) {
+        progress.finish();
+        rethrow_in_document(e, sources);
+      } catch (const std::exception& e) {
+        // The solver is meant to return NumericalFailure itself; should it throw instead, its
+        // model is still the last state it accepted, which the contract says to write.
+        progress.finish();
+        result.model = solver.model();
+        result.status = last_status;
+        result.reason = engine::StopReason::NumericalFailure;
+        result.message = e.what();
+      }
     }
   }
   progress.finish();
@@ -374,13 +434,20 @@ int solve(const SolveArgs& args, std::ostream& err) {
       extras.version = version();
       extras.mesh_file = args.output_path;
       extras.vertex_mean_curvature = args.vertex_curvature;
-      write_report(protocol::make_report(result, extras), args.report_path);
+      write_report(process ? protocol::make_report(*process, problem.process->steps, extras)
+                           : protocol::make_report(result, extras),
+                   args.report_path);
     }
   } catch (const std::exception& e) {
     err << "plateau: " << one_line(e.what()) << "\n";
     code = kExitFailure;
   }
-  err << "plateau: " << summary_line(result) << "\n";
+  std::string summary = summary_line(result);
+  if (process) {
+    summary += "; process: " + std::to_string(process->steps_done) + " of " +
+               std::to_string(problem.process->steps) + " steps";
+  }
+  err << "plateau: " << summary << "\n";
   return code;
 }
 

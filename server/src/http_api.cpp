@@ -88,8 +88,6 @@ std::chrono::system_clock::time_point from_ms(std::int64_t ms) {
   return std::chrono::system_clock::time_point(std::chrono::milliseconds(ms));
 }
 
-json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-
 std::string html_escape(const std::string& text) {
   std::string out;
   for (char c : text) {
@@ -122,20 +120,9 @@ json job_json(const JobView& view) {
   record.url = std::string(kJobsPath) + "/" + job.id;
   record.report = job.report;
   record.error = job.error;
-  json doc = protocol::job_record_json(record);
-  if (view.live) {
-    const engine::IterationStatus& s = *view.live;
-    doc["status"] = {{"iteration", s.iteration},     {"round", s.round},
-                     {"energy", finite_or_null(s.energy)},
-                     {"area", finite_or_null(s.area)}, {"volume", finite_or_null(s.volume)},
-                     {"t", finite_or_null(s.t)},       {"pressure", finite_or_null(s.pressure)},
-                     {"grad_norm", finite_or_null(s.grad_norm)},
-                     {"flips", s.flips},               {"vertices", s.vertices},
-                     {"faces", s.faces},               {"seconds", s.seconds}};
-  } else {
-    doc["status"] = nullptr;
-  }
-  return doc;
+  record.status = view.live;
+  record.step = view.live_step;
+  return protocol::job_record_json(record);
 }
 
 Api::Api(const ServerConfig& config, JobManager& jobs, SessionRegistry& sessions,
@@ -353,7 +340,7 @@ HttpResponse Api::submit_job(const HttpRequest& request) const {
     r.headers.emplace_back("Retry-After", std::to_string(jobs_.retry_after_seconds()));
     return r;
   }
-  HttpResponse r = json_response(202, job_json({job, std::nullopt}));
+  HttpResponse r = json_response(202, job_json({job, std::nullopt, std::nullopt}));
   r.headers.emplace_back("Location", std::string(kJobsPath) + "/" + job.id);
   return r;
 }
@@ -389,7 +376,7 @@ HttpResponse Api::delete_job(const HttpRequest& request, const std::string& id) 
     r.content_type.clear();
     return r;
   }
-  return json_response(200, job_json({jobs_.cancel(id), std::nullopt}));
+  return json_response(200, job_json({jobs_.cancel(id), std::nullopt, std::nullopt}));
 }
 
 HttpResponse Api::job_result(const HttpRequest& request, const std::string& id) const {

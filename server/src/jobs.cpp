@@ -3,6 +3,7 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
+#include "plateau/engine/process.hpp"
 #include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
@@ -81,6 +82,14 @@ std::string export_bytes(const engine::Mesh& mesh, ExportFormat format) {
 double progress_of(const engine::IterationStatus& s, int max_iterations) {
   if (max_iterations <= 0) return 0.0;
   return std::clamp(static_cast<double>(s.iteration) / max_iterations, 0.0, 1.0);
+}
+
+// A boundary process solves steps + 1 times, each with up to max_iterations: the steps done
+// plus the share of the current one.
+double progress_of(const engine::IterationStatus& s, int max_iterations, int step, int steps) {
+  const double current = progress_of(s, max_iterations);
+  if (step < 0) return current;
+  return std::clamp((step + current) / (steps + 1), 0.0, 1.0);
 }
 
 // Creates DATA/ and DATA/results/ (before the store opens its file there) and names the database.
@@ -177,7 +186,7 @@ std::optional<JobView> JobManager::get(const std::string& id) const {
   std::optional<StoredJob> job = store_.find(id);
   if (!job) return std::nullopt;
   job->problem.clear();  // can be 64 MiB; GET never shows it
-  JobView view{std::move(*job), std::nullopt};
+  JobView view{std::move(*job), std::nullopt, std::nullopt};
   std::shared_ptr<Running> running;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -188,7 +197,9 @@ std::optional<JobView> JobManager::get(const std::string& id) const {
     std::lock_guard<std::mutex> lock(running->mutex);
     if (running->has_status) {
       view.live = running->status;
-      view.job.progress = progress_of(running->status, running->max_iterations);
+      if (running->step >= 0) view.live_step = running->step;
+      view.job.progress = progress_of(running->status, running->max_iterations, running->step,
+                                      running->steps);
     }
   }
   return view;
@@ -198,7 +209,7 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
                                       int offset) const {
   std::vector<JobView> views;
   for (StoredJob& job : store_.list(state, std::clamp(limit, 1, 1000), std::max(0, offset))) {
-    views.push_back({std::move(job), std::nullopt});
+    views.push_back({std::move(job), std::nullopt, std::nullopt});
   }
   std::lock_guard<std::mutex> lock(mutex_);
   for (JobView& v : views) {
@@ -206,8 +217,10 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
     if (it == running_.end() || v.job.state != JobState::Running) continue;
     std::lock_guard<std::mutex> status_lock(it->second->mutex);
     if (!it->second->has_status) continue;
-    v.live = it->second->status;
-    v.job.progress = progress_of(it->second->status, it->second->max_iterations);
+    const Running& r = *it->second;
+    v.live = r.status;
+    if (r.step >= 0) v.live_step = r.step;
+    v.job.progress = progress_of(r.status, r.max_iterations, r.step, r.steps);
   }
   return views;
 }
@@ -329,26 +342,57 @@ void JobManager::run_job(const std::string& id, Running& running) {
   const auto started = std::chrono::steady_clock::now();
 
   engine::SolveResult result;
+  std::optional<engine::ProcessResult> process;
+  int planned_steps = 0;
   bool solved = false;
   try {
-    const engine::Problem problem = protocol::parse_problem_text(problem_text);
+    protocol::BoundarySources sources;
+    const engine::Problem problem = protocol::parse_problem_text(problem_text, sources);
     check_vertex_limit(problem, limits_.max_vertices, "");
+    planned_steps = problem.process ? problem.process->steps : 0;
     {
       std::lock_guard<std::mutex> lock(running.mutex);
       running.max_iterations = problem.max_iterations;
+      running.steps = planned_steps;
     }
     // A small edge_length must not grow the mesh past this server's vertex limit.
     engine::SolverOptions solver_options;
     solver_options.max_vertices = limits_.max_vertices;
-    engine::Solver solver(engine::build_initial_model(problem), problem, solver_options);
-    const engine::Observer observer = [&](const engine::Model&, const engine::IterationStatus& s) {
-      metrics_.add_iteration();
-      std::lock_guard<std::mutex> lock(running.mutex);
-      running.status = s;
-      running.has_status = true;
-    };
-    result = solver.run(observer, &running.cancel);
-    job.progress = progress_of(result.status, problem.max_iterations);
+    try {
+      engine::Model initial = engine::build_initial_model(problem);
+      if (problem.process) {
+        // A boundary process (engine/process.hpp): each step's status carries its step.
+        const engine::ProcessObserver observer =
+            [&](int step, const engine::Model&, const engine::IterationStatus& s) {
+              metrics_.add_iteration();
+              std::lock_guard<std::mutex> lock(running.mutex);
+              running.status = s;
+              running.step = step;
+              running.has_status = true;
+            };
+        process = engine::solve_process(std::move(initial), problem, solver_options, observer,
+                                        &running.cancel);
+        result = process->result;
+        job.progress = progress_of(result.status, problem.max_iterations, process->steps_done,
+                                   planned_steps);
+      } else {
+        engine::Solver solver(std::move(initial), problem, solver_options);
+        const engine::Observer observer = [&](const engine::Model&,
+                                              const engine::IterationStatus& s) {
+          metrics_.add_iteration();
+          std::lock_guard<std::mutex> lock(running.mutex);
+          running.status = s;
+          running.has_status = true;
+        };
+        result = solver.run(observer, &running.cancel);
+        job.progress = progress_of(result.status, problem.max_iterations);
+      }
+    } catch (const protocol::ProblemError&) {
+      throw;
+    } catch (const engine::InvalidInput& e) {
+      // The engine names its own vectors ("/cables/0/length"): report the document's pointer.
+      throw protocol::in_document(e, sources);
+    }
     solved = true;
   } catch (const ApiError& e) {
     job.state = JobState::Failed;
@@ -364,7 +408,8 @@ void JobManager::run_job(const std::string& id, Running& running) {
   if (solved) {
     protocol::ReportExtras extras;
     extras.version = version();
-    job.report = protocol::make_report(result, extras);
+    job.report = process ? protocol::make_report(*process, planned_steps, extras)
+                         : protocol::make_report(result, extras);
     if (result.reason != engine::StopReason::Cancelled) {
       result_name = id + ".obj";
       write_file_atomically(results_dir_ / result_name,

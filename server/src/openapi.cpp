@@ -80,7 +80,13 @@ json components() {
            {"flips", {{"type", "integer"}, {"minimum", 0}}},
            {"vertices", {{"type", "integer"}, {"minimum", 0}}},
            {"faces", {{"type", "integer"}, {"minimum", 0}}},
-           {"seconds", {{"type", "number"}, {"minimum", 0}}}}}},
+           {"seconds", {{"type", "number"}, {"minimum", 0}}},
+           {"orientable",
+            {{"type", "boolean"}, {"description", "false while the film is one-sided."}}},
+           {"step",
+            {{"type", "integer"},
+             {"minimum", 0},
+             {"description", "A boundary process's step being solved (0 = the first solve)."}}}}}},
         {{"type", "null"}}}}};
   schemas["JobView"] = view;
 

@@ -2,6 +2,7 @@
 
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
+#include "plateau/engine/process.hpp"
 #include "plateau/engine/quality.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/engine/warm_start.hpp"
@@ -53,6 +54,7 @@ struct FrameSnapshot {
   engine::Mesh mesh;
   engine::IterationStatus status;
   SessionState state = SessionState::Running;
+  int step = -1;  // a boundary process's step, else -1
   protocol::FrameFormat format = protocol::FrameFormat::Draco;
   std::int64_t posted_us = 0;
 };
@@ -258,6 +260,7 @@ class Session::Impl {
     run_base_ = status_.iteration;
     run_surgeries_ = 0;
     run_vertices_ = model_.mesh.num_vertices();
+    run_orientable_ = -1;
     if (status_.iteration == 0 && status_.area == 0.0) {
       // Nothing measured yet (a fresh start): the first frame shows the initial surface's own
       // figures, not zeros.
@@ -266,22 +269,43 @@ class Session::Impl {
       status_.vertices = model_.mesh.num_vertices();
       status_.faces = model_.mesh.num_faces();
     }
+    step_ = problem_.process ? 0 : -1;  // the first frame of a process shows step 0
+    announced_step_ = -1;
     post_frame(model_, SessionState::Running, false);
     engine::SolveResult result;
+    std::optional<engine::ProcessResult> process;
     solving_.store(true);
     try {
       // A small edge_length must not grow the mesh past this server's vertex limit.
       engine::SolverOptions solver_options;
       solver_options.max_vertices = limits_.max_vertices;
-      engine::Solver solver(model_, problem_, solver_options);
-      result = solver.run([this](const engine::Model& m,
-                                 const engine::IterationStatus& s) { on_iteration(m, s); },
-                          &cancel_run_);
+      if (problem_.process) {
+        // A boundary process (engine/process.hpp): every step's iterations reach the client
+        // like one run's, with the step in status messages and a process_step event per step.
+        step_base_ = 0;
+        step_iterations_ = 0;
+        process = engine::solve_process(
+            model_, problem_, solver_options,
+            [this](int step, const engine::Model& m, const engine::IterationStatus& s) {
+              on_process_iteration(step, m, s);
+            },
+            &cancel_run_);
+        result = process->result;
+      } else {
+        engine::Solver solver(model_, problem_, solver_options);
+        result = solver.run([this](const engine::Model& m,
+                                   const engine::IterationStatus& s) { on_iteration(m, s); },
+                            &cancel_run_);
+      }
     } catch (const std::exception& e) {
       solving_.store(false);
       live_ = nullptr;
+      step_ = -1;
       spdlog::warn("session {}: solver failed: {}", id_, e.what());
-      send_error(protocol::make_error(e));
+      // Engine fields name its own vectors ("/cables/0"): the client wrote one boundaries array.
+      const auto* invalid = dynamic_cast<const engine::InvalidInput*>(&e);
+      send_error(invalid ? protocol::make_error(protocol::in_document(*invalid, sources_))
+                         : protocol::make_error(e));
       finished_ = true;
       return;
     }
@@ -289,18 +313,58 @@ class Session::Impl {
     live_ = nullptr;
     if (stop_.load()) return;
     if (restart_) {
+      step_ = -1;
       run_pending_ = true;  // a handler already replaced model_ / problem_
       return;
     }
     // A copy: done's report is measured on result.model, the next run starts from model_.
     model_ = result.model;
-    update_status(result.status);
+    engine::IterationStatus last = result.status;
+    if (process) {
+      // The last step's counter started at 0: add the steps before it.
+      for (std::size_t k = 0; k + 1 < process->per_step.size(); ++k) {
+        last.iteration += process->per_step[k].iteration;
+      }
+    }
+    update_status(last);
     result.status = status_;
-    finish(result);
+    if (!process) {
+      finish(result);
+      return;
+    }
+    process->result.status = status_;
+    finish(result, &*process);
+    // The process has run: the session now holds the surface at the boundaries it reached, and
+    // resume, step, set_control and set_boundaries continue from there as for any problem.
+    const int steps = problem_.process->steps;
+    problem_.boundaries = model_.curves;
+    problem_.process.reset();
+    step_ = -1;
+    spdlog::info("session {}: process ended after {} of {} steps", id_, process->steps_done,
+                 steps);
+  }
+
+  void on_process_iteration(int step, const engine::Model& model, const engine::IterationStatus& s) {
+    if (step != announced_step_) {
+      // Each step's solver counts iterations and surgeries from 0.
+      if (announced_step_ >= 0) step_base_ += step_iterations_;
+      announced_step_ = step;
+      step_ = step;
+      run_surgeries_ = 0;
+      send_event(protocol::kEventProcessStep,
+                 "step " + std::to_string(step) + " of " + std::to_string(problem_.process->steps),
+                 {{"step", step},
+                  {"steps", problem_.process->steps},
+                  {"iteration", run_base_ + step_base_}});
+    }
+    step_iterations_ = s.iteration;
+    engine::IterationStatus total = s;
+    total.iteration += step_base_;
+    on_iteration(model, total);
   }
 
   // Sends the last frame, the converged event and done for a run that ended.
-  void finish(engine::SolveResult& result) {
+  void finish(engine::SolveResult& result, const engine::ProcessResult* process = nullptr) {
     finished_ = true;
     const bool converged = result.reason == engine::StopReason::Converged;
     post_frame(model_, converged ? SessionState::Converged : SessionState::Stopped, true);
@@ -311,8 +375,11 @@ class Session::Impl {
     }
     protocol::ReportExtras extras;
     extras.version = version();
-    protocol::DoneMessage done{engine::to_string(result.reason), result.message,
-                               protocol::make_report(result, extras)};
+    protocol::DoneMessage done{
+        engine::to_string(result.reason), result.message,
+        process ? protocol::make_report(*process, problem_.process ? problem_.process->steps : 0,
+                                        extras)
+                : protocol::make_report(result, extras)};
     // Logged first: once the client holds done, the log already says so.
     spdlog::info("session {}: done ({}) after {} iterations", id_, done.reason,
                  status_.iteration);
@@ -330,6 +397,16 @@ class Session::Impl {
                  "the surface now has " + std::to_string(s.components) + " component(s)",
                  {{"components", s.components}, {"iteration", status_.iteration}});
     }
+    if (run_orientable_ >= 0 && (s.orientable ? 1 : 0) != run_orientable_) {
+      // A one-sided film (a Moebius band) became two-sided, or the reverse.
+      send_event(protocol::kEventTopologyChange,
+                 s.orientable ? "the film became two-sided (orientable)"
+                              : "the film became one-sided (not orientable)",
+                 {{"orientable", s.orientable},
+                  {"components", s.components},
+                  {"iteration", status_.iteration}});
+    }
+    run_orientable_ = s.orientable ? 1 : 0;
     if (s.vertices != run_vertices_) {
       // Density control added or removed vertices as the area changed.
       send_event(protocol::kEventVertexCountChange,
@@ -374,6 +451,7 @@ class Session::Impl {
     frame.status.vertices = model.mesh.num_vertices();
     frame.status.faces = model.mesh.num_faces();
     frame.state = state;
+    frame.step = step_;
     frame.format = options_.frame_format;
     frame.posted_us = unix_micros();
     outbox_.post_frame(std::move(frame), metrics_);
@@ -441,10 +519,45 @@ class Session::Impl {
     }
   }
 
+  // set_boundaries replaces fixed curves; set_control a film's control. Problems held
+  // otherwise cannot take them, and a running process moves its boundaries itself.
+  void check_changeable(const char* what) const {
+    const bool control = std::string(what) == "set_control";
+    const char* held = nullptr;
+    if (!problem_.bodies.empty()) {
+      held = control ? "is a bubble cluster, whose bodies hold their own volumes or pressures"
+                     : "is a bubble cluster, which has no boundary curves";
+    } else if (!control && !problem_.cables.empty()) {
+      held = "is held by cables";
+    } else if (!control && !problem_.surface_boundaries.empty()) {
+      held = "rests on a support surface (an on_surface boundary)";
+    }
+    if (held) {
+      throw ApiError(400, protocol::kErrorInvalidInput,
+                     std::string(what) +
+                         (control ? " changes a film's control" : " replaces fixed boundary curves") +
+                         ", and this problem " + held + "; send start with a new problem",
+                     control ? "/control" : "/boundaries");
+    }
+    if (problem_.process) {
+      throw ApiError(409, protocol::kErrorBadState,
+                     std::string(what) +
+                         " is refused while a boundary process runs (it moves the boundaries "
+                         "itself); wait for done or send stop first",
+                     "/type");
+    }
+  }
+
   void apply(protocol::StartMessage& m) {
     check_vertex_limit(m.problem, limits_.max_vertices, "/problem");
-    engine::Model model = engine::build_initial_model(m.problem);
+    engine::Model model;
+    try {
+      model = engine::build_initial_model(m.problem);
+    } catch (const engine::InvalidInput& e) {
+      throw protocol::in_document(e, m.sources);
+    }
     problem_ = std::move(m.problem);
+    sources_ = std::move(m.sources);
     options_ = m.options;
     const double rate = std::min(limits_.max_frame_rate, options_.max_frame_rate);
     frame_interval_ = std::chrono::duration_cast<Clock::duration>(
@@ -464,6 +577,7 @@ class Session::Impl {
 
   void apply(protocol::SetControlMessage& m) {
     require_started("set_control");
+    check_changeable("set_control");
     engine::Model current = current_model();
     problem_.control = m.control;
     spdlog::info("session {}: set_control {}", id_,
@@ -473,6 +587,7 @@ class Session::Impl {
 
   void apply(protocol::SetBoundariesMessage& m) {
     require_started("set_boundaries");
+    check_changeable("set_boundaries");
     engine::Model moved;
     if (m.warm_start) {
       moved = engine::with_boundaries(current_model(), m.boundaries);
@@ -570,7 +685,8 @@ class Session::Impl {
           continue;
         }
         const FrameSnapshot& f = *item->frame;
-        const protocol::StatusMessage status = protocol::make_status(f.status, f.mesh, f.state);
+        protocol::StatusMessage status = protocol::make_status(f.status, f.mesh, f.state);
+        status.step = f.step;
         protocol::FrameOptions options;
         options.format = f.format;
         nlohmann::json extras = protocol::frame_extras(f.status);
@@ -612,6 +728,7 @@ class Session::Impl {
 
   // Engine thread only.
   engine::Problem problem_;
+  protocol::BoundarySources sources_;  // where problem_'s boundaries sit in the start message
   engine::Model model_;
   bool has_model_ = false;
   const engine::Model* live_ = nullptr;  // the running solver's model, during on_iteration
@@ -624,6 +741,11 @@ class Session::Impl {
   int steps_left_ = 0;      // > 0: pause after this many more iterations
   int run_surgeries_ = 0;   // topology events of the current run already reported
   int run_vertices_ = 0;    // vertex count last reported in the current run
+  int run_orientable_ = -1; // orientability last seen in the current run (-1: none yet)
+  int step_ = -1;           // the process step being solved, else -1
+  int announced_step_ = -1; // the last step a process_step event announced
+  int step_base_ = 0;       // iterations of the process's earlier steps
+  int step_iterations_ = 0; // iterations of the current step so far
   bool run_pending_ = false;
   bool paused_ = false;
   bool restart_ = false;    // the model or problem changed: end this run, start another

@@ -3,6 +3,7 @@
 #include "plateau/protocol/problem_json.hpp"
 
 #include "plateau/engine/errors.hpp"
+#include "support/open_polylines.hpp"
 
 #include <doctest/doctest.h>
 
@@ -477,8 +478,15 @@ TEST_CASE("protocol: every example problem parses") {
     std::ifstream in(entry.path());
     std::stringstream text;
     text << in.rdbuf();
-    CHECK_NOTHROW(parse_problem_text(text.str()));
     ++count;
+    // examples/cable_frame.json has an open polyline, which the engine builds only once its
+    // issue 7 curve work lands: until then the parser must refuse it at the polyline.
+    const int open = plateau::test::first_open_polyline(json::parse(text.str()));
+    if (open >= 0 && !plateau::test::engine_has_open_polylines()) {
+      CHECK(error_field(text.str()) == "/boundaries/" + std::to_string(open) + "/closed");
+      continue;
+    }
+    CHECK_NOTHROW(parse_problem_text(text.str()));
   }
   CHECK(count >= 4);
 

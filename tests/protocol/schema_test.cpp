@@ -7,6 +7,7 @@
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
 
+#include "support/open_polylines.hpp"
 #include "support/test_meshes.hpp"
 
 #include <doctest/doctest.h>
@@ -90,6 +91,49 @@ plateau::engine::Problem sample_problem() {
   return p;
 }
 
+// Issue 7: problems with every new field. A cluster takes no control, so the fields of the
+// sample problems together name every field the parser accepts.
+std::vector<plateau::engine::Problem> issue7_problems() {
+  using plateau::engine::Surface;
+  std::vector<plateau::engine::Problem> out;
+  plateau::engine::Problem bubble;
+  bubble.surface_boundaries.push_back(
+      {Surface::plane(Vec3(0, 0, 0), Vec3(0, 0, 1)), Vec3(0, 0, 0), 1.3});
+  bubble.control = {Control::Kind::Volume, 2.0943951024};
+  out.push_back(bubble);
+  plateau::engine::Problem on_sphere;
+  on_sphere.surface_boundaries.push_back({Surface::sphere(Vec3(0, 0, -2), 2.0), Vec3(0, 0, 0), 0.5});
+  out.push_back(on_sphere);
+  plateau::engine::Problem on_cylinder;
+  on_cylinder.surface_boundaries.push_back(
+      {Surface::cylinder(Vec3(0, 0, 0), Vec3(0, 1, 0), 0.5), Vec3(0, 0, 1), 0.3});
+  out.push_back(on_cylinder);
+  plateau::engine::Problem frame;
+  frame.cables = {{Vec3(1, 1, 0), Vec3(0, 1, 0), 1.2}};
+  if (plateau::test::engine_has_open_polylines()) {
+    frame.boundaries = {
+        Curve::polyline({Vec3(0, 1, 0), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(1, 1, 0)}, false)};
+  } else {
+    // Until the engine builds open polylines: a lens of two cables between two points.
+    frame.cables.push_back({Vec3(0, 1, 0), Vec3(1, 1, 0), 1.2});
+  }
+  out.push_back(frame);
+  plateau::engine::Problem cluster;
+  cluster.bodies = {{Vec3(-0.4, 0, 0), 0.0, {plateau::engine::BodyControl::Kind::Volume, 1.0}},
+                    {Vec3(0.4, 0, 0), 0.7, {plateau::engine::BodyControl::Kind::Pressure, 3.0}}};
+  cluster.support = Surface::plane(Vec3(0, 0, -0.3), Vec3(0, 0, 1));
+  out.push_back(cluster);
+  plateau::engine::Problem process;
+  process.boundaries = {Curve::circle(Vec3(0, 0, 0.4), Vec3::UnitZ(), 1.0),
+                        Curve::circle(Vec3(0, 0, -0.4), Vec3::UnitZ(), 1.0)};
+  process.process = plateau::engine::BoundaryProcess{
+      {Curve::circle(Vec3(0, 0, 0.6), Vec3::UnitZ(), 1.0),
+       Curve::circle(Vec3(0, 0, -0.6), Vec3::UnitZ(), 1.0)},
+      3};
+  out.push_back(process);
+  return out;
+}
+
 std::vector<pp::ClientMessage> sample_client_messages() {
   pp::StartMessage start;
   start.problem = sample_problem();
@@ -100,8 +144,14 @@ std::vector<pp::ClientMessage> sample_client_messages() {
   sphere.problem.control = {Control::Kind::TAuto, 0.0};
   pp::SetBoundariesMessage boundaries;
   boundaries.boundaries = sample_problem().boundaries;
+  pp::StartMessage cluster;
+  cluster.problem = issue7_problems()[4];
+  pp::StartMessage frame;
+  frame.problem = issue7_problems()[3];
   return {start,
           sphere,
+          cluster,
+          frame,
           pp::SetControlMessage{{Control::Kind::T, -0.5}},
           pp::SetControlMessage{{Control::Kind::TAuto, 0.0}},
           pp::SetControlMessage{{Control::Kind::Pressure, 2.0}},
@@ -131,11 +181,32 @@ json sample_report() {
   polish.scaled_residual = std::nan("");  // null in the report
   polish.message = "converged";
   result.polish = polish;
+  result.status.orientable = false;
+  result.bodies = {{1.0, 1.0, 4.1}, {0.5, 0.5, std::nan("")}};
+  result.cables = {{1.2, 1.2, 0.61}};
+  result.contacts = {{0, 90.1, 89.0, 91.0}};
+  result.events = {{12, "the film became two-sided (orientable)",
+                    plateau::engine::SolverEvent::Kind::Topology, 642, 642},
+                   {30, "642 -> 700 vertices", plateau::engine::SolverEvent::Kind::VertexCount, 642, 700}};
   pp::ReportExtras extras;
   extras.version = "0.1.0";
   extras.mesh_file = "out.glb";
   extras.vertex_mean_curvature = true;
   return pp::make_report(result, extras);
+}
+
+// The report of a boundary process: every step's status, events with their step.
+json sample_process_report() {
+  plateau::engine::ProcessResult process;
+  process.result.model = plateau::test::free_model(plateau::test::icosphere(1, 1.0));
+  process.result.events = {{12, "the film became two-sided (orientable)",
+                            plateau::engine::SolverEvent::Kind::Topology, 162, 162}};
+  process.step_of_event = {2};
+  process.steps_done = 3;
+  process.per_step.resize(4);
+  process.per_step[1].grad_norm = std::numeric_limits<double>::infinity();  // null
+  process.per_step[0].orientable = false;
+  return pp::make_report(process, 3);
 }
 
 }  // namespace
@@ -160,6 +231,11 @@ TEST_CASE("schema: the problem schema names exactly the fields the parser accept
   const json written = pp::problem_to_json(p);  // every field, time_limit included
   std::set<std::string> parser_fields;
   for (const auto& item : written.items()) parser_fields.insert(item.key());
+  // bodies, support and process (issue 7) are written only by problems that have them.
+  for (const plateau::engine::Problem& q : issue7_problems()) {
+    const json doc = pp::problem_to_json(q);
+    for (const auto& item : doc.items()) parser_fields.insert(item.key());
+  }
   std::set<std::string> schema_fields;
   const json schema = parse_file(kSchemaDir / "problem.schema.json");
   for (const auto& item : schema["properties"].items()) schema_fields.insert(item.key());
@@ -171,7 +247,15 @@ TEST_CASE("schema: the problem schema names exactly the fields the parser accept
 TEST_CASE("schema: example problems and written problems are valid") {
   std::vector<json> docs;
   for (const auto& entry : fs::directory_iterator(fs::path(PLATEAU_SOURCE_DIR) / "examples")) {
-    if (entry.path().extension() == ".json") docs.push_back(parse_file(entry.path()));
+    if (entry.path().extension() != ".json") continue;
+    const json doc = parse_file(entry.path());
+    if (plateau::test::first_open_polyline(doc) >= 0 && !plateau::test::engine_has_open_polylines()) {
+      MESSAGE("the engine has no open polylines yet: " << entry.path().filename().string()
+                                                       << " is checked against the schema only");
+      check_schema("problem.schema.json", {doc}, true);
+      continue;
+    }
+    docs.push_back(doc);
   }
   REQUIRE(docs.size() >= 4);
   docs.push_back(pp::problem_to_json(sample_problem()));
@@ -181,6 +265,7 @@ TEST_CASE("schema: example problems and written problems are valid") {
   mesh_problem.initial.mesh = plateau::test::hex_patch(2, 1.0);
   docs.push_back(pp::problem_to_json(mesh_problem));
   docs.push_back(json::object());
+  for (const plateau::engine::Problem& q : issue7_problems()) docs.push_back(pp::problem_to_json(q));
   // Every document here must also parse in C++: the schema may not be stricter than the parser.
   for (const json& d : docs) CHECK_NOTHROW(pp::parse_problem(d));
   check_schema("problem.schema.json", docs, true);
@@ -190,6 +275,14 @@ TEST_CASE("schema: problems the parser rejects are rejected by the schema") {
   const json circle = {{"type", "circle"}, {"center", {0, 0, 0}}, {"normal", {0, 0, 1}},
                        {"radius", 1}};
   const auto with_boundary = [](const json& b) { return json{{"boundaries", json::array({b})}}; };
+  const json plane = {{"type", "plane"}, {"point", {0, 0, 0}}, {"normal", {0, 0, 1}}};
+  const json on_surface = {{"type", "on_surface"}, {"surface", plane}, {"center", {0, 0, 0}}, {"radius", 1.3}};
+  const json open_sides = {{"type", "polyline"}, {"closed", false},
+                           {"points", {{0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {1, 1, 0}}}};
+  const json cable = {{"type", "cable"}, {"from", {1, 1, 0}}, {"to", {0, 1, 0}}, {"length", 1.2}};
+  json cable_extra = cable;
+  cable_extra["tension"] = 1;
+  const json body = {{"center", {0, 0, 0}}, {"volume", 1}};
   const auto patch = [&circle](const char* key, const json& value) {
     json b = circle;
     b[key] = value;
@@ -246,6 +339,45 @@ TEST_CASE("schema: problems the parser rejects are rejected by the schema") {
       json{{"polish", 1}},
       json{{"polish", "true"}},
       json{{"polish", nullptr}},
+      // Issue 7: what the schema can express of the new fields.
+      with_boundary(json{{"type", "on_surface"}, {"center", {0, 0, 0}}, {"radius", 1}}),
+      with_boundary(json{{"type", "on_surface"}, {"surface", {{"type", "torus"}}}, {"center", {0, 0, 0}}, {"radius", 1}}),
+      with_boundary(json{{"type", "on_surface"}, {"surface", plane}, {"center", {0, 0, 0}}, {"radius", 0}}),
+      with_boundary(json{{"type", "on_surface"},
+                         {"surface", {{"type", "sphere"}, {"center", {0, 0, 0}}, {"radius", 1}, {"axis", {0, 0, 1}}}},
+                         {"center", {0, 0, 0}}, {"radius", 1}}),
+      with_boundary(json{{"type", "on_surface"},
+                         {"surface", {{"type", "plane"}, {"point", {0, 0, 0}}, {"normal", {0, 0, 0}}}},
+                         {"center", {0, 0, 0}}, {"radius", 1}}),
+      json{{"boundaries", {circle, on_surface}}},
+      json{{"boundaries", {on_surface}}, {"initial", {{"type", "disk"}}}},
+      json{{"boundaries", {open_sides}}},                       // no cable closes it
+      json{{"boundaries", {open_sides, cable, circle}}},        // a closed curve beside
+      json{{"boundaries", {open_sides, cable}}, {"initial", {{"type", "tube"}}}},
+      json{{"boundaries", {open_sides, cable_extra}}},
+      json{{"boundaries", {{{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}}}}, cable}}},
+      json{{"boundaries", {{{"type", "polyline"}, {"closed", "no"}, {"points", {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}}}}}},
+      json{{"bodies", json::object()}},
+      json{{"bodies", {{{"volume", 1}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}, {"volume", 1}, {"pressure", 1}, {"radius", 1}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}, {"pressure", 1}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}, {"pressure", -1}, {"radius", 1}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}, {"volume", 0}}}}},
+      json{{"bodies", {{{"center", {0, 0, 0}}, {"volume", 1}, {"radius", -1}}}}},
+      json{{"bodies", {body}}, {"control", {{"t", 0}}}},
+      json{{"bodies", {body}}, {"boundaries", {circle}}},
+      json{{"bodies", {body}}, {"initial", {{"type", "sphere"}}}},
+      json{{"support", plane}},
+      json{{"bodies", {body}}, {"support", {{"type", "sphere"}, {"center", {0, 0, 0}}, {"radius", 1}}}},
+      json{{"boundaries", {circle}}, {"process", {{"to", {circle}}, {"steps", 0}}}},
+      json{{"boundaries", {circle}}, {"process", {{"to", {circle}}, {"steps", 10001}}}},
+      json{{"boundaries", {circle}}, {"process", {{"steps", 2}}}},
+      json{{"boundaries", {circle}}, {"process", {{"to", {circle}}, {"speed", 2}}}},
+      json{{"boundaries", {circle}}, {"process", {{"to", {cable}}}}},
+      json{{"boundaries", {circle}}, {"process", {{"to", {open_sides}}}}},
+      json{{"boundaries", {open_sides, cable}}, {"process", {{"to", {circle, circle}}}}},
+      json{{"bodies", {body}}, {"process", {{"to", {circle}}}}},
   };
   for (const json& d : docs) {
     CAPTURE(d.dump());
@@ -262,8 +394,14 @@ TEST_CASE("schema: every message the C++ code writes is valid") {
   pp::StatusMessage status;
   status.grad_norm = std::nan("");
   status.state = pp::SessionState::Paused;
+  pp::StatusMessage process_status;
+  process_status.orientable = false;
+  process_status.step = 3;
   const std::vector<pp::ServerMessage> server = {
       status,
+      process_status,
+      pp::EventMessage{pp::kEventProcessStep, "step 1 of 3", {{"step", 1}, {"steps", 3}, {"iteration", 40}}},
+      pp::DoneMessage{"converged", "", sample_process_report()},
       pp::make_status({}, plateau::test::icosphere(1, 1.0), pp::SessionState::Running),
       pp::EventMessage{pp::kEventTopologyChange, "split into 2 components", {{"components", 2}}},
       pp::EventMessage{pp::kEventVertexCountChange, "", json::object()},
@@ -301,6 +439,9 @@ TEST_CASE("schema: messages the parser rejects are rejected by the schema") {
       msg("set_control", {{"control", {{"t", 1}, {"pressure", 1}}}}),
       msg("set_boundaries", json::object()),
       msg("set_boundaries", {{"boundaries", json::array()}, {"warm_start", "yes"}}),
+      // set_boundaries carries fixed closed curves only (issue 7).
+      msg("set_boundaries", {{"boundaries", {{{"type", "cable"}, {"from", {0, 0, 0}}, {"to", {1, 0, 0}}, {"length", 2}}}}}),
+      msg("set_boundaries", {{"boundaries", {{{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {1, 0, 0}}}}}}}),
       msg("set_vertices", {{"vertices", 10}}),
       msg("step", {{"count", 0}}),
       msg("step", {{"count", 2.5}}),
@@ -318,9 +459,15 @@ TEST_CASE("schema: messages the parser rejects are rejected by the schema") {
   no_area.erase("area");
   json bad_state = status;
   bad_state["state"] = "flying";
+  json bad_step = status;
+  bad_step["step"] = -1;
+  json bad_orientable = status;
+  bad_orientable["orientable"] = "yes";
   const std::vector<json> server = {
       no_area,
       bad_state,
+      bad_step,
+      bad_orientable,
       msg("event", {{"kind", "Bad Kind"}, {"message", ""}}),
       msg("error", {{"code", "internal"}, {"message", ""}, {"pointer", "control"}}),
       msg("done", {{"reason", "converged"}, {"message", ""}, {"report", "none"}}),
@@ -334,7 +481,7 @@ TEST_CASE("schema: messages the parser rejects are rejected by the schema") {
 }
 
 TEST_CASE("schema: reports and job records are valid, malformed records are not") {
-  check_schema("report.schema.json", {sample_report()}, true);
+  check_schema("report.schema.json", {sample_report(), sample_process_report()}, true);
 
   using std::chrono::milliseconds;
   pp::JobRecord queued;
@@ -359,8 +506,13 @@ TEST_CASE("schema: reports and job records are valid, malformed records are not"
   running.status = plateau::engine::IterationStatus{};
   running.status->iteration = 800;
   running.status->energy = std::nan("");
+  pp::JobRecord stepping = running;
+  stepping.step = 2;
+  stepping.status->orientable = false;
+  pp::JobRecord process_done = done;
+  process_done.report = sample_process_report();
   std::vector<json> good;
-  for (const pp::JobRecord& j : {queued, running, done, failed, cancelled}) {
+  for (const pp::JobRecord& j : {queued, running, done, failed, cancelled, stepping, process_done}) {
     good.push_back(pp::job_record_json(j));
   }
   check_schema("job.schema.json", good, true);
@@ -370,7 +522,12 @@ TEST_CASE("schema: reports and job records are valid, malformed records are not"
   for (const auto& [key, value] : std::vector<std::pair<const char*, json>>{
            {"id", ""}, {"state", "paused"}, {"progress", 2}, {"created", "yesterday"},
            {"report", nullptr}, {"error", "oops"}, {"owner", "me"}, {"status", 5},
-           {"status", json{{"iteration", 1}}}}) {
+           {"status", json{{"iteration", 1}}},
+           {"status", [&] {
+              json st = pp::job_record_json(stepping)["status"];
+              st["step"] = "two";
+              return st;
+            }()}}) {
     json d = base;
     d[key] = value;
     CAPTURE(d.dump().substr(0, 300));

@@ -28,15 +28,18 @@ struct JobRecord {
   std::optional<ErrorMessage> error;  ///< why it failed (state failed), else absent (null)
   /// The solver's latest metrics while the job runs, else absent (null).
   std::optional<engine::IterationStatus> status;
+  /// With status, for a boundary process: the step being solved (0 = the first solve).
+  std::optional<int> step;
 };
 
 /// The record as JSON: {"id", "state", "progress", "created", "updated", ["url"], "report",
 /// "error", "status"}; times as RFC 3339 UTC with milliseconds ("2024-05-01T12:00:00.000Z");
 /// status is {"iteration", "round", "energy", "area", "volume", "t", "pressure", "grad_norm",
-/// "flips", "vertices", "faces", "seconds"} (non-finite numbers null) or null.
+/// "flips", "vertices", "faces", "seconds", "orientable"[, "step"]} (non-finite numbers null)
+/// or null.
 nlohmann::json job_record_json(const JobRecord& job);
 /// The inverse (strict, ProblemError naming the pointer), for clients and tests. "status" is
-/// optional; a null metric reads back as NaN.
+/// optional, and in it "orientable" (default true) and "step"; a null metric reads back as NaN.
 JobRecord parse_job_record(const nlohmann::json& doc);
 
 /// RFC 3339 UTC with milliseconds, and its inverse (accepts any fraction and a "Z" or +hh:mm

@@ -62,12 +62,15 @@ struct SessionOptions {
 struct StartMessage {
   engine::Problem problem;
   SessionOptions options;
+  /// Where the problem's boundaries came from in the document (for engine errors' pointers).
+  BoundarySources sources;
 };
 /// Changes the shape control mid-run. JSON: {"control": {"t": 0.5}} (as in the problem file).
 struct SetControlMessage {
   engine::Control control;
 };
-/// Replaces the boundary curves. JSON: {"boundaries": [...], "warm_start": true}; with warm_start
+/// Replaces the boundary curves (circles and closed polylines only). JSON: {"boundaries": [...],
+/// "warm_start": true}; with warm_start
 /// the solver continues from its current mesh (same curve count), otherwise it rebuilds the
 /// initial surface. warm_start is optional, default true.
 struct SetBoundariesMessage {
@@ -120,6 +123,9 @@ struct StatusMessage {
   bool converged = false;
   SessionState state = SessionState::Running;
   double seconds = 0.0;  ///< wall time since start
+  bool orientable = true;  ///< false while the film is one-sided; optional in JSON (default true)
+  /// A boundary process's step (0 = the first solve); -1 (absent in JSON) outside a process.
+  int step = -1;
 };
 
 /// Event kinds the server sends; the field is an open set of snake_case names, these are the
@@ -129,6 +135,9 @@ inline constexpr const char* kEventVertexCountChange = "vertex_count_change";
 inline constexpr const char* kEventConverged = "converged";
 inline constexpr const char* kEventWarmStart = "warm_start";
 inline constexpr const char* kEventStarted = "started";
+/// A boundary process started a step: data {"step", "steps", "iteration"} (step 0 = the first
+/// solve).
+inline constexpr const char* kEventProcessStep = "process_step";
 
 /// Something happened that a client may show ("split into 2 components"). data is an object
 /// with kind-specific members ({"components": 2}).

@@ -1,5 +1,6 @@
 // The solve report: metrics of a finished run and quality measures of its mesh, as JSON.
 #pragma once
+#include "plateau/engine/process.hpp"
 #include "plateau/engine/solver.hpp"
 
 #include <nlohmann/json.hpp>
@@ -19,11 +20,24 @@ struct ReportExtras {
 /// pressure, pressure_measured, energy, ecvt_energy, grad_norm, iterations, rounds, flips,
 /// topology_events, splits, collapses, seconds, converged, stop_reason, message, min_angle_deg,
 /// max_angle_deg, frac_min_angle_below_30, valence_histogram ({"6": count, ...}),
-/// mean_curvature_mean, mean_curvature_std, mean_curvature_count; "polish" (residual,
+/// mean_curvature_mean, mean_curvature_std, mean_curvature_count, orientable; "bodies"
+/// [{volume, target, pressure}], "cables" [{length, target, tension}], "contacts" [{surface,
+/// mean_deg, min_deg, max_deg}] (empty arrays when the problem has none), "events"
+/// [{iteration, kind ("topology" | "vertex_count"), description, vertices_before,
+/// vertices_after}]; "polish" (residual,
 /// residual_before, scaled_residual, iterations, passes, area/volume/min_angle before and after,
 /// pressure, max_displacement, converged, message) when the polish ran; optionally version,
 /// mesh_file, vertex_mean_curvature. Non-finite numbers become null. Run metrics come from result.status,
 /// quality measures from the mesh.
 nlohmann::json make_report(const engine::SolveResult& result, const ReportExtras& extras = {});
+
+/// The report of a boundary process: make_report of its last step's result (whose metrics are
+/// the last step's; its events are every step's, each with its "step", 0 = the first solve),
+/// plus "process": {"steps", "steps_done", "per_step": [{step, iteration, round, energy, area,
+/// volume, t, pressure, grad_norm, flips, vertices, faces, components, topology_events,
+/// orientable, seconds}, ...]} (one entry per solve: the first, then each step done).
+/// `planned_steps` is problem.process->steps.
+nlohmann::json make_report(const engine::ProcessResult& result, int planned_steps,
+                           const ReportExtras& extras = {});
 
 }  // namespace plateau::protocol

@@ -33,6 +33,8 @@ struct JobLimits {
 struct JobView {
   StoredJob job;
   std::optional<engine::IterationStatus> live;
+  /// With live, for a boundary process: the step being solved (0 = the first solve).
+  std::optional<int> live_step;
 };
 
 /// Owns the job queue and the workers. Thread-safe; every public call is short except stop().
@@ -88,6 +90,8 @@ class JobManager {
     engine::IterationStatus status;
     bool has_status = false;
     int max_iterations = 0;
+    int step = -1;   // a boundary process's current step, else -1
+    int steps = 0;   // its planned steps
   };
 
   void worker_main();
