@@ -269,7 +269,7 @@ class Session::Impl {
       status_.vertices = model_.mesh.num_vertices();
       status_.faces = model_.mesh.num_faces();
     }
-    step_ = problem_.process ? 0 : -1;  // the first frame of a process shows step 0
+    step_ = -1;
     announced_step_ = -1;
     post_frame(model_, SessionState::Running, false);
     engine::SolveResult result;
@@ -451,7 +451,8 @@ class Session::Impl {
     frame.status.vertices = model.mesh.num_vertices();
     frame.status.faces = model.mesh.num_faces();
     frame.state = state;
-    frame.step = step_;
+    // A process shows its step (0 before it starts); after it ended, problem_ has none.
+    frame.step = problem_.process ? std::max(step_, 0) : -1;
     frame.format = options_.frame_format;
     frame.posted_us = unix_micros();
     outbox_.post_frame(std::move(frame), metrics_);

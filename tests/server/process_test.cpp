@@ -76,7 +76,9 @@ Run run_plateau(const TempDir& dir, const std::string& args) {
 }
 
 // The report's process block: 3 steps done, one status per solve, each on its catenoid. The
-// discrete films (1000 vertices) sit within 1 % of the smooth area at every step.
+// discrete films (1000 vertices) sit within 0.3 % of the smooth area at every step (measured:
+// 5.84101 / 6.76255 / 7.65613 / 8.51405 against 5.84074 / 6.76113 / 7.65393 / 8.51202, at most
+// 0.03 % off).
 void check_process_report(const json& report) {
   INFO("report: " << report.dump().substr(0, 1500));
   REQUIRE(report.contains("process"));
@@ -92,13 +94,13 @@ void check_process_report(const json& report) {
     CHECK(s["orientable"] == true);
     CHECK(s["components"] == 1);
     CHECK(s["area"].get<double>() ==
-          doctest::Approx(catenoid_area(half_height(k), kRingRadius)).epsilon(0.01));
+          doctest::Approx(catenoid_area(half_height(k), kRingRadius)).epsilon(0.003));
   }
   // The areas grow as the rings move apart (3.98 -> 8.51 over the steps, analytically).
   CHECK(process["per_step"][3]["area"].get<double>() > process["per_step"][0]["area"].get<double>());
   CHECK(report["converged"] == true);
   CHECK(report["orientable"] == true);
-  CHECK(report["area"].get<double>() == doctest::Approx(8.512024).epsilon(0.01));
+  CHECK(report["area"].get<double>() == doctest::Approx(8.512024).epsilon(0.003));
   // Every event carries its step.
   for (const json& e : report["events"]) {
     CHECK(e.contains("step"));
@@ -111,10 +113,11 @@ void check_process_report(const json& report) {
 TEST_CASE("process: the analytic catenoid areas the process tests use") {
   // c = 1 at h = 0.6 by construction of R = cosh(0.6).
   CHECK(catenoid_area(0.6, kRingRadius) == doctest::Approx(M_PI * (1.2 + std::sinh(1.2))).epsilon(1e-9));
-  // Closer rings: a fatter neck, a smaller area; still above the two flat disks' 2 pi R^2 minus
-  // nothing (the film is a tube).
+  // Closer rings: a smaller area, a little below the cylinder through the rings (2 pi R 2h =
+  // 5.9588 at h = 0.4: the neck pulls in only slightly when the rings are close).
   CHECK(catenoid_area(0.4, kRingRadius) < catenoid_area(0.5, kRingRadius));
-  CHECK(catenoid_area(0.4, kRingRadius) > 2 * M_PI * kRingRadius * 0.8);
+  CHECK(catenoid_area(0.4, kRingRadius) < 2 * M_PI * kRingRadius * 0.8);
+  CHECK(catenoid_area(0.4, kRingRadius) > 0.95 * 2 * M_PI * kRingRadius * 0.8);
 }
 
 TEST_CASE("process: plateau solve runs every step and reports each") {
@@ -216,7 +219,7 @@ TEST_CASE("process: a session streams the steps, refuses boundary changes meanwh
   REQUIRE(report.contains("process"));
   CHECK(report["process"]["steps_done"] == 3);
   REQUIRE(report["process"]["per_step"].size() == 4);
-  CHECK(report["area"].get<double>() == doctest::Approx(8.512024).epsilon(0.01));
+  CHECK(report["area"].get<double>() == doctest::Approx(8.512024).epsilon(0.003));
   // The session's iteration counter runs on over the steps: the report counts them all.
   int total = 0;
   for (const json& s : report["process"]["per_step"]) total += s["iteration"].get<int>();
