@@ -693,6 +693,7 @@ class Session::Impl {
         nlohmann::json extras = protocol::frame_extras(f.status);
         // When the engine posted the frame (Unix microseconds): clients measure latency.
         extras["posted_us"] = f.posted_us;
+        if (f.step >= 0) extras["step"] = f.step;  // a boundary process's step
         std::string glb;
         try {
           glb = protocol::encode_mesh_glb(f.mesh, options, extras);

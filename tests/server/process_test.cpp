@@ -5,6 +5,7 @@
 #include "server/server_harness.hpp"
 
 #include "plateau/engine/io.hpp"
+#include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/job_json.hpp"
 #include "plateau/protocol/messages.hpp"
 
@@ -245,6 +246,10 @@ TEST_CASE("process: a session streams the steps, refuses boundary changes meanwh
     last_iteration = s["iteration"];
   }
   CHECK(last_step == 3);
+  // Frames carry the step in their extras too.
+  const std::vector<std::string> frames = c.frames();
+  REQUIRE_FALSE(frames.empty());
+  CHECK(protocol::decode_frame_glb(frames.back()).extras["step"] == 3);
 
   // The process has run: the session holds the film on the final rings, and takes a control
   // change like any other film (an ordinary run from there, without a step).
