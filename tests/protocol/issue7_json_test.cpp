@@ -275,6 +275,31 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
         std::string::npos);
 }
 
+TEST_CASE("protocol issue 7: a start message carries the new fields and their sources") {
+  const json problem = {{"boundaries", {circle(1.0), on_surface()}}};  // refused: not alone
+  const json start = {{"protocol", 1}, {"type", "start"}, {"problem", problem}};
+  try {
+    pp::parse_client_message_json(start);
+    FAIL("accepted an on_surface boundary beside a circle");
+  } catch (const pp::ProblemError& e) {
+    CHECK(e.field() == "/problem/boundaries/1");
+  }
+  const json bubble = {{"protocol", 1}, {"type", "start"},
+                       {"problem", {{"boundaries", {on_surface()}}, {"control", {{"volume", 2.0}}}}}};
+  const auto m = std::get<pp::StartMessage>(pp::parse_client_message_json(bubble));
+  CHECK(m.problem.surface_boundaries.size() == 1);
+  CHECK(m.sources.surfaces == std::vector<int>{0});
+  // Written and read again, the same document.
+  const json again = pp::to_json(pp::ClientMessage{m});
+  CHECK(pp::to_json(pp::parse_client_message_json(again)) == again);
+  const json process = {{"protocol", 1}, {"type", "start"},
+                        {"problem", {{"boundaries", {circle(0.4), circle(-0.4)}},
+                                     {"process", {{"to", {circle(0.6), circle(-0.6)}}, {"steps", 3}}}}}};
+  const auto p = std::get<pp::StartMessage>(pp::parse_client_message_json(process));
+  REQUIRE(p.problem.process);
+  CHECK(p.problem.process->steps == 3);
+}
+
 TEST_CASE("protocol issue 7: set_boundaries and process.to take fixed closed curves only") {
   CHECK_THROWS_WITH_AS(pp::parse_boundaries(json::array({on_surface()}), "/boundaries"),
                        doctest::Contains("/boundaries/0/type"), pp::ProblemError);

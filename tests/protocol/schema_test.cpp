@@ -148,10 +148,13 @@ std::vector<pp::ClientMessage> sample_client_messages() {
   cluster.problem = issue7_problems()[4];
   pp::StartMessage frame;
   frame.problem = issue7_problems()[3];
+  pp::StartMessage process;
+  process.problem = issue7_problems()[5];
   return {start,
           sphere,
           cluster,
           frame,
+          process,
           pp::SetControlMessage{{Control::Kind::T, -0.5}},
           pp::SetControlMessage{{Control::Kind::TAuto, 0.0}},
           pp::SetControlMessage{{Control::Kind::Pressure, 2.0}},
