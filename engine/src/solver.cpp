@@ -360,7 +360,11 @@ std::vector<Move> cvt_moves(const Model& model) {
 // The CVT-CMC objective on one connectivity, with boundary and volume constraints as projections.
 class CmcObjective final : public optim::ProjectedProblem {
  public:
-  CmcObjective(const Model& model, EnergyForm form, const Holds& holds, double t)
+  /// slide_weight < 0: derive the boundary term's weight from this mesh; a run passes the weight
+  /// of its first round on until the connectivity changes, so that a fresh objective on the same
+  /// state (the final metrics) measures the same energy.
+  CmcObjective(const Model& model, EnergyForm form, const Holds& holds, double t,
+               double slide_weight = -1.0)
       : model_(model),
         assembler_(model),
         form_(form),
@@ -374,14 +378,19 @@ class CmcObjective final : public optim::ProjectedProblem {
     // Boundary edges whose two ends slide: they carry the 1D centroidal term (see evaluate()).
     const Topology topo = build_topology(model.mesh);
     double boundary_length = 0.0;
+    // Edges to a pinned vertex (a frame's corner, a cable's end) count too, so the sliding
+    // vertex next to it keeps its spacing instead of drifting off and leaving a long edge.
+    const auto slides = [&](int v) { return model.constraints[v].kind == VertexKind::OnCurve; };
+    const auto held = [&](int v) { return model.constraints[v].kind == VertexKind::Pinned; };
     for (const BoundaryHalfedge& h : topo.boundary) {
-      if (model.constraints[h.from].kind == VertexKind::OnCurve &&
-          model.constraints[h.to].kind == VertexKind::OnCurve) {
+      if ((slides(h.from) && (slides(h.to) || held(h.to))) || (held(h.from) && slides(h.to))) {
         sliding_edges_.push_back({h.from, h.to});
         boundary_length += (model.mesh.point(h.from) - model.mesh.point(h.to)).norm();
       }
     }
-    if (!sliding_edges_.empty()) {
+    if (slide_weight >= 0.0) {
+      slide_weight_ = slide_weight;
+    } else if (!sliding_edges_.empty()) {
       // Scale so that a boundary vertex's 1D cell energy is comparable with a 2D cell's
       // N sigma m^2 ~ 0.12 N h^4: w h^3 / 12 ~ N h^4, i.e. w ~ N h (see evaluate()).
       const double h = boundary_length / static_cast<double>(sliding_edges_.size());
@@ -496,6 +505,7 @@ class CmcObjective final : public optim::ProjectedProblem {
 
   const energy::EnergyValues& values() const { return values_; }
   void set_t(double t) { t_ = t; }
+  double slide_weight() const { return slide_weight_; }
 
  private:
   LinearProjection linear() { return {&projector_}; }
@@ -1010,6 +1020,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   int density_rounds = 0;
 
   int regular_rounds = 0;
+  double slide_weight = -1.0;  // the boundary term's weight, kept until the connectivity changes
   for (int round = 0; !stop; ++round) {
     bool continuing = false;
     if (volume_mode && volume_target != control.value && round < kMaxContinuationSteps) {
@@ -1046,7 +1057,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       holds.body_targets = body_targets;
     }
     if (!continuing && ++regular_rounds > options_.max_rounds) break;
-    CmcObjective objective(model_, form, holds, t_);
+    CmcObjective objective(model_, form, holds, t_, slide_weight);
+    slide_weight = objective.slide_weight();
     const int remaining = problem_.max_iterations - status.iteration;
     if (remaining <= 0) {
       reason = StopReason::IterationLimit;
@@ -1264,6 +1276,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       }
     }
     if (topology_changed || density_changed) {
+      slide_weight = -1.0;
       x = model_.mesh.x;  // vertices were added or removed: the next round starts from here
       status.vertices = model_.mesh.num_vertices();
       status.faces = model_.mesh.num_faces();
@@ -1315,7 +1328,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       holds.body_targets = body_targets;
       holds.body_t.assign(num_bodies, 0.0);
     }
-    CmcObjective final_obj(model_, form, holds, t_);
+    CmcObjective final_obj(model_, form, holds, t_, slide_weight);
     Eigen::VectorXd g(model_.mesh.x.size());
     const double f = final_obj.evaluate(model_.mesh.x, g);
     final_obj.project_gradient(model_.mesh.x, g);

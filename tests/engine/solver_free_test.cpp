@@ -77,11 +77,14 @@ TEST_CASE("solver: a bubble on a plane with volume 2 pi / 3 becomes a hemisphere
     // cos(angle) = -(signed height of the centre) / R.
     const double fit_angle =
         std::acos(std::clamp(-(fit.center - point).dot(normal) / fit.radius, -1.0, 1.0)) * 180.0 / kPi;
+    // The bubble may slide along the plane (nothing holds it in place): contact radii are taken
+    // about the fitted centre's foot on the plane.
+    const Vec3 foot = fit.center - (fit.center - point).dot(normal) * normal;
     double contact_radius_min = 1e9, contact_radius_max = 0.0;
     for (int v = 0; v < r.model.mesh.num_vertices(); ++v) {
       if (r.model.constraints[v].kind != VertexKind::OnSurface) continue;
-      const Vec3 d = r.model.mesh.point(v) - point;
-      CHECK(std::abs(d.dot(normal)) < 1e-12);  // on the support
+      CHECK(std::abs((r.model.mesh.point(v) - point).dot(normal)) < 1e-12);  // on the support
+      const Vec3 d = r.model.mesh.point(v) - foot;
       contact_radius_min = std::min(contact_radius_min, d.norm());
       contact_radius_max = std::max(contact_radius_max, d.norm());
     }

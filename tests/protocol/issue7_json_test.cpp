@@ -7,7 +7,6 @@
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
 
-#include "support/open_polylines.hpp"
 #include "support/test_meshes.hpp"
 
 #include <doctest/doctest.h>
@@ -94,14 +93,6 @@ TEST_CASE("protocol issue 7: an on_surface boundary parses into a SurfaceBoundar
 }
 
 TEST_CASE("protocol issue 7: open polylines and cables parse into one loop") {
-  if (!plateau::test::engine_has_open_polylines()) {
-    // Until the engine builds open polylines, the parser reports its refusal at the polyline.
-    MESSAGE("the engine has no open polylines yet: checking the error only");
-    CHECK(error_field(json{{"boundaries", {cable(), open_sides()}}}) == "/boundaries/1/closed");
-    CHECK(error_message(json{{"boundaries", {cable(), open_sides()}}}).find("not supported") !=
-          std::string::npos);
-    return;
-  }
   pp::BoundarySources sources;
   // The cable first: the document order is free, the engine vectors are split by kind.
   const Problem p = pp::parse_problem(json{{"boundaries", {cable(), open_sides()}}}, sources);
@@ -254,23 +245,14 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
       {{{"process", {{"to", json::array()}}}}, "/process"},  // nothing to move
       {{{"bodies", {body(0, 1)}}, {"process", {{"to", json::array()}}}}, "/process"},
   };
-  const bool open_ok = plateau::test::engine_has_open_polylines();
-  if (!open_ok) MESSAGE("the engine has no open polylines yet: their cases expect its refusal");
   for (const Case& c : cases) {
     CAPTURE(c.doc.dump());
-    const int open = plateau::test::first_open_polyline(c.doc);
-    if (!open_ok && open >= 0 && !c.before_curve) {
-      CHECK(error_field(c.doc) == "/boundaries/" + std::to_string(open) + "/closed");
-      continue;
-    }
     CHECK(error_field(c.doc) == c.field);
   }
   // The messages say what was expected.
-  if (open_ok) {
-    CHECK(error_message(json{{"boundaries", {open_sides()}}}).find("cables") != std::string::npos);
-    CHECK(error_message(json{{"boundaries", {open_sides(), cable({1, 1, 0}, {0, 1, 0}, 0.5)}}})
-              .find("greater than the distance") != std::string::npos);
-  }
+  CHECK(error_message(json{{"boundaries", {open_sides()}}}).find("cables") != std::string::npos);
+  CHECK(error_message(json{{"boundaries", {open_sides(), cable({1, 1, 0}, {0, 1, 0}, 0.5)}}})
+            .find("greater than the distance") != std::string::npos);
   CHECK(error_message(json{{"bodies", {body(0, 1)}}, {"control", {{"t", 0}}}}).find("each body") !=
         std::string::npos);
 }
@@ -328,10 +310,6 @@ TEST_CASE("protocol issue 7: new problems round-trip through problem_to_json") {
   };
   for (const json& d : docs) {
     CAPTURE(d.dump());
-    if (plateau::test::first_open_polyline(d) >= 0 && !plateau::test::engine_has_open_polylines()) {
-      MESSAGE("the engine has no open polylines yet: round trip skipped");
-      continue;
-    }
     const Problem a = pp::parse_problem(d);
     const json written = pp::problem_to_json(a);
     pp::BoundarySources sources;
@@ -385,15 +363,9 @@ TEST_CASE("protocol issue 7: engine fields are translated to the document's poin
   const json left = {{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {0, 1, 0}}}};
   const json doc = {{"boundaries", {cable({1, 0, 0}, {0, 0, 0}, 1.5), left, cable({0, 1, 0}, {1, 0, 0}, 2.0)}}};
   pp::BoundarySources sources;
-  if (plateau::test::engine_has_open_polylines()) {
-    pp::parse_problem(doc, sources);
-    CHECK(sources.curves == std::vector<int>{1});
-    CHECK(sources.cables == std::vector<int>{0, 2});
-  } else {
-    MESSAGE("the engine has no open polylines yet: the sources are written by hand");
-    sources.curves = {1};
-    sources.cables = {0, 2};
-  }
+  pp::parse_problem(doc, sources);
+  CHECK(sources.curves == std::vector<int>{1});
+  CHECK(sources.cables == std::vector<int>{0, 2});
   CHECK(pp::document_pointer("/cables/1/length", sources) == "/boundaries/2/length");
   CHECK(pp::document_pointer("/cables/0", sources) == "/boundaries/0");
   CHECK(pp::document_pointer("/boundaries/0/points/1", sources) == "/boundaries/1/points/1");

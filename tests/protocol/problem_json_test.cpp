@@ -3,7 +3,6 @@
 #include "plateau/protocol/problem_json.hpp"
 
 #include "plateau/engine/errors.hpp"
-#include "support/open_polylines.hpp"
 
 #include <doctest/doctest.h>
 
@@ -479,13 +478,6 @@ TEST_CASE("protocol: every example problem parses") {
     std::stringstream text;
     text << in.rdbuf();
     ++count;
-    // examples/cable_frame.json has an open polyline, which the engine builds only once its
-    // issue 7 curve work lands: until then the parser must refuse it at the polyline.
-    const int open = plateau::test::first_open_polyline(json::parse(text.str()));
-    if (open >= 0 && !plateau::test::engine_has_open_polylines()) {
-      CHECK(error_field(text.str()) == "/boundaries/" + std::to_string(open) + "/closed");
-      continue;
-    }
     CHECK_NOTHROW(parse_problem_text(text.str()));
   }
   CHECK(count >= 4);

@@ -7,7 +7,6 @@
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
 
-#include "support/open_polylines.hpp"
 #include "support/test_meshes.hpp"
 
 #include <doctest/doctest.h>
@@ -110,13 +109,8 @@ std::vector<plateau::engine::Problem> issue7_problems() {
   out.push_back(on_cylinder);
   plateau::engine::Problem frame;
   frame.cables = {{Vec3(1, 1, 0), Vec3(0, 1, 0), 1.2}};
-  if (plateau::test::engine_has_open_polylines()) {
-    frame.boundaries = {
-        Curve::polyline({Vec3(0, 1, 0), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(1, 1, 0)}, false)};
-  } else {
-    // Until the engine builds open polylines: a lens of two cables between two points.
-    frame.cables.push_back({Vec3(0, 1, 0), Vec3(1, 1, 0), 1.2});
-  }
+  frame.boundaries = {
+      Curve::polyline({Vec3(0, 1, 0), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(1, 1, 0)}, false)};
   out.push_back(frame);
   plateau::engine::Problem cluster;
   cluster.bodies = {{Vec3(-0.4, 0, 0), 0.0, {plateau::engine::BodyControl::Kind::Volume, 1.0}},
@@ -252,12 +246,6 @@ TEST_CASE("schema: example problems and written problems are valid") {
   for (const auto& entry : fs::directory_iterator(fs::path(PLATEAU_SOURCE_DIR) / "examples")) {
     if (entry.path().extension() != ".json") continue;
     const json doc = parse_file(entry.path());
-    if (plateau::test::first_open_polyline(doc) >= 0 && !plateau::test::engine_has_open_polylines()) {
-      MESSAGE("the engine has no open polylines yet: " << entry.path().filename().string()
-                                                       << " is checked against the schema only");
-      check_schema("problem.schema.json", {doc}, true);
-      continue;
-    }
     docs.push_back(doc);
   }
   REQUIRE(docs.size() >= 4);

@@ -2,12 +2,6 @@
 // on a table, a square frame with a cable, double and triple bubbles, a cluster on a table and
 // the Moebius process, from the problem files in examples/.
 //
-// These need the engine's on_surface, cable and cluster builders and the Moebius work (issue 7,
-// written in parallel): until they land the builders throw "not built yet" and every test here
-// fails at its first solve. They form the doctest suite "issue7", skipped by default so the
-// rest stays green before the merge; the lead runs them with
-//   tests/plateau_tests -ts=issue7 --no-skip
-// and drops the doctest::skip() below once the engine has landed.
 #include "server/server_harness.hpp"
 
 #include <doctest/doctest.h>
@@ -214,7 +208,7 @@ json msg(const std::string& type, json fields = json::object()) {
 
 }  // namespace
 
-TEST_SUITE("issue7" * doctest::skip()) {
+TEST_SUITE("issue7") {
 
 TEST_CASE("issue7: the reference numbers these tests compare with") {
   // Equal volumes 1 and 1: r1 = r2 = r, d = r, the flat wall has radius r sqrt(3) / 2; each body

@@ -314,6 +314,11 @@ class DensityEditor {
     Vec3 p = 0.5 * (points_[a] + points_[b]);
     VertexConstraint c;
     if (e.count == 1 && !boundary_split_point(a, b, p, c)) return false;
+    // An interior edge between two boundary vertices (a sliver along a straight side) would put a
+    // free vertex on, or outside, the boundary.
+    if (e.count == 2 && constraints_[a].kind != VertexKind::Free &&
+        constraints_[b].kind != VertexKind::Free)
+      return false;
     // Each face (x, y, o) with x -> y along the edge becomes (x, m, o) and (m, y, o): both keep
     // the face's own orientation.
     struct Half {
