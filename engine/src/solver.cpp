@@ -45,9 +45,13 @@ constexpr int kContinuationIterations = 60;
 constexpr int kMaxContinuationSteps = 1000;
 // A run whose area exceeds this multiple of the initial area has diverged.
 constexpr double kDivergenceFactor = 1000.0;
-// A cluster's borders count as settled when the strip phase moves none by more than this many
-// mean edge lengths.
-constexpr double kBorderSettled = 1e-4;
+// A cluster's borders count as settled when the border phase lowers the area by less than this
+// fraction. Border and CVT rounds keep trading about 1e-7 of the area (each moves the other's
+// first row of triangles), so a tighter bound is never met; the polish settles the rest.
+constexpr double kBorderSettled = 1e-6;
+// The border phase lets the sheets follow along their normals until it lowers the area by less
+// than this fraction (above the ECVT's own area bias, 1e-4 to 7.5e-4, METHOD.md 6).
+constexpr double kSheetsFollowUntil = 1e-3;
 
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
@@ -608,8 +612,8 @@ std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
   return out;
 }
 
-// The strip phase of a cluster (METHOD.md 7): plain area minimisation of the triangles along the
-// Plateau borders with the sheets' interiors fixed and the bodies' volumes held. A border vertex
+// The border phase of a cluster (METHOD.md 7): area minimisation with the bodies' volumes held, in
+// which the Plateau borders move and the sheets follow only along their normals. A border vertex
 // moves in the plane normal to its border (moving along the border only redistributes the
 // vertices), and where the border meets the support, along the support in that plane; junctions
 // of several borders stay fixed. Pressure-controlled bodies: A - sum_b p_b Vol_b.
@@ -688,11 +692,13 @@ class StripObjective final : public optim::ProjectedProblem {
 
 struct StripReport {
   int iterations = 0;
-  double max_move = 0.0;  ///< largest border vertex displacement
+  double max_move = 0.0;  ///< largest vertex displacement
+  double decrease = 0.0;  ///< of the objective (the area, less pressure terms), relative
   bool converged = false;
 };
 
-StripReport relax_borders(Model& model, const Holds& holds, double tolerance, int max_iterations) {
+StripReport relax_borders(Model& model, const Holds& holds, double tolerance, int max_iterations,
+                          bool sheets_follow) {
   StripReport report;
   const int n = model.mesh.num_vertices();
   const std::vector<std::vector<int>> nb = border_neighbours(model.mesh);
@@ -727,16 +733,42 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
     report.converged = true;
     return report;
   }
+  // sheets_follow: the sheets' free vertices follow along their fixed normals (the polish's
+  // motion, METHOD.md 6), so the tangential CVT distribution stays. With the interior fixed, as
+  // METHOD.md 7 has it, each strip can only tilt its first row of triangles, and a border that
+  // must travel far (a double bubble started from barely touching spheres) crawls a fraction of
+  // an edge per round (measured: the wall's radius stuck at 0.47 of 0.57 after 200 rounds).
+  // But the area minimum of the sheets is not the ECVT optimum (METHOD.md 6), so following
+  // sheets and CVT rounds pull the sheets back and forth by that bias (4.7e-5 of the area per
+  // round on a 1500-vertex double bubble) and never settle: the solver lets the sheets follow
+  // only while the border is far off, then moves the borders alone.
+  const Topology topo = build_topology(model.mesh);
+  for (int v = 0; v < n && sheets_follow; ++v) {
+    if (moves[v] != Move::Fixed || !nb[v].empty() || model.constraints[v].kind != VertexKind::Free)
+      continue;
+    Vec3 normal = Vec3::Zero();
+    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+      const Face& t = model.mesh.faces[topo.vertex_face_list[k][0]];
+      const Vec3 a = model.mesh.point(t[0]);
+      normal += (model.mesh.point(t[1]) - a).cross(model.mesh.point(t[2]) - a);
+    }
+    if (!(normal.norm() > 0.0)) continue;
+    moves[v] = Move::Line;
+    dirs.segment<3>(3 * v) = normal.normalized();
+  }
   StripObjective objective(model, holds, moves, dirs);
   optim::LbfgsOptions lo;
   lo.max_iterations = max_iterations;
   optim::Lbfgs lbfgs(lo);
   Eigen::VectorXd x = model.mesh.x;
+  Eigen::VectorXd g0(x.size());
+  const double f0 = objective.evaluate(x, g0);
   optim::LbfgsCallbacks cb;
   cb.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
     return objective.scaled_gradient(g) <= tolerance;
   };
   const optim::LbfgsResult r = lbfgs.minimize(objective, x, cb);
+  if (std::isfinite(r.value) && std::abs(f0) > 0.0) report.decrease = (f0 - r.value) / std::abs(f0);
   if (!x.allFinite()) return report;
   for (int v = 0; v < n; ++v)
     report.max_move = std::max(report.max_move, (x.segment<3>(3 * v) - model.mesh.x.segment<3>(3 * v)).norm());
@@ -1011,6 +1043,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       if (model_.bodies[b].kind == BodyControl::Kind::Volume) body_targets[b] = v0[b];
   }
   int strip_iterations = 0;
+  bool sheets_follow = true;
   // Density control (issue 9 item 3): the count that a fixed edge length needs on the current
   // area, or the count the run starts with (a generated mesh has about problem.vertices; the
   // model may also be a mesh file's or a warm start's, which problem.vertices does not describe).
@@ -1139,14 +1172,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     if (stop) break;
 
-    // Clusters: the strip phase moves the Plateau borders the CVT round held fixed (METHOD.md 7).
+    // Clusters: the border phase moves the Plateau borders the CVT round held fixed (METHOD.md 7).
     bool borders_moved = false;
     if (cluster) {
-      const double h = mean_edge_length(model_.mesh);
       const StripReport sr = relax_borders(model_, holds, std::max(problem_.tolerance, 1e-9),
-                                           options_.max_round_iterations);
+                                           options_.max_round_iterations, sheets_follow);
       strip_iterations += sr.iterations;
-      borders_moved = sr.max_move > kBorderSettled * h;
+      // Settled when the borders alone gain next to nothing: the cluster may drift as a rigid
+      // body (no energy change), so displacements say nothing.
+      borders_moved = sheets_follow || (sr.iterations > 0 && sr.decrease > kBorderSettled);
+      if (sheets_follow && sr.decrease < kSheetsFollowUntil) sheets_follow = false;
       x = model_.mesh.x;
     }
 
@@ -1353,7 +1388,24 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   // distribution it keeps. It works on a copy and only a finite result replaces the model, so a
   // failure leaves the converged state as the result.
   if (problem_.polish && reason == StopReason::Converged && cluster) {
-    message += "; polish: not run on clusters (the strip phase relaxed the borders)";
+    // The cluster's polish: one border phase with the sheets following along their normals,
+    // which makes the sheets discrete CMC surfaces meeting in balance at the borders.
+    Holds holds;
+    holds.body_targets = body_targets;
+    holds.body_t.assign(num_bodies, 0.0);
+    Model polished = model_;
+    const double before = status.area;
+    const StripReport sr = relax_borders(polished, holds, 1e-9, options_.polish.max_iterations, true);
+    if (polished.mesh.x.allFinite()) {
+      model_.mesh.x = polished.mesh.x;
+      energy::Assembler probe(model_);
+      status.area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
+      std::ostringstream os;
+      os << "; polish: borders and sheets along their normals, area " << before << " -> "
+         << status.area << " in " << sr.iterations << " iterations"
+         << (sr.converged ? "" : " (iteration limit)");
+      message += os.str();
+    }
   } else if (problem_.polish && reason == StopReason::Converged) {
     Model polished = model_;
     PolishOptions popt = options_.polish;

@@ -106,11 +106,12 @@ ClusterAngles fitted_border_angles(const Model& model) {
           pts.push_back(mesh.point(v));
         }
     fits[key] = fit_quadric(pts);
-    for (int f : faces) {
-      const Face& t = mesh.faces[f];
-      const Vec3 c = (mesh.point(t[0]) + mesh.point(t[1]) + mesh.point(t[2])) / 3.0;
-      for (int v : t) inward[v][key] += c - mesh.point(v);
-    }
+    // Each sheet (a cap or the wall's disk) lies on the side of its border where its vertex
+    // centroid is: that orients its tangent at the border.
+    Vec3 centroid = Vec3::Zero();
+    for (const Vec3& p : pts) centroid += p / static_cast<double>(pts.size());
+    for (int f : faces)
+      for (int v : mesh.faces[f]) inward[v][key] = centroid - mesh.point(v);
   }
   const Topology topo = build_topology(mesh);
   std::vector<std::vector<int>> nb(mesh.num_vertices());
@@ -139,10 +140,15 @@ ClusterAngles fitted_border_angles(const Model& model) {
   return out;
 }
 
-void check_double_bubble(double v1, double v2) {
+// Starts from the two spheres of the bodies' volumes about centres `gap` apart (the standard
+// double bubble has its centres 0.66 apart for volumes 1 and 1, 0.58 for 1 and 0.5), off the
+// coordinate axes.
+void check_double_bubble(double v1, double v2, double gap) {
   Problem problem;
-  problem.bodies.push_back({Vec3(-0.6, 0, 0), 0.0, {BodyControl::Kind::Volume, v1}});
-  problem.bodies.push_back({Vec3(0.6, 0, 0), 0.0, {BodyControl::Kind::Volume, v2}});
+  const Vec3 axis = Vec3(1.0, 0.3, -0.2).normalized();
+  const Vec3 middle(0.1, -0.2, 0.3);
+  problem.bodies.push_back({middle - 0.5 * gap * axis, 0.0, {BodyControl::Kind::Volume, v1}});
+  problem.bodies.push_back({middle + 0.5 * gap * axis, 0.0, {BodyControl::Kind::Volume, v2}});
   problem.vertices = 1500;
   Solver solver(build_initial_model(problem), problem);
   const SolveResult r = solver.run();
@@ -172,9 +178,9 @@ void check_double_bubble(double v1, double v2) {
 
 TEST_CASE("solver: double bubble with equal volumes meets at 120 degrees with the standard area") {
   // Equal volumes 1: r1 = r2, a flat wall (area from standard_double_bubble above).
-  check_double_bubble(1.0, 1.0);
+  check_double_bubble(1.0, 1.0, 0.8);
 }
 
 TEST_CASE("solver: double bubble with volumes 1 and 0.5 meets at 120 degrees with the standard area") {
-  check_double_bubble(1.0, 0.5);
+  check_double_bubble(1.0, 0.5, 0.75);
 }
