@@ -337,8 +337,8 @@ engine::InitialSpec read_initial(const json& value, const std::string& ptr) {
   const json& init = require_object(value, ptr);
   const std::size_t type =
       read_enum(require_member(init, ptr, "type",
-                               "one of \"auto\", \"disk\", \"tube\", \"sphere\", \"mesh\""),
-                child(ptr, "type"), {"auto", "disk", "tube", "sphere", "mesh"});
+                               "one of \"auto\", \"disk\", \"tube\", \"sphere\", \"mesh\", \"band\""),
+                child(ptr, "type"), {"auto", "disk", "tube", "sphere", "mesh", "band"});
   engine::InitialSpec spec;
   switch (type) {
     case 0:
@@ -346,6 +346,10 @@ engine::InitialSpec read_initial(const json& value, const std::string& ptr) {
     case 2:
       check_fields(init, ptr, {"type"});
       spec.kind = type == 0 ? Kind::Auto : type == 1 ? Kind::Disk : Kind::Tube;
+      break;
+    case 5:
+      check_fields(init, ptr, {"type"});
+      spec.kind = Kind::Band;
       break;
     case 3:
       check_fields(init, ptr, {"type", "center", "radius"});
@@ -823,6 +827,9 @@ json problem_to_json(const engine::Problem& problem) {
       break;
     case IKind::Tube:
       doc["initial"] = {{"type", "tube"}};
+      break;
+    case IKind::Band:
+      doc["initial"] = {{"type", "band"}};
       break;
     case IKind::Sphere:
       doc["initial"] = {{"type", "sphere"}, {"center", vec3_json(init.center)}};

@@ -189,8 +189,9 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
       {{{"boundaries", {open_sides(), cable({1, 1, 0}, {1, 1, 0}, 1.0)}}}, "/boundaries/1/to"},
       {{{"boundaries", {open_sides(), long_text}}}, "/boundaries/1/length"},
       {{{"boundaries", {open_sides(), cable_extra}}}, "/boundaries/1/tension"},
-      // The cable's far end meets nothing.
-      {{{"boundaries", {open_sides(), cable({1, 1, 0}, {0, 2, 0}, 2.0)}}}, "/boundaries/1/to"},
+      // The cable's far end meets nothing, and so the polyline's first point meets nothing: the
+      // chaining walks from the first piece and names the end it cannot continue from.
+      {{{"boundaries", {open_sides(), cable({1, 1, 0}, {0, 2, 0}, 2.0)}}}, "/boundaries/0/points/0"},
       // Two separate loops.
       {{{"boundaries", {left, cable({0, 0, 0}, {0, 1, 0}, 1.5), far_left, cable({5, 0, 0}, {5, 1, 0}, 1.5)}}},
        "/boundaries"},

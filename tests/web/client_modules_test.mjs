@@ -213,12 +213,12 @@ function selfIntersections(positions, indices) {
   check('the bubble on a table: on_surface plane z = 0, radius 1.3, volume 2 pi / 3',
     bt.type === 'on_surface' && bt.surface.type === 'plane' && bt.radius === 1.3 &&
       Math.abs(problems.bubble_table.control.volume - (2 * Math.PI) / 3) < 1e-15 && !('center' in bt.surface), JSON.stringify(bt));
-  check('the Moebius problem carries its process: 12 steps to a polyline', mo.process.steps === 12 &&
+  check('the Moebius problem carries its process: 10 steps to a polyline, from a band', mo.process.steps === 10 && mo.initial.type === 'band' &&
     mo.process.to.length === 1 && mo.process.to[0].type === 'polyline', JSON.stringify(Object.keys(mo)));
 }
 
-// The Moebius curve: c(s) at s_k = 4 pi k / 160 closes at s = 4 pi without a jump, and the process
-// target is the same curve at w = 0.9 with the same point count, point k at the same s.
+// The Moebius curve: c(s) at s_k = 4 pi k / 240 closes at s = 4 pi without a jump, and the process
+// target is the same curve pinched at theta = pi (w = 0.3 (1 - 0.95) there), point k at the same s.
 {
   const state = PRESETS.moebius.make();
   const pts = state.boundaries[0].points, to = state.process.to[0].points;
@@ -228,14 +228,15 @@ function selfIntersections(positions, indices) {
   const sorted = lengths.slice(0, -1).sort((a, b) => a - b);
   const median = sorted[Math.floor(sorted.length / 2)];
   // c(4 pi) = ((R + w cos 2 pi) cos 4 pi, ..., w sin 2 pi) = (R + w, 0, 0) = c(0).
-  const end = moebiusCurve(1, 0.4, 1)[0];
-  check('the Moebius curve has 160 points and closes at s = 4 pi without a jump',
-    pts.length === 160 && Math.hypot(...sub(end, [1.4, 0, 0])) < 1e-15 && closing > 0.5 * median && closing < 2 * median &&
+  const end = moebiusCurve(1, 0.3, 1)[0];
+  check('the Moebius curve has 240 points and closes at s = 4 pi without a jump',
+    pts.length === 240 && Math.hypot(...sub(end, [1.3, 0, 0])) < 1e-15 && closing > 0.5 * median && closing < 2 * median &&
       Math.min(...lengths) > 0, `closing segment ${closing.toFixed(5)}, median ${median.toFixed(5)}`);
-  // Point 40 is s = pi: ((1 + w cos(pi/2)) cos pi, 0, w sin(pi/2)) = (-1, 0, w).
-  check('the Moebius process target has the same 160 points at w = 0.9, point by point',
-    to.length === pts.length && Math.hypot(...sub(to[40], [-1, 0, 0.9])) < 1e-12 && Math.hypot(...sub(pts[40], [-1, 0, 0.4])) < 1e-12 &&
-      Math.hypot(...sub(to[0], [1.9, 0, 0])) < 1e-15, `to[40] = ${to[40].map((x) => x.toFixed(6))}`);
+  // Point 60 is s = pi: ((1 + w cos(pi/2)) cos pi, 0, w sin(pi/2)) = (-1, 0, w), w = 0.3 (1 - pinch);
+  // s = 0 is not pinched: (1.3, 0, 0).
+  check('the Moebius process target has the same 240 points pinched at theta = pi, point by point',
+    to.length === pts.length && Math.hypot(...sub(to[60], [-1, 0, 0.015])) < 1e-12 && Math.hypot(...sub(pts[60], [-1, 0, 0.3])) < 1e-12 &&
+      Math.hypot(...sub(to[0], [1.3, 0, 0])) < 1e-15, `to[60] = ${to[60].map((x) => x.toFixed(6))}`);
   // The double loop winds twice about the z axis: the angle of (x, y) turns by 4 pi.
   let turn = 0;
   for (let k = 0; k < pts.length; ++k) {
@@ -389,7 +390,7 @@ function selfIntersections(positions, indices) {
     status: null, state: mo,
   });
   check('a process shows its step while running, the steps done with each step\'s sides and its topology events with their steps',
-    step.step.current === 3 && step.step.total === 12 && done.step.current === 12 && done.step.done &&
+    step.step.current === 3 && step.step.total === 10 && done.step.current === 12 && done.step.done &&
       done.perStep.length === 2 && done.perStep[0].sides === 'one-sided' && done.perStep[1].sides === 'two-sided' &&
       done.events.length === 1 && done.events[0].step === 1 && done.sides === 'two-sided', JSON.stringify([step.step, done.perStep, done.events]));
   const cl = PRESETS.double_bubble_unequal.make();

@@ -19,12 +19,15 @@ const COSH06 = Math.cosh(0.6);
  * of the same k at two widths are the same parameter, so a process interpolates them point by
  * point.
  */
-export function moebiusCurve(R, w, n) {
+export function moebiusCurve(R, w, n, pinch = 0) {
   const points = [];
   for (let k = 0; k < n; ++k) {
     const s = (4 * Math.PI * k) / n;
-    const r = R + w * Math.cos(s / 2);
-    points.push([r * Math.cos(s), r * Math.sin(s), w * Math.sin(s / 2)]);
+    // The half-width narrows toward theta = pi by `pinch`, bringing the two strands together
+    // there (gap 2 w (1 - pinch)): w(s) = w (1 - pinch ((1 - cos s) / 2)^6).
+    const ws = w * (1 - pinch * ((1 - Math.cos(s)) / 2) ** 6);
+    const r = R + ws * Math.cos(s / 2);
+    points.push([r * Math.cos(s), r * Math.sin(s), ws * Math.sin(s / 2)]);
   }
   return points;
 }
@@ -196,15 +199,16 @@ export const PRESETS = {
   moebius: {
     label: 'Moebius band process (Figure 12)',
     note: 'The double loop c(s) = ((1 + w cos(s/2)) cos s, (1 + w cos(s/2)) sin s, w sin(s/2)), ' +
-      '160 points, w = 0.4, spanned by a one-sided film; the process widens it to w = 0.9 in 12 ' +
-      'steps, and the film turns two-sided on the way.',
+      '240 points, w = 0.3, spanned by a one-sided band; the process pinches its two strands ' +
+      'together at theta = pi in 10 steps (w there falls to 0.015), the film is cut across ' +
+      'there and turns two-sided.',
     make: () => ({
-      boundaries: [{ type: 'polyline', points: moebiusCurve(1, 0.4, 160) }],
-      process: { to: [{ type: 'polyline', points: moebiusCurve(1, 0.9, 160) }], steps: 12 },
-      initial: { type: 'auto' },
+      boundaries: [{ type: 'polyline', points: moebiusCurve(1, 0.3, 240) }],
+      process: { to: [{ type: 'polyline', points: moebiusCurve(1, 0.3, 240, 0.95) }], steps: 10 },
+      initial: { type: 'one_sided_band' },
       control: { mode: 't', value: 0 },
       ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.05, 3] },
-      vertices: 1200,
+      vertices: 300,
     }),
   },
 };

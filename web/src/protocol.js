@@ -111,6 +111,8 @@ export function problemJson(state) {
   } else {
     p.initial = { ...initial };
     delete p.initial.generated;
+    // The engine's one-sided band over a double loop (not the client's two-ring band mesh).
+    if (p.initial.type === 'one_sided_band') p.initial = { type: 'band' };
     if (!p.bodies) p.boundaries = state.boundaries.map(boundaryJson);
     p.vertices = state.vertices;
   }

@@ -652,6 +652,66 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
   return model;
 }
 
+// The ruled band of chords c(s) -> c(s + 1/2): column k joins A_k = c(k / 2m) to B_k = c(k / 2m +
+// 1/2); column m is column 0 with its ends swapped (A_m = B_0, B_m = A_0), the half twist. Its
+// boundary runs A_0 ... A_{m-1} B_0 ... B_{m-1}: the whole curve once. Interior points sit on
+// the chords, jittered along them so the lattice is not regular (METHOD.md section 6).
+Model build_band(const Problem& problem, std::mt19937_64& rng) {
+  const Curve& curve = problem.boundaries[0];
+  // Columns and rows from the vertex count: m columns of spacing L / 2m along, rows of about
+  // the same spacing across the mean chord.
+  double width = 0.0;
+  const int probe = 64;
+  for (int k = 0; k < probe; ++k) {
+    const double s = 0.5 * k / probe;
+    width += (curve.point_at(s + 0.5) - curve.point_at(s)).norm() / probe;
+  }
+  const double half = 0.5 * curve.length();
+  if (!(width > 1e-9 * half))
+    throw InvalidInput("/boundaries/0", "a band needs a loop whose two halves run apart");
+  const int m = std::max(6, static_cast<int>(std::lround(std::sqrt(problem.vertices * half / width))));
+  const int rows = std::max(2, static_cast<int>(std::lround(problem.vertices / static_cast<double>(m))) - 1);
+  // Vertex (k, j), j = 0 (A side) .. rows (B side); column m maps back onto column 0 reversed.
+  std::uniform_real_distribution<double> jitter(-0.25, 0.25);
+  std::vector<Vec3> points;
+  std::vector<int> index(static_cast<std::size_t>(m) * (rows + 1));
+  for (int k = 0; k < m; ++k) {
+    const double s = 0.5 * k / m;
+    const Vec3 a = curve.point_at(s), b = curve.point_at(s + 0.5);
+    for (int j = 0; j <= rows; ++j) {
+      const double lambda = j == 0 || j == rows ? j / static_cast<double>(rows)
+                                                : (j + jitter(rng)) / rows;
+      index[static_cast<std::size_t>(k) * (rows + 1) + j] = static_cast<int>(points.size());
+      points.push_back((1.0 - lambda) * a + lambda * b);
+    }
+  }
+  const auto at = [&](int k, int j) {
+    if (k == m) return index[static_cast<std::size_t>(rows - j)];  // the half twist
+    return index[static_cast<std::size_t>(k) * (rows + 1) + j];
+  };
+  std::vector<Face> faces;
+  for (int k = 0; k < m; ++k)
+    for (int j = 0; j < rows; ++j) {
+      const int p = at(k, j), q = at(k + 1, j), r = at(k + 1, j + 1), t = at(k, j + 1);
+      if ((k + j) % 2 == 0) {
+        faces.push_back({p, q, r});
+        faces.push_back({p, r, t});
+      } else {
+        faces.push_back({p, q, t});
+        faces.push_back({q, r, t});
+      }
+    }
+  Model model;
+  model.mesh = to_mesh(points, std::move(faces));
+  model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
+  for (int k = 0; k < m; ++k) {
+    model.constraints[at(k, 0)] = boundary_constraint(problem.boundary_mode, 0);
+    model.constraints[at(k, rows)] = boundary_constraint(problem.boundary_mode, 0);
+  }
+  model.curves = problem.boundaries;
+  return model;
+}
+
 Model from_user_mesh(const Problem& problem) {
   if (!problem.boundaries.empty()) {
     throw InvalidInput("/boundaries",
@@ -710,9 +770,12 @@ Model build_initial_model(const Problem& problem) {
     }
     kind = loops == 0 ? Kind::Sphere : (loops == 1 ? Kind::Disk : Kind::Tube);
   }
-  const int expected = kind == Kind::Sphere ? 0 : (kind == Kind::Disk ? 1 : 2);
+  const int expected = kind == Kind::Sphere ? 0 : (kind == Kind::Disk || kind == Kind::Band ? 1 : 2);
   if (loops != expected) {
-    const char* name = kind == Kind::Sphere ? "sphere" : (kind == Kind::Disk ? "disk" : "tube");
+    const char* name = kind == Kind::Sphere ? "sphere"
+                       : kind == Kind::Disk ? "disk"
+                       : kind == Kind::Band ? "band"
+                                            : "tube";
     throw InvalidInput("/initial/type", std::string("a ") + name + " needs " +
                                             std::to_string(expected) + " boundary loop(s), got " +
                                             std::to_string(loops));
@@ -728,6 +791,8 @@ Model build_initial_model(const Problem& problem) {
       return build_disk(problem, rng);
     case Kind::Tube:
       return build_tube(problem, rng);
+    case Kind::Band:
+      return build_band(problem, rng);
     default:
       return build_sphere(problem, rng);
   }

@@ -14,6 +14,8 @@ namespace plateau::engine {
 ///  - Tube: two loops; normals point away from the axis.
 ///  - Sphere: no boundary; centre and radius from the spec (radius 0: from a volume control or 1).
 ///  - Mesh: the user's mesh (already validated); each boundary loop becomes a polyline curve.
+///  - Band: one loop that runs twice around; the strip of segments from c(s) to c(s + 1/2),
+///    s in [0, 1/2), closing with a half twist (a Moebius band when the loop is its boundary).
 /// Boundary vertices get OnCurve (Slide) or Pinned (Pin) with their curve. Vertex counts follow
 /// problem.vertices with boundary spacing equal to the interior spacing. Never a regular ring
 /// lattice (METHOD.md section 6). Throws InvalidInput naming the field at fault.

@@ -13,7 +13,9 @@
 namespace plateau::engine {
 
 struct InitialSpec {
-  enum class Kind { Auto, Disk, Tube, Sphere, Mesh };
+  /// Band: a one-sided band spanning one closed curve that runs twice around (a Moebius band's
+  /// boundary): the ruled strip joining c(s) to c(s + 1/2).
+  enum class Kind { Auto, Disk, Tube, Sphere, Mesh, Band };
   Kind kind = Kind::Auto;
   Vec3 center = Vec3::Zero();  ///< Sphere
   double radius = 0.0;         ///< Sphere; 0 = choose from the control (volume) or 1
