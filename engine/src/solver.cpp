@@ -361,23 +361,71 @@ std::vector<Move> cvt_moves(const Model& model) {
   return moves;
 }
 
+// What both objectives share: the vertex projections, the scalar constraints (projected out of
+// gradients and directions, restored by Newton after each step) and the step cap.
+class ConstrainedProblem : public optim::ProjectedProblem {
+ public:
+  void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
+    projector_.refresh(x);
+    projector_.project(g, gradient_mode_);
+    constraints_.remove_span(x, g, linear());
+  }
+
+  void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) override {
+    projector_.refresh(x);
+    projector_.project(d, direction_mode_);
+    constraints_.remove_span(x, d, linear());
+  }
+
+  bool retract(Eigen::VectorXd& x) override {
+    projector_.to_constraints(x);
+    return constraints_.restore(
+        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
+        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
+  }
+
+  double max_step(const Eigen::VectorXd& d) override {
+    double dmax = 0.0;
+    for (Eigen::Index i = 0; i < d.size(); i += 3) dmax = std::max(dmax, d.segment<3>(i).norm());
+    return dmax > 0.0 ? step_cap_ / dmax : 1.0;
+  }
+
+ protected:
+  // Projections use the tangent cones of polyline kinks (Curve moves) when `cones`.
+  ConstrainedProblem(const Model& model, std::vector<Move> moves, Eigen::VectorXd dirs,
+                     const Holds& holds, double step_cap, bool cones)
+      : projector_(model, std::move(moves), std::move(dirs)),
+        constraints_(model, holds),
+        step_cap_(step_cap),
+        gradient_mode_(cones ? VertexProjector::Mode::GradientCone : VertexProjector::Mode::Linear),
+        direction_mode_(cones ? VertexProjector::Mode::DirectionCone : VertexProjector::Mode::Linear) {}
+
+  LinearProjection linear() { return {&projector_}; }
+
+  VertexProjector projector_;
+  ConstraintSet constraints_;
+
+ private:
+  double step_cap_;
+  VertexProjector::Mode gradient_mode_, direction_mode_;
+};
+
 // The CVT-CMC objective on one connectivity, with boundary and volume constraints as projections.
-class CmcObjective final : public optim::ProjectedProblem {
+class CmcObjective final : public ConstrainedProblem {
  public:
   /// slide_weight < 0: derive the boundary term's weight from this mesh; a run passes the weight
   /// of its first round on until the connectivity changes, so that a fresh objective on the same
   /// state (the final metrics) measures the same energy.
   CmcObjective(const Model& model, EnergyForm form, const Holds& holds, double t,
                double slide_weight = -1.0)
-      : model_(model),
+      : ConstrainedProblem(model, cvt_moves(model), {}, holds, 0.25 * mean_edge_length(model.mesh),
+                           true),
+        model_(model),
         assembler_(model),
         form_(form),
         holds_(holds),
         t_(t),
-        projector_(model, cvt_moves(model)),
-        constraints_(model, holds),
-        bodies_(model),
-        step_cap_(0.25 * mean_edge_length(model.mesh)) {
+        bodies_(model) {
     const int n3 = static_cast<int>(model.mesh.x.size());
     // Boundary edges whose two ends slide: they carry the 1D centroidal term (see evaluate()).
     const Topology topo = build_topology(model.mesh);
@@ -454,31 +502,6 @@ class CmcObjective final : public optim::ProjectedProblem {
     return f;
   }
 
-  void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
-    projector_.refresh(x);
-    projector_.project(g, VertexProjector::Mode::GradientCone);
-    constraints_.remove_span(x, g, linear());
-  }
-
-  void project_direction(const Eigen::VectorXd& x, Eigen::VectorXd& d) override {
-    projector_.refresh(x);
-    projector_.project(d, VertexProjector::Mode::DirectionCone);
-    constraints_.remove_span(x, d, linear());
-  }
-
-  bool retract(Eigen::VectorXd& x) override {
-    projector_.to_constraints(x);
-    return constraints_.restore(
-        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
-        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
-  }
-
-  double max_step(const Eigen::VectorXd& d) override {
-    double dmax = 0.0;
-    for (Eigen::Index i = 0; i < d.size(); i += 3) dmax = std::max(dmax, d.segment<3>(i).norm());
-    return dmax > 0.0 ? step_cap_ / dmax : 1.0;
-  }
-
   // Scaled max per-vertex gradient: dimensionless, the same at any size of the problem.
   double scaled_gradient(const Eigen::VectorXd& g) const {
     double gmax = 0.0;
@@ -512,18 +535,13 @@ class CmcObjective final : public optim::ProjectedProblem {
   double slide_weight() const { return slide_weight_; }
 
  private:
-  LinearProjection linear() { return {&projector_}; }
-
   const Model& model_;
   energy::Assembler assembler_;
   EnergyForm form_;
   Holds holds_;
   double t_;
-  VertexProjector projector_;
-  ConstraintSet constraints_;
   energy::BodyVolumes bodies_;
   bool pressure_bodies_ = false;
-  double step_cap_;
   Eigen::VectorXd g_ecvt_, g_vol_, ge_, gv_, body_values_;
   Eigen::MatrixXd body_grads_;
   energy::EnergyValues values_;
@@ -617,15 +635,13 @@ std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
 // moves in the plane normal to its border (moving along the border only redistributes the
 // vertices), and where the border meets the support, along the support in that plane; junctions
 // of several borders stay fixed. Pressure-controlled bodies: A - sum_b p_b Vol_b.
-class StripObjective final : public optim::ProjectedProblem {
+class StripObjective final : public ConstrainedProblem {
  public:
   StripObjective(const Model& model, const Holds& holds, std::vector<Move> moves, Eigen::VectorXd dirs)
-      : model_(model),
+      : ConstrainedProblem(model, std::move(moves), std::move(dirs), holds,
+                           0.1 * mean_edge_length(model.mesh), false),
         assembler_(model),
-        projector_(model, std::move(moves), std::move(dirs)),
-        constraints_(model, holds),
-        bodies_(model),
-        step_cap_(0.1 * mean_edge_length(model.mesh)) {
+        bodies_(model) {
     for (const BodyControl& b : model.bodies)
       pressures_.push_back(b.kind == BodyControl::Kind::Pressure ? b.value : 0.0);
     g_area_.resize(model.mesh.x.size());
@@ -649,25 +665,6 @@ class StripObjective final : public optim::ProjectedProblem {
     return f;
   }
 
-  void project_gradient(const Eigen::VectorXd& x, Eigen::VectorXd& g) override {
-    projector_.refresh(x);
-    projector_.project(g, VertexProjector::Mode::Linear);
-    constraints_.remove_span(x, g, linear());
-  }
-
-  bool retract(Eigen::VectorXd& x) override {
-    projector_.to_constraints(x);
-    return constraints_.restore(
-        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
-        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
-  }
-
-  double max_step(const Eigen::VectorXd& d) override {
-    double dmax = 0.0;
-    for (Eigen::Index i = 0; i < d.size(); i += 3) dmax = std::max(dmax, d.segment<3>(i).norm());
-    return dmax > 0.0 ? step_cap_ / dmax : 1.0;
-  }
-
   // max per-vertex projected gradient over the surface tension scale sqrt(A): dimensionless.
   double scaled_gradient(const Eigen::VectorXd& g) const {
     double gmax = 0.0;
@@ -676,15 +673,9 @@ class StripObjective final : public optim::ProjectedProblem {
   }
 
  private:
-  LinearProjection linear() { return {&projector_}; }
-
-  const Model& model_;
   energy::Assembler assembler_;
-  VertexProjector projector_;
-  ConstraintSet constraints_;
   energy::BodyVolumes bodies_;
   std::vector<double> pressures_;
-  double step_cap_;
   double area_ = 0.0;
   Eigen::VectorXd g_area_, body_values_;
   Eigen::MatrixXd body_grads_;
@@ -1403,7 +1394,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       std::ostringstream os;
       os << "; polish: borders and sheets along their normals, area " << before << " -> "
          << status.area << " in " << sr.iterations << " iterations"
-         << (sr.converged ? "" : " (iteration limit)");
+         << (sr.converged ? "" : " (stopped above its tolerance)");
       message += os.str();
     }
   } else if (problem_.polish && reason == StopReason::Converged) {
