@@ -156,7 +156,6 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
   struct Case {
     json doc;
     std::string field;
-    bool before_curve = false;  // the error comes before an open polyline is constructed
   };
   json no_points = open_sides();
   no_points["points"] = {{0, 1, 0}};
@@ -179,9 +178,9 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
   const json left = {{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {0, 1, 0}}}};
   const json far_left = {{"type", "polyline"}, {"closed", false}, {"points", {{5, 0, 0}, {5, 1, 0}}}};
   const std::vector<Case> cases = {
-      {{{"boundaries", {no_points, cable()}}}, "/boundaries/0/points", true},
-      {{{"boundaries", {same_ends, cable()}}}, "/boundaries/0/points/2", true},
-      {{{"boundaries", {bad_closed, cable()}}}, "/boundaries/0/closed", true},
+      {{{"boundaries", {no_points, cable()}}}, "/boundaries/0/points"},
+      {{{"boundaries", {same_ends, cable()}}}, "/boundaries/0/points/2"},
+      {{{"boundaries", {bad_closed, cable()}}}, "/boundaries/0/closed"},
       {{{"boundaries", {open_sides()}}}, "/boundaries/0/closed"},  // no cable closes it
       {{{"boundaries", {{{"type", "cable"}}}}}, "/boundaries/0/from"},
       {{{"boundaries", {open_sides(), cable({1, 1, 0}, {0, 1, 0}, 1.0)}}}, "/boundaries/1/length"},  // = chord
