@@ -52,7 +52,9 @@ target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_FIXTURE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
 add_dependencies(plateau_tests plateau)
 # Each TEST_CASE becomes its own ctest test so `ctest -j` spreads them over the cores.
-doctest_discover_tests(plateau_tests)
+# One OpenMP thread per test process: ctest -j2 already runs two at once on two cores, and two
+# spinning 2-thread teams per core made a 1.5 s solve take 70 s.
+doctest_discover_tests(plateau_tests PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 
 # Real-browser test of the web client (issue 6): Debian chromium driven by npm playwright-core
 # (web/node_modules, installed by docker/install-deps.sh) against `plateau serve` on free ports.
