@@ -350,7 +350,7 @@ TEST_CASE("protocol: errors are ProblemErrors whose message says what was expect
         "/boundary_mode: expected \"slide\" or \"pin\"");
   CHECK(error_what("{\"sampling\": 1}") == "/sampling: expected \"poisson\" or \"random\"");
   CHECK(error_what("{\"initial\": {\"type\": \"x\"}}") ==
-        "/initial/type: expected one of \"auto\", \"disk\", \"tube\", \"sphere\", \"mesh\"");
+        "/initial/type: expected one of \"auto\", \"disk\", \"tube\", \"sphere\", \"mesh\", \"band\"");
   CHECK(error_what("{\"control\": {}}") ==
         "/control: expected exactly one of \"t\", \"pressure\", \"volume\"");
   CHECK(error_what("{\"control\": {\"t\": []}}") ==
