@@ -110,6 +110,12 @@ void check_model(const Model& model) {
     if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2])
       throw InvalidInput("face " + std::to_string(f), "repeated vertex");
   }
+  if (!model.face_bodies.empty() && model.face_bodies.size() != model.mesh.faces.size())
+    throw InvalidInput("face_bodies", "expected one entry per face");
+  for (const FaceBodies& fb : model.face_bodies)
+    if (fb.inside >= static_cast<int>(model.bodies.size()) ||
+        fb.outside >= static_cast<int>(model.bodies.size()))
+      throw InvalidInput("face_bodies", "names a body the model does not have");
   if (static_cast<int>(model.constraints.size()) != n)
     throw InvalidInput("constraints", "expected one per vertex");
   for (int v = 0; v < n; ++v) {
@@ -117,6 +123,11 @@ void check_model(const Model& model) {
     if (c.curve >= static_cast<int>(model.curves.size()) ||
         (c.kind == VertexKind::OnCurve && c.curve < 0))
       throw InvalidInput("vertex " + std::to_string(v), "constraint names no valid curve");
+    if (c.kind == VertexKind::OnSurface &&
+        (c.surface < 0 || c.surface >= static_cast<int>(model.surfaces.size())))
+      throw InvalidInput("vertex " + std::to_string(v), "constraint names no valid support surface");
+    if (c.kind == VertexKind::Cable && (c.cable < 0 || c.cable >= static_cast<int>(model.cables.size())))
+      throw InvalidInput("vertex " + std::to_string(v), "constraint names no valid cable");
   }
 }
 

@@ -2,6 +2,7 @@
 // length, solved end to end from the problem and checked against analytic answers.
 #include "plateau/engine/solver.hpp"
 
+#include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 
@@ -180,4 +181,22 @@ TEST_CASE("solver: a cable replacing one side of a square frame holds its length
     CHECK(r.cables[0].tension == doctest::Approx(expected).epsilon(0.03));
     CHECK(zmax < 1e-9);  // a flat frame keeps a flat film
   }
+}
+
+TEST_CASE("model: constraints naming a missing support or cable, and stray face sides, are refused") {
+  Problem problem = bubble_on_plane(Vec3::Zero(), Vec3::UnitZ());
+  problem.vertices = 200;
+  const Model good = build_initial_model(problem);
+  CHECK_NOTHROW(check_model(good));
+  Model no_surface = good;
+  no_surface.surfaces.clear();
+  CHECK_THROWS_AS(check_model(no_surface), InvalidInput);
+  Model bad_cable = good;
+  bad_cable.constraints[0] = {VertexKind::Cable, -1, -1, 3};
+  CHECK_THROWS_AS(check_model(bad_cable), InvalidInput);
+  Model sides = good;
+  sides.face_bodies.assign(sides.mesh.faces.size() - 1, FaceBodies{});
+  CHECK_THROWS_AS(check_model(sides), InvalidInput);
+  sides.face_bodies.assign(sides.mesh.faces.size(), FaceBodies{0, -1});  // no bodies in the model
+  CHECK_THROWS_AS(check_model(sides), InvalidInput);
 }
