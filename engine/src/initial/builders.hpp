@@ -17,6 +17,11 @@ constexpr int kMinBoundary = 8;
 /// Edge length h of equilateral triangles covering `area` with about 2n faces.
 double target_edge_length(double area, int n);
 
+/// Vector area of the faces (half the sum of their edge cross products).
+Vec3 vector_area(const Mesh& mesh);
+/// Reverses every face's orientation.
+void flip_all(Mesh& mesh);
+
 /// Boundary vertex counts for loops of the given lengths at spacing h (at least kMinBoundary
 /// each), leaving at least half of the budget n to the interior so a long, thin loop cannot eat
 /// every vertex.

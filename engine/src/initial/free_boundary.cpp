@@ -22,19 +22,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Vec3 vector_area(const Mesh& mesh) {
-  Vec3 s = Vec3::Zero();
-  for (const Face& f : mesh.faces) {
-    const Vec3 a = mesh.point(f[0]);
-    s += (mesh.point(f[1]) - a).cross(mesh.point(f[2]) - a);
-  }
-  return 0.5 * s;
-}
-
-void flip_all(Mesh& mesh) {
-  for (Face& f : mesh.faces) std::swap(f[1], f[2]);
-}
-
 std::string str(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -549,19 +536,20 @@ Model build_cable_film(const Problem& problem) {
   double loop_length = 0.0;
   for (const Stretch& s : stretches) loop_length += s.length;
 
+  // Stretch k sampled with `count` segments, both ends included, in loop order.
+  const auto stretch_samples = [&](std::size_t k, int count) {
+    const Stretch& s = stretches[k];
+    const Piece& p = chain[s.piece];
+    if (p.cable) return arc_points(p.start, p.end, side[s.piece], alpha[s.piece], count);
+    std::vector<Vec3> seg = stretch_points(problem.boundaries[p.index].points(), s.i0, s.i1, count);
+    if (p.reversed) std::reverse(seg.begin(), seg.end());
+    return seg;
+  };
   // The loop's spacing from its area (arcs drawn finely) as build_disk does from the cone area.
   const auto loop_points = [&](const std::vector<int>& counts) {
     std::vector<Vec3> pts;
     for (std::size_t k = 0; k < stretches.size(); ++k) {
-      const Stretch& s = stretches[k];
-      const Piece& p = chain[s.piece];
-      std::vector<Vec3> seg;
-      if (p.cable) {
-        seg = arc_points(p.start, p.end, side[s.piece], alpha[s.piece], counts[k]);
-      } else {
-        seg = stretch_points(problem.boundaries[p.index].points(), s.i0, s.i1, counts[k]);
-        if (p.reversed) std::reverse(seg.begin(), seg.end());
-      }
+      const std::vector<Vec3> seg = stretch_samples(k, counts[k]);
       pts.insert(pts.end(), seg.begin(), seg.end() - 1);
     }
     return pts;
@@ -660,13 +648,7 @@ Model build_cable_film(const Problem& problem) {
   for (std::size_t k = 0; k < stretches.size(); ++k) {
     const Stretch& s = stretches[k];
     const Piece& p = chain[s.piece];
-    std::vector<Vec3> seg;
-    if (p.cable) {
-      seg = arc_points(p.start, p.end, side[s.piece], alpha[s.piece], counts[k]);
-    } else {
-      seg = stretch_points(problem.boundaries[p.index].points(), s.i0, s.i1, counts[k]);
-      if (p.reversed) std::reverse(seg.begin(), seg.end());
-    }
+    const std::vector<Vec3> seg = stretch_samples(k, counts[k]);
     const bool piece_start = k == 0 || stretches[k - 1].piece != s.piece;
     for (int j = 0; j + 1 < static_cast<int>(seg.size()); ++j) {
       loop.points.push_back(seg[j]);

@@ -46,6 +46,19 @@ std::vector<int> boundary_counts(const std::vector<double>& lengths, double h, i
   return counts;
 }
 
+Vec3 vector_area(const Mesh& mesh) {
+  Vec3 s = Vec3::Zero();
+  for (const Face& f : mesh.faces) {
+    const Vec3 a = mesh.point(f[0]);
+    s += (mesh.point(f[1]) - a).cross(mesh.point(f[2]) - a);
+  }
+  return 0.5 * s;
+}
+
+void flip_all(Mesh& mesh) {
+  for (Face& f : mesh.faces) std::swap(f[1], f[2]);
+}
+
 }  // namespace detail
 
 namespace {
@@ -84,19 +97,6 @@ VertexConstraint boundary_constraint(BoundaryMode mode, int curve) {
   c.kind = mode == BoundaryMode::Pin ? VertexKind::Pinned : VertexKind::OnCurve;
   c.curve = curve;
   return c;
-}
-
-Vec3 vector_area(const Mesh& mesh) {
-  Vec3 s = Vec3::Zero();
-  for (const Face& f : mesh.faces) {
-    const Vec3 a = mesh.point(f[0]);
-    s += (mesh.point(f[1]) - a).cross(mesh.point(f[2]) - a);
-  }
-  return 0.5 * s;
-}
-
-void flip_all(Mesh& mesh) {
-  for (Face& f : mesh.faces) std::swap(f[1], f[2]);
 }
 
 // For each face, the face across the edge opposite each corner (-1 on the boundary).
@@ -409,7 +409,7 @@ Model build_disk(const Problem& problem, std::mt19937_64& rng) {
   Model model;
   model.mesh = std::move(mesh);
   // The faces' vector area equals the loop's, so its sign against the curve normal decides.
-  if (vector_area(model.mesh).dot(curve.normal()) < 0.0) flip_all(model.mesh);
+  if (detail::vector_area(model.mesh).dot(curve.normal()) < 0.0) detail::flip_all(model.mesh);
   model.constraints.assign(model.mesh.num_vertices(), VertexConstraint{});
   for (int v = 0; v < nb; ++v) model.constraints[v] = boundary_constraint(problem.boundary_mode, 0);
   model.curves = problem.boundaries;
@@ -571,7 +571,7 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
     along += n2.dot(c0.normal());
   }
   if (std::abs(outward) <= 1e-6 * scale) outward = along;
-  if (outward < 0.0) flip_all(model.mesh);
+  if (outward < 0.0) detail::flip_all(model.mesh);
   model.constraints.assign(nv, VertexConstraint{});
   for (int v = 0; v < nbt; ++v) {
     model.constraints[v] = boundary_constraint(problem.boundary_mode, v < nb[0] ? 0 : 1);
@@ -647,7 +647,7 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
     const Vec3 a = model.mesh.point(f[0]) - spec.center, b = model.mesh.point(f[1]) - spec.center;
     volume += a.dot(b.cross(model.mesh.point(f[2]) - spec.center));
   }
-  if (volume < 0.0) flip_all(model.mesh);  // projection from the pole mirrors orientation
+  if (volume < 0.0) detail::flip_all(model.mesh);  // projection from the pole mirrors orientation
   model.constraints.assign(nv, VertexConstraint{});
   return model;
 }
