@@ -210,15 +210,6 @@ class ConstraintSet {
   Eigen::MatrixXd grads_, projected_, body_grads_, cable_grads_;
 };
 
-// Vertices on a Plateau border: an edge with three or more faces.
-std::vector<char> border_vertices(const Mesh& mesh) {
-  const Topology topo = build_topology(mesh);
-  std::vector<char> border(mesh.num_vertices(), 0);
-  for (int e = 0; e < topo.num_edges(); ++e)
-    if (topo.edge_valence(e) > 2) border[topo.edges[e][0]] = border[topo.edges[e][1]] = 1;
-  return border;
-}
-
 // Per-vertex projections shared by the objectives: curves (with kinks), support surfaces, the
 // strip phase's planes and lines, fixed vertices.
 class VertexProjector {
@@ -343,20 +334,40 @@ struct LinearProjection {
   }
 };
 
-// How each vertex moves while the CVT-CMC energy relaxes: by its constraint, with a cluster's
-// Plateau borders held (METHOD.md 7: the sheets relax with the borders fixed).
-std::vector<Move> cvt_moves(const Model& model) {
-  const int n = model.mesh.num_vertices();
-  std::vector<Move> moves(n, Move::Free);
-  const std::vector<char> border = model.is_cluster() ? border_vertices(model.mesh) : std::vector<char>(n, 0);
-  for (int v = 0; v < n; ++v) {
+// How each vertex may move by its constraint alone.
+std::vector<Move> constraint_moves(const Model& model) {
+  std::vector<Move> moves(model.mesh.num_vertices(), Move::Free);
+  for (int v = 0; v < model.mesh.num_vertices(); ++v) {
     switch (model.constraints[v].kind) {
       case VertexKind::Pinned: moves[v] = Move::Fixed; break;
       case VertexKind::OnCurve: moves[v] = Move::Curve; break;
       case VertexKind::OnSurface: moves[v] = Move::Surface; break;
-      default: moves[v] = Move::Free; break;
+      default: break;
     }
-    if (border[v]) moves[v] = Move::Fixed;
+  }
+  return moves;
+}
+
+// Border neighbours of each Plateau-border vertex (through edges with three or more faces).
+std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
+  const Topology topo = build_topology(mesh);
+  std::vector<std::vector<int>> out(mesh.num_vertices());
+  for (int e = 0; e < topo.num_edges(); ++e) {
+    if (topo.edge_valence(e) <= 2) continue;
+    out[topo.edges[e][0]].push_back(topo.edges[e][1]);
+    out[topo.edges[e][1]].push_back(topo.edges[e][0]);
+  }
+  return out;
+}
+
+// How each vertex moves while the CVT-CMC energy relaxes: by its constraint, with a cluster's
+// Plateau borders held (METHOD.md 7: the sheets relax with the borders fixed).
+std::vector<Move> cvt_moves(const Model& model) {
+  std::vector<Move> moves = constraint_moves(model);
+  if (model.is_cluster()) {
+    const std::vector<std::vector<int>> nb = border_neighbours(model.mesh);
+    for (int v = 0; v < model.mesh.num_vertices(); ++v)
+      if (!nb[v].empty()) moves[v] = Move::Fixed;
   }
   return moves;
 }
@@ -562,19 +573,6 @@ struct Multipliers {
   std::vector<double> cable_tensions;
 };
 
-std::vector<Move> constraint_moves(const Model& model) {
-  std::vector<Move> moves(model.mesh.num_vertices(), Move::Free);
-  for (int v = 0; v < model.mesh.num_vertices(); ++v) {
-    switch (model.constraints[v].kind) {
-      case VertexKind::Pinned: moves[v] = Move::Fixed; break;
-      case VertexKind::OnCurve: moves[v] = Move::Curve; break;
-      case VertexKind::OnSurface: moves[v] = Move::Surface; break;
-      default: break;
-    }
-  }
-  return moves;
-}
-
 Multipliers measure_multipliers(const Model& model) {
   const Eigen::VectorXd& x = model.mesh.x;
   const int n3 = static_cast<int>(x.size());
@@ -616,18 +614,6 @@ Multipliers measure_multipliers(const Model& model) {
     m.pressure = lambda[0];
   for (int c = 0; c < cables.count(); ++c) m.cable_tensions.push_back(-lambda[nb + c]);
   return m;
-}
-
-// Border neighbours of each Plateau-border vertex (through edges with three or more faces).
-std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
-  const Topology topo = build_topology(mesh);
-  std::vector<std::vector<int>> out(mesh.num_vertices());
-  for (int e = 0; e < topo.num_edges(); ++e) {
-    if (topo.edge_valence(e) <= 2) continue;
-    out[topo.edges[e][0]].push_back(topo.edges[e][1]);
-    out[topo.edges[e][1]].push_back(topo.edges[e][0]);
-  }
-  return out;
 }
 
 // The border phase of a cluster (METHOD.md 7): area minimisation with the bodies' volumes held, in
@@ -1371,8 +1357,6 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.vertices = model_.mesh.num_vertices();
     status.faces = model_.mesh.num_faces();
     status.components = build_topology(model_.mesh).components;
-    const Multipliers mult = measure_multipliers(model_);
-    result.pressure_measured = mult.pressure;
   }
 
   // The polish (METHOD.md section 6): only from a converged CVT-CMC state, whose tangential
@@ -1420,7 +1404,6 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         model_.mesh.x = polished.mesh.x;
         status.area = pr.area_after;
         status.volume = pr.volume_after;
-        result.pressure_measured = measure_multipliers(model_).pressure;
         std::ostringstream os;
         os << "; polish: " << pr.message;
         message += os.str();
@@ -1439,9 +1422,10 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.polishing = false;
     status.seconds = elapsed();
   }
-  // Bodies, cables, contact and border angles of the final state.
+  // The measured pressure, bodies, cables, contact and border angles of the final state.
   {
     const Multipliers mult = measure_multipliers(model_);
+    result.pressure_measured = mult.pressure;
     if (cluster) {
       const std::vector<double> v = body_volumes(model_);
       for (int b = 0; b < num_bodies; ++b) {
