@@ -65,3 +65,8 @@ add_test(NAME web_client
 set_tests_properties(web_client PROPERTIES TIMEOUT 300)
 # The client's pure modules under Node: generated meshes, messages against the schema.
 add_test(NAME web_client_modules COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/client_modules_test.mjs)
+# The OpenAPI document of a real `plateau serve`: npm @apidevtools/swagger-parser validates it,
+# and every example in it validates under ajv's 2020-12 build (both pinned in web/).
+add_test(NAME openapi_document
+  COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/openapi_test.mjs $<TARGET_FILE:plateau>)
+set_tests_properties(openapi_document PROPERTIES TIMEOUT 60)

@@ -1,8 +1,16 @@
 // The OpenAPI 3.1 document of the REST API. Request and record bodies are the protocol's own
-// JSON Schemas (draft 2020-12, which OpenAPI 3.1 adopts), embedded as components with their
-// $id so their relative references resolve inside this document.
+// JSON Schemas (draft 2020-12, which OpenAPI 3.1 adopts), the very files the server embeds and
+// serves. Client generators and viewers resolve every reference against the document root, so
+// each schema file is flattened into components/schemas: the file's root becomes one component
+// (problem.schema.json -> Problem) and each of its $defs another (problem.schema.json#/$defs/vec3
+// -> ProblemVec3); $id, $schema and $defs are dropped and every $ref is rewritten to
+// #/components/schemas/... A reference the flattening cannot map throws, so a schema change
+// that needs a new rule fails the tests instead of publishing a dangling reference.
 #include "embedded_schemas.hpp"
 #include "plateau/server/http_api.hpp"
+
+#include <cctype>
+#include <stdexcept>
 
 namespace plateau::server {
 namespace {
@@ -10,9 +18,10 @@ namespace {
 using nlohmann::json;
 
 constexpr const char* kSchemaBase = "https://plateau.invalid/schema/1/";
+constexpr const char* kComponents = "#/components/schemas/";
 
 json ref(const std::string& component) {
-  return {{"$ref", "#/components/schemas/" + component}};
+  return {{"$ref", kComponents + component}};
 }
 
 json json_content(const json& schema) { return {{"application/json", {{"schema", schema}}}}; }
@@ -21,11 +30,175 @@ json error_response_object(const std::string& description) {
   return {{"description", description}, {"content", json_content(ref("Error"))}};
 }
 
-json embedded(const std::string& file) {
-  for (const auto& [name, text] : embedded_schemas()) {
-    if (name == file) return json::parse(text);
+// "server_message" -> "ServerMessage", "error_body" -> "ErrorBody", "vec3" -> "Vec3".
+std::string camel_case(const std::string& snake) {
+  std::string out;
+  bool upper = true;
+  for (const char c : snake) {
+    if (c == '_' || c == '-' || c == '.') {
+      upper = true;
+      continue;
+    }
+    out += upper ? static_cast<char>(std::toupper(static_cast<unsigned char>(c))) : c;
+    upper = false;
   }
-  return {{"description", file + " is not available in this build"}};
+  return out;
+}
+
+constexpr const char* kSchemaSuffix = ".schema.json";
+
+bool is_schema_file(const std::string& name) {
+  for (const auto& [file, text] : embedded_schemas()) {
+    if (file == name) return true;
+  }
+  return false;
+}
+
+// problem.schema.json -> Problem.
+std::string file_component(const std::string& file) {
+  const std::string suffix = kSchemaSuffix;
+  if (file.size() <= suffix.size() || file.compare(file.size() - suffix.size(), suffix.size(),
+                                                   suffix) != 0) {
+    throw std::logic_error("openapi: schema file " + file + " does not end in " + suffix);
+  }
+  return camel_case(file.substr(0, file.size() - suffix.size()));
+}
+
+// Decodes one JSON pointer reference token (~1 is '/', ~0 is '~').
+std::string unescape_token(const std::string& token) {
+  std::string out;
+  for (std::size_t i = 0; i < token.size(); ++i) {
+    if (token[i] == '~' && i + 1 < token.size() && (token[i + 1] == '0' || token[i + 1] == '1')) {
+      out += token[i + 1] == '0' ? '~' : '/';
+      ++i;
+    } else {
+      out += token[i];
+    }
+  }
+  return out;
+}
+
+// A reference inside `file` ("#/$defs/x", "other.schema.json", "other.schema.json#/$defs/x/...",
+// absolute under kSchemaBase, or "#/properties/...") as a reference into components/schemas.
+std::string component_ref(const std::string& reference, const std::string& file) {
+  std::string target = reference.substr(0, reference.find('#'));
+  const std::string fragment =
+      reference.find('#') == std::string::npos ? "" : reference.substr(reference.find('#') + 1);
+  if (target.rfind(kSchemaBase, 0) == 0) target = target.substr(std::string(kSchemaBase).size());
+  if (target.empty()) target = file;
+  if (!is_schema_file(target)) {
+    throw std::logic_error("openapi: " + file + " refers to " + reference +
+                           ", which is not an embedded schema");
+  }
+  const std::string base = file_component(target);
+  if (fragment.empty()) return kComponents + base;
+  if (fragment[0] != '/') {
+    throw std::logic_error("openapi: " + file + " uses the anchor reference " + reference);
+  }
+  const std::string defs = "/$defs/";
+  if (fragment.rfind(defs, 0) == 0) {
+    const std::string rest = fragment.substr(defs.size());
+    const std::size_t slash = rest.find('/');
+    const std::string name = unescape_token(rest.substr(0, slash));
+    return kComponents + base + camel_case(name) +
+           (slash == std::string::npos ? "" : rest.substr(slash));
+  }
+  return kComponents + base + fragment;
+}
+
+json rewrite_refs(const json& node, const std::string& file) {
+  if (node.is_array()) {
+    json out = json::array();
+    for (const json& v : node) out.push_back(rewrite_refs(v, file));
+    return out;
+  }
+  if (!node.is_object()) return node;
+  json out = json::object();
+  for (const auto& [key, value] : node.items()) {
+    if ((key == "$ref" || key == "$dynamicRef") && value.is_string()) {
+      if (key == "$dynamicRef") {
+        throw std::logic_error("openapi: " + file + " uses $dynamicRef, which is not flattened");
+      }
+      out[key] = component_ref(value.get<std::string>(), file);
+    } else if (key == "$defs" || key == "$id" || key == "$anchor") {
+      throw std::logic_error("openapi: " + file + " has a nested " + key +
+                             ", which is not flattened");
+    } else {
+      out[key] = rewrite_refs(value, file);
+    }
+  }
+  return out;
+}
+
+// Adds one schema file's root and $defs to `schemas`.
+void flatten_schema_file(const std::string& file, const std::string& text, json& schemas) {
+  json root = json::parse(text);
+  const std::string base = file_component(file);
+  json defs = root.contains("$defs") ? root["$defs"] : json::object();
+  root.erase("$defs");
+  root.erase("$id");
+  root.erase("$schema");
+  auto add = [&](const std::string& name, const json& schema) {
+    if (schemas.contains(name)) {
+      throw std::logic_error("openapi: two schemas flatten to the component " + name);
+    }
+    schemas[name] = rewrite_refs(schema, file);
+  };
+  add(base, root);
+  for (const auto& [name, schema] : defs.items()) add(base + camel_case(name), schema);
+}
+
+// Examples of the POST /api/v1/jobs body, one per kind of problem and one in the
+// {"problem", "format"} form. The offline check validates each against the body's schema and
+// submits it to a real server.
+json submit_examples() {
+  return json::parse(R"json({
+  "catenoid": {
+    "summary": "A catenoid between two rings (area pi (1.2 + sinh 1.2) = 8.512024)",
+    "value": {
+      "boundaries": [
+        {"type": "circle", "center": [0, 0, 0.6], "normal": [0, 0, 1], "radius": 1.1854652182},
+        {"type": "circle", "center": [0, 0, -0.6], "normal": [0, 0, 1], "radius": 1.1854652182}
+      ],
+      "initial": {"type": "tube"}, "vertices": 1000, "control": {"t": 0},
+      "boundary_mode": "slide", "max_iterations": 20000, "tolerance": 1e-7, "seed": 1
+    }
+  },
+  "cap_volume": {
+    "summary": "A ring inflated to a cap of volume 0.5",
+    "value": {
+      "boundaries": [{"type": "circle", "center": [0, 0, 0], "normal": [0, 0, 1], "radius": 1}],
+      "initial": {"type": "disk"}, "vertices": 800, "control": {"volume": 0.5}
+    }
+  },
+  "double_bubble": {
+    "summary": "Two bubbles of volume 1 and 0.5",
+    "value": {"bodies": [{"center": [-0.35, 0, 0], "volume": 1}, {"center": [0.45, 0, 0], "volume": 0.5}],
+              "vertices": 1500}
+  },
+  "bubble_on_table": {
+    "summary": "A bubble of volume 2 pi / 3 on the plane z = 0 (the unit hemisphere)",
+    "value": {
+      "boundaries": [{"type": "on_surface",
+                      "surface": {"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]},
+                      "center": [0, 0, 0], "radius": 1.3}],
+      "control": {"volume": 2.0943951024}, "vertices": 800
+    }
+  },
+  "with_format": {
+    "summary": "A job whose result defaults to binary glTF",
+    "value": {
+      "problem": {
+        "boundaries": [
+          {"type": "circle", "center": [0, 0, 0.5], "normal": [0, 0, 1], "radius": 1},
+          {"type": "circle", "center": [0, 0, -0.5], "normal": [0, 0, 1], "radius": 1}
+        ],
+        "initial": {"type": "tube"}, "vertices": 500, "control": {"t": 0}
+      },
+      "format": "glb"
+    }
+  }
+})json");
 }
 
 json id_parameter() {
@@ -41,19 +214,19 @@ json format_schema() {
 }
 
 json components() {
-  json schemas;
-  schemas["Problem"] = embedded("problem.schema.json");
-  schemas["Report"] = embedded("report.schema.json");
-  schemas["Job"] = embedded("job.schema.json");
-  schemas["ServerMessage"] = embedded("server_message.schema.json");
-  schemas["ClientMessage"] = embedded("client_message.schema.json");
-  schemas["Error"] = {{"$ref", std::string(kSchemaBase) + "server_message.schema.json#/$defs/error_body"}};
+  json schemas = json::object();
+  for (const auto& [file, text] : embedded_schemas()) flatten_schema_file(file, text, schemas);
+  for (const char* required : {"Problem", "Report", "Job", "ServerMessage", "ClientMessage",
+                               "ServerMessageErrorBody"}) {
+    if (!schemas.contains(required)) {
+      throw std::logic_error(std::string("openapi: no schema flattens to ") + required);
+    }
+  }
+  schemas["Error"] = ref("ServerMessageErrorBody");
 
-  // What GET returns: the protocol's job record plus the live solver metrics. A copy under its
-  // own $id, since the record's schema admits no additional members.
+  // What GET returns: the protocol's job record plus the live solver metrics. A copy, since the
+  // record's schema admits no additional members.
   json view = schemas["Job"];
-  view["$id"] = std::string(kSchemaBase) + "job_view.schema.json";
-  view.erase("$schema");
   view["title"] = "Plateau batch job as the REST API returns it";
   view["description"] =
       "The job record (job.schema.json) plus status: the solver's latest metrics while the job "
@@ -194,13 +367,35 @@ json paths() {
       {"requestBody",
        {{"required", true},
         {"content",
-         json_content({{"oneOf", {ref("Problem"), ref("JobSubmission")}}})}}},
+         {{"application/json",
+           {{"schema", {{"oneOf", {ref("Problem"), ref("JobSubmission")}}}},
+            {"examples", submit_examples()}}}}}}},
       {"responses",
        {{"202",
          {{"description", "Queued. Location names the job."},
           {"headers", {{"Location", {{"schema", {{"type", "string"}}}}}}},
-          {"content", json_content(ref("JobView"))}}},
-        {"400", error_response_object("Malformed JSON or an invalid problem (pointer names it).")},
+          {"content",
+           {{"application/json",
+             {{"schema", ref("JobView")},
+              {"examples",
+               {{"queued",
+                 {{"summary", "A job just queued"},
+                  {"value", json::parse(R"json({
+  "created": "2026-12-18T12:15:54.168Z", "error": null, "id": "d18d7ca2ab4b5a0f",
+  "progress": 0.0, "report": null, "state": "queued", "status": null,
+  "updated": "2026-12-18T12:15:54.168Z", "url": "/api/v1/jobs/d18d7ca2ab4b5a0f"})json")}}}}}}}}}}},
+        {"400",
+         {{"description", "Malformed JSON or an invalid problem (pointer names it)."},
+          {"content",
+           {{"application/json",
+             {{"schema", ref("Error")},
+              {"examples",
+               {{"negative_radius",
+                 {{"summary", "A ring of radius -1"},
+                  {"value",
+                   {{"code", "invalid_input"},
+                    {"message", "expected a positive number"},
+                    {"pointer", "/boundaries/0/radius"}}}}}}}}}}}}},
         {"413", error_response_object("Body or vertex count over the server's limit.")},
         {"429",
          {{"description", "The job queue is full."},

@@ -87,60 +87,39 @@ TEST_CASE("http: /api/v1/openapi.json is valid JSON that lists every REST path")
   CHECK(doc["paths"]["/api/v1/jobs"].contains("post"));
   CHECK(doc["paths"]["/api/v1/jobs"].contains("get"));
   CHECK(doc["paths"]["/api/v1/jobs/{id}"].contains("delete"));
-  // Every $ref resolves. The protocol's schemas are embedded with their $id, so (JSON Schema
-  // 2020-12, OpenAPI 3.1) a reference inside one resolves against that schema resource: "#/..."
-  // within it, "other.schema.json#/..." beside it.
-  std::map<std::string, const json*> resources;
-  std::function<void(const json&)> collect = [&](const json& node) {
+  // Every schema is a component: the protocol's schemas are flattened (no $id, $schema or $defs
+  // left) and every $ref points into #/components/schemas from the document root, as client
+  // generators resolve them. tests/web/openapi_test.mjs runs the npm validators on it.
+  REQUIRE(doc["components"]["schemas"].is_object());
+  for (const char* name : {"Problem", "ProblemCircle", "Report", "Job", "JobTime", "JobView",
+                           "ServerMessage", "ServerMessageErrorBody", "ClientMessage", "Error"}) {
+    CAPTURE(name);
+    CHECK(doc["components"]["schemas"].contains(name));
+  }
+  int refs = 0;
+  std::function<void(const json&, const std::string&)> check_node = [&](const json& node,
+                                                                         const std::string& at) {
     if (node.is_object()) {
-      if (node.contains("$id") && node["$id"].is_string()) resources[node["$id"]] = &node;
-      for (const auto& item : node.items()) collect(item.value());
+      for (const auto& [key, value] : node.items()) {
+        CAPTURE(at);
+        CHECK(key != "$id");
+        CHECK(key != "$defs");
+        CHECK(key != "$schema");
+        if (key == "$ref" && value.is_string()) {
+          const std::string reference = value.get<std::string>();
+          CAPTURE(reference);
+          REQUIRE(reference.rfind("#/components/schemas/", 0) == 0);
+          CHECK(doc.contains(json::json_pointer(reference.substr(1))));
+          ++refs;
+        }
+        check_node(value, at + "/" + key);
+      }
     } else if (node.is_array()) {
-      for (const json& v : node) collect(v);
+      for (const json& v : node) check_node(v, at + "/[]");
     }
   };
-  collect(doc);
-  CHECK(resources.size() >= 5);
-  int refs = 0;
-  std::function<void(const json&, const json&, const std::string&)> check_refs =
-      [&](const json& node, const json& resource, const std::string& base) {
-        if (node.is_object()) {
-          const json* here = &resource;
-          std::string here_base = base;
-          if (node.contains("$id") && node["$id"].is_string()) {
-            here = &node;
-            here_base = node["$id"];
-          }
-          for (const auto& [key, value] : node.items()) {
-            if (key == "$ref" && value.is_string()) {
-              const std::string reference = value.get<std::string>();
-              const std::size_t hash = reference.find('#');
-              const std::string target = reference.substr(0, hash);
-              const std::string fragment =
-                  hash == std::string::npos ? "" : reference.substr(hash + 1);
-              CAPTURE(reference);
-              const json* in = here;
-              if (!target.empty()) {
-                // Absolute, or relative to the current resource's $id.
-                std::string id = target;
-                if (target.find("://") == std::string::npos) {
-                  id = here_base.substr(0, here_base.rfind('/') + 1) + target;
-                }
-                CAPTURE(id);
-                REQUIRE(resources.count(id) == 1);
-                in = resources[id];
-              }
-              CHECK(in->contains(json::json_pointer(fragment)));
-              ++refs;
-            }
-            check_refs(value, *here, here_base);
-          }
-        } else if (node.is_array()) {
-          for (const json& v : node) check_refs(v, resource, base);
-        }
-      };
-  check_refs(doc, doc, "");
-  CHECK(refs > 10);
+  check_node(doc, "");
+  CHECK(refs > 50);
 }
 
 TEST_CASE("http: /metrics is Prometheus text with sessions, jobs by state, frames and rate") {
