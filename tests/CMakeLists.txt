@@ -70,3 +70,19 @@ add_test(NAME web_client_modules COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/t
 add_test(NAME openapi_document
   COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/openapi_test.mjs $<TARGET_FILE:plateau>)
 set_tests_properties(openapi_document PROPERTIES TIMEOUT 60)
+# The Python package clients/python (plateau_client): installed offline into a venv made by
+# Debian's python3 (--system-site-packages: python3-websockets, -numpy, -pytest), then its pytest
+# suite runs against real `plateau serve` processes; fewer passed tests than given fails.
+set(PLATEAU_PY_VENV ${CMAKE_CURRENT_BINARY_DIR}/python-venv)
+set(PLATEAU_PY_DRIVER ${PROJECT_SOURCE_DIR}/clients/python/tests/ctest_venv.sh)
+add_test(NAME python_client_venv COMMAND bash ${PLATEAU_PY_DRIVER} setup ${PLATEAU_PY_VENV})
+set_tests_properties(python_client_venv PROPERTIES FIXTURES_SETUP plateau_python_venv TIMEOUT 180)
+add_test(NAME python_client
+  COMMAND bash ${PLATEAU_PY_DRIVER} run ${PLATEAU_PY_VENV} 15 $<TARGET_FILE:plateau>
+          test_glb.py test_jobs.py test_session.py)
+# The parametric study (examples/parametric_study.py): 20 jobs on a two-worker server.
+add_test(NAME python_parametric_study
+  COMMAND bash ${PLATEAU_PY_DRIVER} run ${PLATEAU_PY_VENV} 1 $<TARGET_FILE:plateau>
+          test_parametric_study.py)
+set_tests_properties(python_client python_parametric_study PROPERTIES
+  FIXTURES_REQUIRED plateau_python_venv TIMEOUT 240)

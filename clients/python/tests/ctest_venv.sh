@@ -8,7 +8,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 package=$(cd "$here/.." && pwd)
-mode=$1 venv=$2
+mode=$1 venv=$(realpath -m "$2")
 case "$mode" in
   setup)
     rm -rf "$venv"
@@ -27,6 +27,7 @@ case "$mode" in
     cd "$here"
     # The installed package, not the source folder, is what the tests import.
     export PLATEAU_EXPECT_VENV="$venv"
+    export PYTHONDONTWRITEBYTECODE=1  # no __pycache__ in the checkout
     status=0
     "$venv/bin/python" -m pytest -p no:cacheprovider -q -rs "--plateau=$plateau" \
       "--require-passed=$required" "$@" || status=$?

@@ -83,7 +83,16 @@ def test_missing_job_and_cancel(client):
     with pytest.raises(JobFailed) as failed:
         job.wait(timeout=30)
     assert failed.value.job.state == "cancelled"
-    job.delete()
+    # A running solver stops after its current iteration; until then purging answers 409.
+    deadline = time.monotonic() + 20
+    while True:
+        try:
+            job.delete()
+            break
+        except ApiError as e:
+            assert e.status == 409 and e.code == "bad_state"
+            assert time.monotonic() < deadline, "the cancelled job never stopped"
+            time.sleep(0.1)
     with pytest.raises(ApiError) as e:
         client.job(job.id)
     assert e.value.status == 404
