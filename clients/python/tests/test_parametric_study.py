@@ -29,8 +29,7 @@ def test_the_parametric_study_runs_and_its_csv_is_right(server, tmp_path):
     for r in rows:
         assert r["converged"] == "true", r
         assert 400 <= int(r["vertices"]) <= 600, r
-    # While the film is one catenoid, its area rises with the separation, and so does its
-    # distance from the analytic catenoid's neck; the neck radius shrinks.
+    # While the film is one catenoid, its area rises with the separation and its neck shrinks.
     catenoids = [i for i, c in enumerate(components) if c == 1]
     assert len(catenoids) >= 10  # up to about s = 1.3 (the critical 1.3255)
     for i, j in zip(catenoids, catenoids[1:]):
@@ -39,9 +38,11 @@ def test_the_parametric_study_runs_and_its_csv_is_right(server, tmp_path):
             assert float(rows[j]["neck_radius"]) < float(rows[i]["neck_radius"])
     for i in catenoids:
         exact = rows[i]["catenoid_area"]
-        if exact and s[i] < 1.25:  # away from the fold the mesh tracks the analytic catenoid
-            assert abs(area[i] - float(exact)) / float(exact) < 2e-3, rows[i]
-            assert abs(float(rows[i]["neck_radius"]) - float(rows[i]["catenoid_neck_radius"])) < 0.02
+        # Away from the fold (s = 1.3255) the mesh tracks the analytic catenoid: measured
+        # +0.8e-4 to +2.0e-4 in area and +0.0001 to +0.0019 in neck radius up to s = 1.29.
+        if exact and s[i] < 1.3:
+            assert abs(area[i] - float(exact)) / float(exact) < 1e-3, rows[i]
+            assert abs(float(rows[i]["neck_radius"]) - float(rows[i]["catenoid_neck_radius"])) < 0.01
     # Past the critical separation the film is the two disks: area 2 pi (radius 1).
     beyond = [i for i in range(20) if s[i] >= 1.42]
     assert len(beyond) == 2
