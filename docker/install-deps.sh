@@ -14,9 +14,11 @@ BUILD_PACKAGES=(
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
   zlib1g-dev  # PNG plots of bench/
   # clients/python (plateau_client) and its tests: installed into a venv made by Debian's
-  # python3 with --system-site-packages (PEP 668), built offline with setuptools and pip
-  # (--no-build-isolation), using websockets 10.4 (asyncio) and numpy for the frame arrays
-  python3 python3-venv python3-pip python3-setuptools python3-websockets python3-numpy python3-pytest
+  # python3 with --system-site-packages (PEP 668), built offline by pip --no-build-isolation
+  # with setuptools and wheel; websockets 10.4 (asyncio) for sessions, numpy for frame arrays,
+  # pytest for its tests
+  python3 python3-venv python3-pip python3-setuptools python3-wheel python3-websockets
+  python3-numpy python3-pytest
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)

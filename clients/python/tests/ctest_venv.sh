@@ -17,7 +17,8 @@ case "$mode" in
     src="$venv/src/plateau_client"
     mkdir -p "$src"
     cp -r "$package/pyproject.toml" "$package/README.md" "$package/plateau_client" "$src/"
-    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-build-isolation \
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --root-user-action=ignore \
+      --no-build-isolation \
       --no-index "$src"
     "$venv/bin/python" -c 'import plateau_client, sys; print("plateau_client", plateau_client.__version__, "in", sys.prefix)'
     ;;
