@@ -14,6 +14,12 @@ target_link_libraries(plateau_bench_frame PRIVATE plateau::protocol plateau::eng
 add_executable(plateau_bench_server server_bench.cpp)
 target_link_libraries(plateau_bench_server PRIVATE plateau::server spdlog::spdlog plateau_warnings)
 
+# Sessions: time from a warm-started set_boundaries (one ring of the catenoid moved) to done, with
+# a real WebSocket client against an in-process server on ephemeral ports.
+add_executable(plateau_bench_session session_bench.cpp)
+target_compile_definitions(plateau_bench_session PRIVATE PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(plateau_bench_session PRIVATE plateau::server spdlog::spdlog plateau_warnings)
+
 # Plateau against Surface Evolver side by side (issue 8): markdown table, CSV and PNG plots.
 # The PNG writer needs zlib (zlib1g-dev, which libcpp-httplib-dev already pulls in).
 find_package(ZLIB REQUIRED)
