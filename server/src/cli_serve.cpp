@@ -1,5 +1,6 @@
 // `plateau serve`: the HTTP and WebSocket server until SIGINT or SIGTERM (issue 5).
 #include "plateau/server/cli.hpp"
+#include "plateau/server/origin.hpp"
 #include "plateau/server/server.hpp"
 
 #include <signal.h>
@@ -39,8 +40,17 @@ const char* const kServeUsage =
     "  --idle-timeout S        close a silent session whose solver is idle (default 600)\n"
     "  --workers N             batch-job worker threads (default 1)\n"
     "  --frame-rate F          frames per second per session, at most (default 30)\n"
-    "  --allow-origin ORIGIN   also accept WebSocket pages from ORIGIN (repeatable; * = any)\n"
-    "  --http-threads N        HTTP worker threads (default 8)\n"
+    "  --allow-origin ORIGIN   also accept pages (and the Host) of ORIGIN (repeatable; * = any)\n"
+    "  --public-url URL        the URL users reach the server by (a proxy in front): its\n"
+    "                          origin is allowed as Origin and its host as Host\n"
+    "  --http-threads N        HTTP worker threads, complete requests only (default 8)\n"
+    "  --listen-backlog N      HTTP listen backlog (default 1024, at least 128)\n"
+    "  --max-connections N     open HTTP connections; more get 503 (default 1024)\n"
+    "  --header-timeout S      a request's head must arrive within S seconds (default 10)\n"
+    "  --body-timeout S        its body within S seconds after the head (default 60)\n"
+    "  --keep-alive-timeout S  idle keep-alive connections are closed after S (default 5)\n"
+    "  --max-header-bytes N    request line and headers, at most (default 16384; else 431)\n"
+    "  --max-headers N         header fields per request, at most (default 100; else 431)\n"
     "  --log-level LEVEL       debug, info, warn or error (default info)\n"
     "  -h, --help              show this help\n";
 
@@ -113,7 +123,36 @@ ServeArgs parse_args(const std::vector<std::string>& args) {
     } else if (arg == "--frame-rate") {
       c.frame_rate = parse_number<double>(arg, value(), 0.1, 240.0);
     } else if (arg == "--allow-origin") {
-      c.allow_origins.push_back(value());
+      const std::string origin = value();
+      if (origin != "*" && normalize_origin(origin).empty()) {
+        throw UsageError("--allow-origin: expected * or http(s)://host[:port], got '" + origin +
+                         "'");
+      }
+      c.allow_origins.push_back(origin);
+    } else if (arg == "--public-url") {
+      c.public_url = value();
+      const std::size_t scheme_end = c.public_url.find("://");
+      const std::size_t path = scheme_end == std::string::npos
+                                   ? std::string::npos
+                                   : c.public_url.find('/', scheme_end + 3);
+      if (normalize_origin(c.public_url.substr(0, path)).empty()) {
+        throw UsageError("--public-url: expected http(s)://host[:port][/path], got '" +
+                         c.public_url + "'");
+      }
+    } else if (arg == "--listen-backlog") {
+      c.listen_backlog = parse_number<int>(arg, value(), 128, 65535);
+    } else if (arg == "--max-connections") {
+      c.max_connections = parse_number<int>(arg, value(), 1, 1000000);
+    } else if (arg == "--header-timeout") {
+      c.header_timeout_seconds = parse_number<double>(arg, value(), 0.1, 3600.0);
+    } else if (arg == "--body-timeout") {
+      c.body_timeout_seconds = parse_number<double>(arg, value(), 0.1, 86400.0);
+    } else if (arg == "--keep-alive-timeout") {
+      c.keep_alive_seconds = parse_number<double>(arg, value(), 0.1, 3600.0);
+    } else if (arg == "--max-header-bytes") {
+      c.max_header_bytes = parse_number<std::size_t>(arg, value(), 1024, std::size_t{1} << 20);
+    } else if (arg == "--max-headers") {
+      c.max_headers = parse_number<int>(arg, value(), 8, 10000);
     } else if (arg == "--http-threads") {
       c.http_threads = parse_number<int>(arg, value(), 2, 1024);
     } else if (arg == "--log-level") {

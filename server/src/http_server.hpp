@@ -1,8 +1,16 @@
-// The HTTP listener: cpp-httplib serving the static web client and the Api routes. The only
-// place that includes httplib.h in the server.
+// The HTTP listener: cpp-httplib's routing (the static web client and the Api routes) behind a
+// front of our own. The only place that includes httplib.h in the server.
+//
+// cpp-httplib 0.11 (Debian's compiled build) reads each request on a pool thread with only a
+// per-recv timeout, a listen backlog of 5, chunked bodies unlimited until complete and every
+// range of a multi-range request assembled in memory. So the front owns the listening socket
+// and every connection: one poll thread reads each request (head and body) under deadlines and
+// size limits, and only a complete, checked request reaches a worker thread, which hands it to
+// httplib's request processing from memory and writes the response to the socket.
 #pragma once
 #include "plateau/server/config.hpp"
 #include "plateau/server/http_api.hpp"
+#include "plateau/server/origin.hpp"
 
 #include <atomic>
 #include <memory>
@@ -17,26 +25,29 @@ namespace plateau::server {
 class HttpServer {
  public:
   HttpServer(const ServerConfig& config, const Api& api);
-  /// Stops and joins the listener thread.
+  /// Stops and joins every thread.
   ~HttpServer();
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;
 
-  /// Binds config.host:config.port (port 0: any free port) and returns the bound port. Throws
-  /// std::runtime_error when the address cannot be bound.
+  /// Binds config.host:config.port (port 0: any free port) with the configured backlog and
+  /// returns the bound port. Throws std::runtime_error when the address cannot be bound.
   int bind();
-  /// Starts accepting on a thread of its own; returns once the listener runs.
+  /// The allow-list for Origin and Host (known once both ports are bound); before start().
+  void set_policy(const OriginPolicy* policy) { policy_ = policy; }
+  /// Starts the front and worker threads.
   void start();
   /// Stops accepting, finishes requests in flight and joins. Idempotent.
   void stop();
 
  private:
+  class Front;
   const ServerConfig& config_;
   const Api& api_;
-  std::unique_ptr<httplib::Server> server_;
-  std::thread thread_;
+  const OriginPolicy* policy_ = nullptr;
+  std::unique_ptr<httplib::Server> routes_;  // outlives front_, whose workers use it
+  std::unique_ptr<Front> front_;
   std::atomic<std::uint64_t> next_request_{1};
-  std::atomic<bool> listener_exited_{false};
 };
 
 }  // namespace plateau::server

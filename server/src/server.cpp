@@ -3,6 +3,7 @@
 #include "http_server.hpp"
 #include "plateau/server/http_api.hpp"
 #include "plateau/server/jobs.hpp"
+#include "plateau/server/origin.hpp"
 #include "plateau/server/session_registry.hpp"
 #include "ws_server.hpp"
 
@@ -68,6 +69,9 @@ void Server::start() {
     ws_ = std::make_unique<WsServer>(config_, *sessions_, metrics_);
     ws_port_ = ws_->bind(http_port_);
     api_->set_endpoints({http_port_, ws_port_});
+    policy_ = std::make_unique<OriginPolicy>(config_, http_port_);
+    http_->set_policy(policy_.get());
+    ws_->set_policy(policy_.get());
 
     jobs_->start();
     ws_->start();
@@ -81,6 +85,8 @@ void Server::start() {
                PLATEAU_VERSION, config_.host, http_port_, config_.host, ws_port_,
                config_.data_dir.string(),
                config_.web_dir.empty() ? "none (API index at /)" : config_.web_dir.string());
+  spdlog::info("plateau: pages allowed from {}{}", policy_->describe(),
+               policy_->checks_host() ? "; other Host names are refused" : "");
 }
 
 void Server::stop() {

@@ -39,8 +39,12 @@ constexpr std::uint16_t kClosePolicyViolation = 1008;
 constexpr std::size_t kMaxPendingBytes = 0;
 // Text messages go to the transport while it holds less than this; beyond, they wait in the
 // outbox (bounded by SessionLimits::max_outbox_bytes), so a client that stops reading cannot
-// grow the transport's queue without limit.
-constexpr std::size_t kMaxTransportBytes = std::size_t{16} << 20;
+// grow the transport's queue without limit. Small: the transport keeps each message with a
+// few hundred bytes of its own, so a queue of many small replies costs several times its size.
+constexpr std::size_t kMaxTransportBytes = std::size_t{1} << 20;
+// Error replies waiting in the outbox: more means the client sends bad messages and does not
+// read the answers (a flood), and it is closed with 1008.
+constexpr std::size_t kMaxWaitingErrors = 256;
 constexpr auto kDrainPoll = std::chrono::milliseconds(5);
 
 std::int64_t unix_micros() {
@@ -80,13 +84,16 @@ class Outbox {
   }
 
   // Queues a text message; false (nothing queued) when other texts are waiting and this one
-  // would take the waiting bytes over `cap`: the client is not reading.
-  bool post_text(std::string text, std::size_t cap) {
+  // would take the waiting bytes over `cap`, or when it is an error reply and
+  // kMaxWaitingErrors are waiting already: the client is not reading.
+  bool post_text(std::string text, std::size_t cap, bool error = false) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!texts_.empty() && text_bytes_ + text.size() > cap) return false;
+      if (error && errors_waiting_ >= kMaxWaitingErrors) return false;
       text_bytes_ += text.size();
-      texts_.emplace_back(next_seq_++, std::move(text));
+      if (error) ++errors_waiting_;
+      texts_.push_back({next_seq_++, std::move(text), error});
     }
     cv_.notify_one();
     return true;
@@ -99,7 +106,7 @@ class Outbox {
     std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {
       if (closed_) return std::nullopt;
-      const bool frame_first = frame_ && (texts_.empty() || frame_seq_ < texts_.front().first);
+      const bool frame_first = frame_ && (texts_.empty() || frame_seq_ < texts_.front().seq);
       if (frame_first) {
         if (sink.pending_bytes() <= kMaxPendingBytes) {
           Item item{std::move(frame_), {}};
@@ -114,8 +121,9 @@ class Outbox {
           cv_.wait_for(lock, kDrainPoll);
           continue;
         }
-        Item item{std::nullopt, std::move(texts_.front().second)};
+        Item item{std::nullopt, std::move(texts_.front().text)};
         text_bytes_ -= item.text.size();
+        if (texts_.front().error) --errors_waiting_;
         texts_.pop_front();
         return item;
       }
@@ -134,8 +142,14 @@ class Outbox {
  private:
   std::mutex mutex_;
   std::condition_variable cv_;
-  std::deque<std::pair<std::uint64_t, std::string>> texts_;
+  struct Text {
+    std::uint64_t seq;
+    std::string text;
+    bool error;
+  };
+  std::deque<Text> texts_;
   std::size_t text_bytes_ = 0;
+  std::size_t errors_waiting_ = 0;
   std::optional<FrameSnapshot> frame_;
   std::uint64_t frame_seq_ = 0;
   std::uint64_t next_seq_ = 0;
@@ -174,6 +188,13 @@ class Session::Impl {
     }
     inbox_cv_.notify_one();
     return true;
+  }
+
+  // An error about a message the network thread refused (not logged one by one: a flood of
+  // them is exactly the case the outbox bound closes).
+  void reply_error(const protocol::ErrorMessage& error) {
+    spdlog::debug("session {}: error {}: {}", id_, error.code, error.message);
+    post_text(encode(error), true);
   }
 
   void request_stop() {
@@ -460,8 +481,8 @@ class Session::Impl {
 
   // Queues a text for the client. A client that lets more than max_outbox_bytes pile up is not
   // reading: its connection is closed (the solver never waits for it).
-  void post_text(std::string text) {
-    if (outbox_.post_text(std::move(text), limits_.max_outbox_bytes)) return;
+  void post_text(std::string text, bool error = false) {
+    if (outbox_.post_text(std::move(text), limits_.max_outbox_bytes, error)) return;
     if (overflowed_.exchange(true)) return;
     spdlog::warn("session {}: the client is not reading its messages ({} bytes waiting); closing",
                  id_, limits_.max_outbox_bytes);
@@ -472,7 +493,7 @@ class Session::Impl {
   void send_error(const protocol::ErrorMessage& error) {
     spdlog::info("session {}: error {} at '{}': {}", id_, error.code, error.pointer,
                  error.message);
-    post_text(encode(error));
+    post_text(encode(error), true);
   }
 
   void send_event(const char* kind, const std::string& message, nlohmann::json data) {
@@ -768,6 +789,7 @@ Session::~Session() = default;
 
 const std::string& Session::id() const { return impl_->id(); }
 bool Session::post(std::string text) { return impl_->post(std::move(text)); }
+void Session::reply_error(const protocol::ErrorMessage& error) { impl_->reply_error(error); }
 void Session::request_stop() { impl_->request_stop(); }
 void Session::join() { impl_->join(); }
 bool Session::stop_requested() const { return impl_->stop_requested(); }

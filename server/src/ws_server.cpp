@@ -103,6 +103,8 @@ class WsServer::Impl {
     return port;
   }
 
+  void set_policy(const OriginPolicy* policy) { policy_ = policy; }
+
   void start() {
     thread_ = std::thread([this] {
       try {
@@ -147,8 +149,17 @@ class WsServer::Impl {
     const Endpoint::connection_ptr con = endpoint_.get_con_from_hdl(hdl, ec);
     if (ec) return false;
     const std::string origin = con->get_request_header("Origin");
-    if (!origin_allowed(origin, con->get_request_header("Host"), config_.host, http_port_,
-                        config_.allow_origins)) {
+    const std::string host = con->get_request_header("Host");
+    if (policy_ && !policy_->host_allowed(host)) {
+      metrics_.sessions_rejected.fetch_add(1, std::memory_order_relaxed);
+      spdlog::warn("ws: refused a connection from {} for Host '{}'", con->get_remote_endpoint(),
+                   host);
+      con->set_status(websocketpp::http::status_code::forbidden);
+      con->set_body(error_text("forbidden_host", "this server does not answer to the host name '" +
+                                                     host + "'"));
+      return false;
+    }
+    if (policy_ && !policy_->origin_allowed(origin)) {
       metrics_.sessions_rejected.fetch_add(1, std::memory_order_relaxed);
       spdlog::warn("ws: refused a connection from {} with Origin '{}'",
                    con->get_remote_endpoint(), origin);
@@ -214,20 +225,18 @@ class WsServer::Impl {
     const std::shared_ptr<Session> session = sessions_.find(id);
     if (!session) return;
     metrics_.ws_messages_received.fetch_add(1, std::memory_order_relaxed);
-    websocketpp::lib::error_code ec;
+    // Error replies queue behind everything else the session sends, under the same bounds: a
+    // client that floods bad messages and never reads is closed, it cannot grow the server.
     if (msg->get_opcode() != websocketpp::frame::opcode::text) {
-      endpoint_.send(hdl,
-                     error_text(protocol::kErrorInvalidInput,
-                                "binary messages are not part of the client protocol"),
-                     websocketpp::frame::opcode::text, ec);
+      session->reply_error({protocol::kErrorInvalidInput,
+                            "binary messages are not part of the client protocol", ""});
       return;
     }
     if (!session->post(std::move(msg->get_raw_payload()))) {
-      endpoint_.send(hdl,
-                     error_text(protocol::kErrorLimit,
-                                "too many messages are waiting for the solver; the last one was "
-                                "dropped"),
-                     websocketpp::frame::opcode::text, ec);
+      session->reply_error({protocol::kErrorLimit,
+                            "too many messages are waiting for the solver; the last one was "
+                            "dropped",
+                            ""});
     }
   }
 
@@ -236,6 +245,7 @@ class WsServer::Impl {
   Metrics& metrics_;
   Endpoint endpoint_;
   int http_port_ = 0;
+  const OriginPolicy* policy_ = nullptr;
   std::thread thread_;
   std::mutex mutex_;
   std::condition_variable io_done_cv_;
@@ -249,6 +259,7 @@ WsServer::WsServer(const ServerConfig& config, SessionRegistry& sessions, Metric
 WsServer::~WsServer() = default;
 
 int WsServer::bind(int http_port) { return impl_->bind(http_port); }
+void WsServer::set_policy(const OriginPolicy* policy) { impl_->set_policy(policy); }
 void WsServer::start() { impl_->start(); }
 void WsServer::stop() { impl_->stop(); }
 

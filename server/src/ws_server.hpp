@@ -3,6 +3,7 @@
 #pragma once
 #include "plateau/server/config.hpp"
 #include "plateau/server/metrics.hpp"
+#include "plateau/server/origin.hpp"
 #include "plateau/server/session_registry.hpp"
 
 #include <memory>
@@ -21,6 +22,8 @@ class WsServer {
   /// std::runtime_error when the address cannot be bound. `http_port` is the page origin
   /// allowed by the Origin check.
   int bind(int http_port);
+  /// The allow-list for Origin and Host; before start().
+  void set_policy(const OriginPolicy* policy);
   /// Starts the network thread.
   void start();
   /// Stops accepting, closes every connection with 1001 (going away), joins. Idempotent.

@@ -23,7 +23,17 @@ struct ServerConfig {
   int workers = 1;                  ///< batch-job worker threads
   double frame_rate = 30.0;         ///< frames per second per session, at most
   std::vector<std::string> allow_origins;  ///< extra allowed Origin values ("*": any)
-  int http_threads = 8;             ///< httplib worker threads (keep-alive connections hold one)
+  /// The URL users reach the server by when a proxy is in front ("https://plateau.example/"):
+  /// its origin is allowed as Origin and its host as Host.
+  std::string public_url;
+  int http_threads = 8;             ///< HTTP worker threads (run complete requests only)
+  int listen_backlog = 1024;        ///< HTTP listen backlog (at least 128)
+  int max_connections = 1024;       ///< open HTTP connections; more get 503 at once
+  double header_timeout_seconds = 10;  ///< a request's complete head, from its first byte
+  double body_timeout_seconds = 60;    ///< a request's complete body, from the end of its head
+  double keep_alive_seconds = 5;       ///< an idle keep-alive connection waits this long
+  std::size_t max_header_bytes = 16384;  ///< request line plus headers; more: 431
+  int max_headers = 100;            ///< header fields per request; more: 431
   int job_omp_threads = 0;          ///< OpenMP threads per job worker; 0: cores / workers
 };
 

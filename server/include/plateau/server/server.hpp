@@ -15,6 +15,7 @@ namespace plateau::server {
 class Api;
 class HttpServer;
 class JobManager;
+class OriginPolicy;
 class SessionRegistry;
 class WsServer;
 
@@ -50,6 +51,7 @@ class Server {
   std::unique_ptr<JobManager> jobs_;
   std::unique_ptr<SessionRegistry> sessions_;
   std::unique_ptr<Api> api_;
+  std::unique_ptr<OriginPolicy> policy_;
   std::unique_ptr<HttpServer> http_;
   std::unique_ptr<WsServer> ws_;
   int http_port_ = 0;

@@ -1,6 +1,7 @@
 // A live session: one engine thread that owns the surface, fed by a bounded command queue, and
 // one sender thread that streams frames from a latest-frame-wins mailbox to the client.
 #pragma once
+#include "plateau/protocol/messages.hpp"
 #include "plateau/server/metrics.hpp"
 
 #include <chrono>
@@ -57,6 +58,10 @@ class Session {
   /// Queues a client message (called from the network thread). False when the queue is full:
   /// the caller answers with an error and the message is dropped.
   bool post(std::string text);
+  /// Queues an error reply for the client (called from the network thread) behind everything
+  /// else the session sends and under the same bounds: a client that lets error replies pile
+  /// up unread is closed with 1008.
+  void reply_error(const protocol::ErrorMessage& error);
   /// Asks both threads to finish: the solver stops after its current iteration. Non-blocking.
   void request_stop();
   /// Waits for both threads (after request_stop). Idempotent.
