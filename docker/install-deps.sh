@@ -13,6 +13,7 @@ BUILD_PACKAGES=(
   evolver-nox
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
   zlib1g-dev  # PNG plots of bench/
+  iproute2  # ss: tests/abuse reads the HTTP listen backlog
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)
