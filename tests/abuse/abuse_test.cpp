@@ -397,6 +397,9 @@ TEST_CASE("abuse: many overlapping ranges cost one body at most, for static file
     CHECK((r.status == 200 || r.status == 416));
     CHECK(r.body.size() <= size);
     CHECK(r.bytes <= size + 1024);
+    const RawResponse twice = raw_request(
+        server.http_port, get(path, "Range: bytes=0-9\r\nRange: bytes=0-19\r\n"));
+    CHECK(twice.body.size() <= size);
     // One range is still served as one (static files; results are sent whole).
     const RawResponse one = raw_request(server.http_port, get(path, "Range: bytes=10-19\r\n"));
     if (path == "/big.bin") {
@@ -671,6 +674,7 @@ TEST_CASE("abuse: broken requests get the right refusal and what held before sti
     CHECK(raw_request(port, head + "Content-Length: -1\r\n\r\n").status == 400);
     CHECK(raw_request(port, head + "Transfer-Encoding: gzip\r\n\r\n").status == 501);
     CHECK(raw_request(port, head + "Transfer-Encoding: chunked\r\n\r\nzz\r\n").status == 400);
+    CHECK(raw_request(port, head + "Expect: teapot\r\nContent-Length: 2\r\n\r\n{}").status == 417);
     // A declared body over --max-message-bytes is refused before it is sent.
     CHECK(raw_request(port, head + "Content-Length: 999999999\r\n\r\n").status == 413);
   }
