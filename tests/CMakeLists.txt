@@ -42,6 +42,7 @@ add_executable(plateau_tests
   server/issue7_e2e_test.cpp
   abuse/abuse_test.cpp
   abuse/origin_policy_test.cpp
+  abuse/http_front_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
