@@ -43,10 +43,11 @@ constexpr std::size_t kMaxChunkLineBytes = 1024;
 constexpr auto kDrainTime = std::chrono::seconds(1);
 // Bytes read from one connection per readiness event, so one fast sender cannot starve others.
 constexpr std::size_t kReadPerEvent = 256 * 1024;
-// Responses are written in pieces of at least this size (httplib writes many small ones).
-constexpr std::size_t kWriteBuffer = 64 * 1024;
 // A response write that makes no progress for this long gives up on the client.
 constexpr int kWriteStallMs = 10000;
+// Response bytes the poll thread may hold for clients that read slowly; beyond, the worker
+// writes the rest itself (blocking), so slow readers then cost threads instead of memory.
+constexpr std::size_t kMaxPendingOutput = std::size_t{256} << 20;
 constexpr int kPollMs = 100;
 
 std::string lower(std::string s) {
@@ -177,6 +178,22 @@ bool send_all(int fd, const char* data, std::size_t size) {
   return true;
 }
 
+// Writes what the socket takes now; the bytes written, or -1 when the connection failed.
+ssize_t send_now(int fd, const char* data, std::size_t size) {
+  std::size_t done = 0;
+  while (done < size) {
+    const ssize_t n = ::send(fd, data + done, size - done, MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n > 0) {
+      done += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) break;
+    return -1;
+  }
+  return static_cast<ssize_t>(done);
+}
+
 // httplib's request processing, callable on a request already read by the front.
 class Routes : public httplib::Server {
  public:
@@ -184,14 +201,14 @@ class Routes : public httplib::Server {
 };
 
 // The stream httplib processes a request from: the checked request in memory (head, then
-// body), and the response written to the client's socket.
+// body), and the response collected in memory.
 class MemoryStream final : public httplib::Stream {
  public:
   MemoryStream(int fd, const std::string& head, const std::string& body)
       : fd_(fd), head_(head), body_(body) {}
 
   bool is_readable() const override { return pos_ < head_.size() + body_.size(); }
-  bool is_writable() const override { return !failed_; }
+  bool is_writable() const override { return true; }
 
   ssize_t read(char* ptr, std::size_t size) override {
     std::size_t done = 0;
@@ -207,31 +224,14 @@ class MemoryStream final : public httplib::Stream {
     return static_cast<ssize_t>(done);
   }
 
+  // The response is collected whole (httplib holds its body in memory anyway) and written
+  // by the worker or the poll thread afterwards.
   ssize_t write(const char* ptr, std::size_t size) override {
-    if (failed_) return -1;
-    if (out_.size() + size <= kWriteBuffer) {
-      out_.append(ptr, size);
-      return static_cast<ssize_t>(size);
-    }
-    if (!flush()) return -1;
-    if (size >= kWriteBuffer) {
-      if (!send_all(fd_, ptr, size)) {
-        failed_ = true;
-        return -1;
-      }
-    } else {
-      out_.append(ptr, size);
-    }
+    out_.append(ptr, size);
     return static_cast<ssize_t>(size);
   }
 
-  bool flush() {
-    if (failed_) return false;
-    if (!out_.empty() && !send_all(fd_, out_.data(), out_.size())) failed_ = true;
-    out_.clear();
-    return !failed_;
-  }
-  bool failed() const { return failed_; }
+  std::string take_output() { return std::move(out_); }
 
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
     ip_and_port(fd_, true, ip, port);
@@ -241,8 +241,8 @@ class MemoryStream final : public httplib::Stream {
   }
   // httplib (built without CPPHTTPLIB_USE_POLL) answers 500 to any request whose socket number
   // is at least FD_SETSIZE, since it would select() on it. It never selects on this stream's
-  // socket (reads come from memory, writes go through send_all's poll), so a high descriptor
-  // is reported as 0: only that comparison sees the number.
+  // socket (reads and writes are in memory), so a high descriptor is reported as 0: only that
+  // comparison sees the number.
   socket_t socket() const override { return fd_ < FD_SETSIZE ? fd_ : 0; }
 
  private:
@@ -251,7 +251,6 @@ class MemoryStream final : public httplib::Stream {
   const std::string& body_;
   std::size_t pos_ = 0;
   std::string out_;
-  bool failed_ = false;
 };
 
 struct FrontError {
@@ -273,7 +272,7 @@ class HttpServer::Front {
   void stop();
 
  private:
-  enum class State { Idle, Head, Body, Busy, Drain };
+  enum class State { Idle, Head, Body, Busy, Writing, Drain };
   enum class Chunk { Size, Data, DataEnd, Trailer };
 
   struct Conn {
@@ -294,6 +293,8 @@ class HttpServer::Front {
     bool close_after = false;  // the client asked to close after this request
     int served = 0;
     bool keep = false;  // set by the worker: reuse the connection
+    std::string out;    // response bytes the client has not taken yet (Writing)
+    std::size_t out_pos = 0;
   };
 
   void run();
@@ -306,6 +307,8 @@ class HttpServer::Front {
   void refuse(Conn& c, const FrontError& e);
   void dispatch(Conn& c);
   void close_conn(int fd);
+  void on_writable(Conn& c);
+  void finish_writing(Conn& c);
   void sweep(Clock::time_point now);
   void take_returned();
   void worker_main();
@@ -327,6 +330,7 @@ class HttpServer::Front {
   std::deque<Conn*> work_;      // complete requests for the workers
   std::vector<Conn*> returned_;  // served requests back to the poll thread
   bool workers_stop_ = false;
+  std::atomic<std::size_t> pending_output_{0};  // the sum of every Writing connection's out
 };
 
 int HttpServer::Front::bind() {
@@ -426,7 +430,12 @@ void HttpServer::Front::run() {
         take_returned();
       } else {
         const auto it = conns_.find(fd);
-        if (it != conns_.end() && it->second->state != State::Busy) on_readable(*it->second);
+        if (it == conns_.end() || it->second->state == State::Busy) continue;
+        if (it->second->state == State::Writing) {
+          on_writable(*it->second);
+        } else {
+          on_readable(*it->second);
+        }
       }
     }
     const Clock::time_point now = Clock::now();
@@ -836,9 +845,46 @@ void HttpServer::Front::dispatch(Conn& c) {
 }
 
 void HttpServer::Front::close_conn(int fd) {
+  const auto it = conns_.find(fd);
+  if (it != conns_.end() && it->second->state == State::Writing) {
+    pending_output_.fetch_sub(it->second->out.size());
+  }
   ::epoll_ctl(epoll_fd_, EPOLL_CTL_DEL, fd, nullptr);
   ::close(fd);
   conns_.erase(fd);
+}
+
+void HttpServer::Front::on_writable(Conn& c) {
+  const ssize_t n = send_now(c.fd, c.out.data() + c.out_pos, c.out.size() - c.out_pos);
+  if (n < 0) {
+    close_conn(c.fd);
+    return;
+  }
+  if (n > 0) {
+    c.out_pos += static_cast<std::size_t>(n);
+    c.deadline = Clock::now() + std::chrono::milliseconds(kWriteStallMs);
+  }
+  if (c.out_pos == c.out.size()) finish_writing(c);
+}
+
+void HttpServer::Front::finish_writing(Conn& c) {
+  pending_output_.fetch_sub(c.out.size());
+  c.out = std::string();
+  c.out_pos = 0;
+  if (!c.keep || stopping_.load()) {
+    c.state = State::Idle;
+    close_conn(c.fd);
+    return;
+  }
+  c.state = State::Idle;
+  c.deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                  std::chrono::duration<double>(config_.keep_alive_seconds));
+  epoll_event ev{};
+  ev.events = EPOLLIN | EPOLLRDHUP;
+  ev.data.fd = c.fd;
+  ::epoll_ctl(epoll_fd_, EPOLL_CTL_MOD, c.fd, &ev);
+  // A pipelined request may already be waiting in the buffer.
+  if (!c.in.empty()) advance(c);
 }
 
 void HttpServer::Front::sweep(Clock::time_point now) {
@@ -869,6 +915,17 @@ void HttpServer::Front::take_returned() {
     back.swap(returned_);
   }
   for (Conn* c : back) {
+    if (!c->out.empty()) {
+      // The client did not take the whole response at once: the rest goes out from here as
+      // it reads, with no thread waiting for it.
+      c->state = State::Writing;
+      c->deadline = Clock::now() + std::chrono::milliseconds(kWriteStallMs);
+      epoll_event ev{};
+      ev.events = EPOLLOUT;  // not EPOLLRDHUP: a half-closed reader would make it spin
+      ev.data.fd = c->fd;
+      ::epoll_ctl(epoll_fd_, EPOLL_CTL_ADD, c->fd, &ev);
+      continue;
+    }
     if (!c->keep || stopping_.load()) {
       close_conn(c->fd);
       continue;
@@ -915,11 +972,27 @@ void HttpServer::Front::serve(Conn& c) {
   } catch (const std::exception& e) {
     spdlog::error("http: {} request failed: {}", c.peer, e.what());
   }
-  stream.flush();
   ++c.served;
   c.head = std::string();
   c.body = std::string();
-  c.keep = ok && !connection_closed && !close_connection && !stream.failed();
+  c.keep = ok && !connection_closed && !close_connection;
+  std::string out = stream.take_output();
+  const ssize_t sent = send_now(c.fd, out.data(), out.size());
+  if (sent < 0) {
+    c.keep = false;
+    return;
+  }
+  const std::size_t rest = out.size() - static_cast<std::size_t>(sent);
+  if (rest == 0) return;
+  if (pending_output_.fetch_add(rest) + rest <= kMaxPendingOutput) {
+    out.erase(0, static_cast<std::size_t>(sent));
+    c.out = std::move(out);
+    c.out_pos = 0;
+    return;
+  }
+  // Over the budget: this worker waits for the client itself.
+  pending_output_.fetch_sub(rest);
+  if (!send_all(c.fd, out.data() + sent, rest)) c.keep = false;
 }
 
 HttpServer::HttpServer(const ServerConfig& config, const Api& api)

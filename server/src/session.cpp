@@ -42,8 +42,8 @@ constexpr std::size_t kMaxPendingBytes = 0;
 // grow the transport's queue without limit. Small: the transport keeps each message with a
 // few hundred bytes of its own, so a queue of many small replies costs several times its size.
 constexpr std::size_t kMaxTransportBytes = std::size_t{1} << 20;
-// Error replies waiting in the outbox: more means the client sends bad messages and does not
-// read the answers (a flood), and it is closed with 1008.
+// Error replies waiting in the outbox while the transport is full: more means the client
+// sends bad messages and does not read the answers (a flood), and it is closed with 1008.
 constexpr std::size_t kMaxWaitingErrors = 256;
 constexpr auto kDrainPoll = std::chrono::milliseconds(5);
 
@@ -84,13 +84,15 @@ class Outbox {
   }
 
   // Queues a text message; false (nothing queued) when other texts are waiting and this one
-  // would take the waiting bytes over `cap`, or when it is an error reply and
-  // kMaxWaitingErrors are waiting already: the client is not reading.
-  bool post_text(std::string text, std::size_t cap, bool error = false) {
+  // would take the waiting bytes over `cap`, or when it is an error reply, the transport is
+  // full (`transport_full`) and kMaxWaitingErrors are waiting already: the client is not
+  // reading.
+  bool post_text(std::string text, std::size_t cap, bool error = false,
+                 bool transport_full = false) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!texts_.empty() && text_bytes_ + text.size() > cap) return false;
-      if (error && errors_waiting_ >= kMaxWaitingErrors) return false;
+      if (error && transport_full && errors_waiting_ >= kMaxWaitingErrors) return false;
       text_bytes_ += text.size();
       if (error) ++errors_waiting_;
       texts_.push_back({next_seq_++, std::move(text), error});
@@ -482,10 +484,14 @@ class Session::Impl {
   // Queues a text for the client. A client that lets more than max_outbox_bytes pile up is not
   // reading: its connection is closed (the solver never waits for it).
   void post_text(std::string text, bool error = false) {
-    if (outbox_.post_text(std::move(text), limits_.max_outbox_bytes, error)) return;
+    const bool transport_full = error && sink_->pending_bytes() > kMaxTransportBytes;
+    if (outbox_.post_text(std::move(text), limits_.max_outbox_bytes, error, transport_full)) {
+      return;
+    }
     if (overflowed_.exchange(true)) return;
-    spdlog::warn("session {}: the client is not reading its messages ({} bytes waiting); closing",
-                 id_, limits_.max_outbox_bytes);
+    spdlog::warn("session {}: the client is not reading its messages ({}); closing", id_,
+                 error ? "error replies pile up behind a full transport"
+                       : std::to_string(limits_.max_outbox_bytes) + " bytes waiting");
     sink_->close(kClosePolicyViolation, "the client does not read its messages");
     request_stop();
   }

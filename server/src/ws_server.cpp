@@ -22,6 +22,9 @@ using Endpoint = websocketpp::server<websocketpp::config::asio>;
 using websocketpp::connection_hdl;
 
 constexpr auto kShutdownGrace = std::chrono::seconds(2);
+// A connection a session closed is dropped this long after its close frame was queued
+// (websocketpp's close handshake timeout is 1 s).
+constexpr long kHardCloseMs = 1500;
 
 std::string error_text(const char* code, const std::string& message) {
   return dump_json(
@@ -52,6 +55,18 @@ class ConnectionSink final : public SessionSink {
   void close(std::uint16_t code, const std::string& reason) override {
     websocketpp::lib::error_code ec;
     endpoint_.close(hdl_, code, reason, ec);
+    // The close frame queues behind everything already waiting; a client that does not read
+    // never gets it, and websocketpp's shutdown then waits behind the same unsent bytes. So the
+    // TCP connection is closed outright once the close handshake had its time.
+    Endpoint& endpoint = endpoint_;
+    const connection_hdl hdl = hdl_;
+    endpoint_.set_timer(kHardCloseMs, [&endpoint, hdl](const websocketpp::lib::error_code&) {
+      websocketpp::lib::error_code gone;
+      const Endpoint::connection_ptr con = endpoint.get_con_from_hdl(hdl, gone);
+      if (gone || !con) return;
+      asio::error_code ignored;
+      con->get_raw_socket().close(ignored);
+    });
   }
 
  private:

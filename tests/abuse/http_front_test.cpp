@@ -10,7 +10,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -171,4 +173,36 @@ TEST_CASE("http front: connections over --max-connections get 503") {
     const std::vector<std::string> ok = c.read(1, 2s);
     return ok.size() == 1 && status_of(ok[0]) == 200;
   }));
+}
+
+TEST_CASE("http front: clients that do not read their responses hold no worker") {
+  TempDir dir;
+  plateau::server::ServerConfig config = test_config(dir.path());
+  config.http_threads = 2;
+  config.web_dir = dir / "web";
+  std::filesystem::create_directories(config.web_dir);
+  write_file(config.web_dir / "big.bin", std::string(std::size_t{8} << 20, 'x'));
+  TestServer server(config);
+  // Six clients ask for 8 MiB each and never read: far more than the socket buffers hold.
+  std::vector<std::unique_ptr<Conn>> stalled;
+  for (int i = 0; i < 6; ++i) {
+    stalled.push_back(std::make_unique<Conn>(server.http_port()));
+    stalled.back()->send("GET /big.bin HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+  }
+  std::this_thread::sleep_for(500ms);
+  for (int i = 0; i < 5; ++i) {
+    const Clock::time_point t0 = Clock::now();
+    Conn c(server.http_port());
+    c.send(kHealth);
+    const std::vector<std::string> r = c.read(1, 5s);
+    const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0);
+    CAPTURE(ms.count());
+    REQUIRE(r.size() == 1);
+    CHECK(status_of(r[0]) == 200);
+    CHECK(ms < 2s);
+  }
+  // A stalled client that starts reading gets its whole response.
+  const std::vector<std::string> big = stalled[0]->read(1, 20s);
+  REQUIRE(big.size() == 1);
+  CHECK(big[0].size() > (std::size_t{8} << 20));
 }
