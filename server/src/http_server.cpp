@@ -324,6 +324,8 @@ class HttpServer::Front {
   std::vector<std::thread> workers_;
   std::atomic<bool> stopping_{false};
   std::map<int, std::unique_ptr<Conn>> conns_;  // the poll thread's only
+  bool accept_paused_ = false;                  // out of descriptors: accept again later
+  Clock::time_point last_fd_warning_;
 
   std::mutex mutex_;
   std::condition_variable work_cv_;
@@ -442,6 +444,13 @@ void HttpServer::Front::run() {
     if (now >= next_sweep) {
       sweep(now);
       next_sweep = now + std::chrono::milliseconds(kPollMs);
+      if (accept_paused_) {
+        accept_paused_ = false;
+        epoll_event ev{};
+        ev.events = EPOLLIN;
+        ev.data.fd = listen_fd_;
+        ::epoll_ctl(epoll_fd_, EPOLL_CTL_ADD, listen_fd_, &ev);
+      }
     }
   }
   // Stop accepting; requests in flight finish on the workers (stop() joins them).
@@ -459,7 +468,14 @@ void HttpServer::Front::accept_all() {
     if (fd < 0) {
       if (errno == EINTR || errno == ECONNABORTED) continue;
       if (errno == EMFILE || errno == ENFILE) {
-        spdlog::warn("http: out of file descriptors; connections wait in the backlog");
+        // The listening socket stays readable: without a pause this would spin.
+        const Clock::time_point now = Clock::now();
+        if (now - last_fd_warning_ > std::chrono::seconds(10)) {
+          spdlog::warn("http: out of file descriptors; new connections wait in the backlog");
+          last_fd_warning_ = now;
+        }
+        ::epoll_ctl(epoll_fd_, EPOLL_CTL_DEL, listen_fd_, nullptr);
+        accept_paused_ = true;
       }
       return;
     }
