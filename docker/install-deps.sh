@@ -19,6 +19,7 @@ BUILD_PACKAGES=(
   # pytest for its tests
   python3 python3-venv python3-pip python3-setuptools python3-wheel python3-websockets
   python3-numpy python3-pytest
+  iproute2  # ss: tests/abuse reads the HTTP listen backlog
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)

@@ -22,6 +22,9 @@ using Endpoint = websocketpp::server<websocketpp::config::asio>;
 using websocketpp::connection_hdl;
 
 constexpr auto kShutdownGrace = std::chrono::seconds(2);
+// A connection a session closed is dropped this long after its close frame was queued
+// (websocketpp's close handshake timeout is 1 s).
+constexpr long kHardCloseMs = 1500;
 
 std::string error_text(const char* code, const std::string& message) {
   return dump_json(
@@ -52,6 +55,18 @@ class ConnectionSink final : public SessionSink {
   void close(std::uint16_t code, const std::string& reason) override {
     websocketpp::lib::error_code ec;
     endpoint_.close(hdl_, code, reason, ec);
+    // The close frame queues behind everything already waiting; a client that does not read
+    // never gets it, and websocketpp's shutdown then waits behind the same unsent bytes. So the
+    // TCP connection is closed outright once the close handshake had its time.
+    Endpoint& endpoint = endpoint_;
+    const connection_hdl hdl = hdl_;
+    endpoint_.set_timer(kHardCloseMs, [&endpoint, hdl](const websocketpp::lib::error_code&) {
+      websocketpp::lib::error_code gone;
+      const Endpoint::connection_ptr con = endpoint.get_con_from_hdl(hdl, gone);
+      if (gone || !con) return;
+      asio::error_code ignored;
+      con->get_raw_socket().close(ignored);
+    });
   }
 
  private:
@@ -103,6 +118,8 @@ class WsServer::Impl {
     return port;
   }
 
+  void set_policy(const OriginPolicy* policy) { policy_ = policy; }
+
   void start() {
     thread_ = std::thread([this] {
       try {
@@ -147,8 +164,17 @@ class WsServer::Impl {
     const Endpoint::connection_ptr con = endpoint_.get_con_from_hdl(hdl, ec);
     if (ec) return false;
     const std::string origin = con->get_request_header("Origin");
-    if (!origin_allowed(origin, con->get_request_header("Host"), config_.host, http_port_,
-                        config_.allow_origins)) {
+    const std::string host = con->get_request_header("Host");
+    if (policy_ && !policy_->host_allowed(host)) {
+      metrics_.sessions_rejected.fetch_add(1, std::memory_order_relaxed);
+      spdlog::warn("ws: refused a connection from {} for Host '{}'", con->get_remote_endpoint(),
+                   host);
+      con->set_status(websocketpp::http::status_code::forbidden);
+      con->set_body(error_text("forbidden_host", "this server does not answer to the host name '" +
+                                                     host + "'"));
+      return false;
+    }
+    if (policy_ && !policy_->origin_allowed(origin)) {
       metrics_.sessions_rejected.fetch_add(1, std::memory_order_relaxed);
       spdlog::warn("ws: refused a connection from {} with Origin '{}'",
                    con->get_remote_endpoint(), origin);
@@ -214,20 +240,18 @@ class WsServer::Impl {
     const std::shared_ptr<Session> session = sessions_.find(id);
     if (!session) return;
     metrics_.ws_messages_received.fetch_add(1, std::memory_order_relaxed);
-    websocketpp::lib::error_code ec;
+    // Error replies queue behind everything else the session sends, under the same bounds: a
+    // client that floods bad messages and never reads is closed, it cannot grow the server.
     if (msg->get_opcode() != websocketpp::frame::opcode::text) {
-      endpoint_.send(hdl,
-                     error_text(protocol::kErrorInvalidInput,
-                                "binary messages are not part of the client protocol"),
-                     websocketpp::frame::opcode::text, ec);
+      session->reply_error({protocol::kErrorInvalidInput,
+                            "binary messages are not part of the client protocol", ""});
       return;
     }
     if (!session->post(std::move(msg->get_raw_payload()))) {
-      endpoint_.send(hdl,
-                     error_text(protocol::kErrorLimit,
-                                "too many messages are waiting for the solver; the last one was "
-                                "dropped"),
-                     websocketpp::frame::opcode::text, ec);
+      session->reply_error({protocol::kErrorLimit,
+                            "too many messages are waiting for the solver; the last one was "
+                            "dropped",
+                            ""});
     }
   }
 
@@ -236,6 +260,7 @@ class WsServer::Impl {
   Metrics& metrics_;
   Endpoint endpoint_;
   int http_port_ = 0;
+  const OriginPolicy* policy_ = nullptr;
   std::thread thread_;
   std::mutex mutex_;
   std::condition_variable io_done_cv_;
@@ -249,6 +274,7 @@ WsServer::WsServer(const ServerConfig& config, SessionRegistry& sessions, Metric
 WsServer::~WsServer() = default;
 
 int WsServer::bind(int http_port) { return impl_->bind(http_port); }
+void WsServer::set_policy(const OriginPolicy* policy) { impl_->set_policy(policy); }
 void WsServer::start() { impl_->start(); }
 void WsServer::stop() { impl_->stop(); }
 
