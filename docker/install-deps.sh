@@ -13,6 +13,7 @@ BUILD_PACKAGES=(
   evolver-nox
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
   zlib1g-dev  # PNG plots of bench/
+  clang-14 libclang-rt-14-dev  # the libFuzzer harnesses of tests/fuzz (ASan, UBSan, libFuzzer runtimes)
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)

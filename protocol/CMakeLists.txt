@@ -4,6 +4,7 @@ find_package(TinyGLTF REQUIRED)   # prebuilt: never define TINYGLTF_IMPLEMENTATI
 add_library(plateau_protocol
   src/json_read.cpp
   src/problem_json.cpp
+  src/boundary_overlap.cpp
   src/report_json.cpp
   src/messages.cpp
   src/job_json.cpp

@@ -28,11 +28,14 @@ add_executable(plateau_tests
   engine/initial_test.cpp
   engine/initial_free_test.cpp
   engine/initial_cluster_test.cpp
+  engine/solver_shrink_test.cpp
   protocol/problem_json_test.cpp
   protocol/messages_test.cpp
   protocol/frame_test.cpp
   protocol/schema_test.cpp
   protocol/issue7_json_test.cpp
+  protocol/boundary_overlap_test.cpp
+  protocol/fuzz_regression_test.cpp
   server/cli_solve_test.cpp
   server/server_harness.cpp
   server/jobs_test.cpp
@@ -40,6 +43,9 @@ add_executable(plateau_tests
   server/session_test.cpp
   server/process_test.cpp
   server/issue7_e2e_test.cpp
+  server/no_film_test.cpp
+  server/storage_fault_test.cpp
+  server/store_integrity_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
@@ -65,3 +71,28 @@ add_test(NAME web_client
 set_tests_properties(web_client PROPERTIES TIMEOUT 300)
 # The client's pure modules under Node: generated meshes, messages against the schema.
 add_test(NAME web_client_modules COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/client_modules_test.mjs)
+
+# Fuzzers (tests/fuzz): libFuzzer harnesses built with Debian's clang-14 and its runtime
+# (libclang-rt-14-dev), both installed by docker/install-deps.sh. REQUIRED: without them the
+# configure fails, so the test command can never pass with the fuzzers silently left out.
+find_program(PLATEAU_FUZZ_CXX clang++-14 REQUIRED)
+execute_process(COMMAND ${PLATEAU_FUZZ_CXX} -print-runtime-dir OUTPUT_VARIABLE PLATEAU_FUZZ_RT
+                OUTPUT_STRIP_TRAILING_WHITESPACE)
+foreach(lib fuzzer asan ubsan_standalone)
+  if(NOT EXISTS "${PLATEAU_FUZZ_RT}/libclang_rt.${lib}-x86_64.a")
+    message(FATAL_ERROR "libclang_rt.${lib}-x86_64.a is missing in '${PLATEAU_FUZZ_RT}': the "
+                        "fuzzers need libclang-rt-14-dev (bash docker/install-deps.sh)")
+  endif()
+endforeach()
+set(PLATEAU_FUZZ_BUILD ${CMAKE_CURRENT_BINARY_DIR}/fuzz-build)
+set(PLATEAU_FUZZ_SECONDS 30)
+add_test(NAME fuzz_build
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh build ${PROJECT_SOURCE_DIR}
+          ${PLATEAU_FUZZ_BUILD} ${PLATEAU_FUZZ_CXX} ${CMAKE_CXX_COMPILER_LAUNCHER})
+set_tests_properties(fuzz_build PROPERTIES FIXTURES_SETUP plateau_fuzzers TIMEOUT 1800)
+foreach(name problem client_message mesh_obj mesh_off mesh_ply frame_decode)
+  add_test(NAME fuzz_${name}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh run ${PLATEAU_FUZZ_BUILD} ${name}
+            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name} ${PLATEAU_FUZZ_SECONDS})
+  set_tests_properties(fuzz_${name} PROPERTIES FIXTURES_REQUIRED plateau_fuzzers TIMEOUT 300)
+endforeach()

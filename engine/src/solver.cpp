@@ -27,6 +27,8 @@ const char* to_string(StopReason reason) {
     case StopReason::Cancelled: return "cancelled";
     case StopReason::Stalled: return "stalled";
     case StopReason::NumericalFailure: return "numerical_failure";
+    case StopReason::Diverged: return "diverged";
+    case StopReason::NoFilm: return "no_film";
   }
   return "unknown";
 }
@@ -52,6 +54,29 @@ constexpr double kBorderSettled = 1e-6;
 // The border phase lets the sheets follow along their normals until it lowers the area by less
 // than this fraction (above the ECVT's own area bias, 1e-4 to 7.5e-4, METHOD.md 6).
 constexpr double kSheetsFollowUntil = 1e-3;
+
+// A film that shrinks away (a closed surface under t = 0) has no answer: the run must say so
+// instead of converging to a point. The reason when the mesh has fewer than 4 vertices (a
+// tetrahedron is the smallest closed surface), no faces, or an area below kNoFilmAreaFraction of
+// the initial one; nothing while the film stands.
+std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area) {
+  std::ostringstream os;
+  if (mesh.num_vertices() < 4 || mesh.num_faces() == 0) {
+    os << "no film: the surface shrank away to " << mesh.num_vertices() << " vertices and "
+       << mesh.num_faces() << " faces (nothing spans the boundaries under this control)";
+    return os.str();
+  }
+  double area = 0.0;
+  for (const Face& t : mesh.faces)
+    area += 0.5 * (mesh.point(t[1]) - mesh.point(t[0])).cross(mesh.point(t[2]) - mesh.point(t[0])).norm();
+  if (!(area >= kNoFilmAreaFraction * initial_area)) {
+    os << "no film: the area shrank from " << initial_area << " to " << area << " (below "
+       << kNoFilmAreaFraction << " of the initial area; nothing spans the boundaries under this "
+       << "control)";
+    return os.str();
+  }
+  return std::nullopt;
+}
 
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
@@ -1102,7 +1127,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       // An unstable equilibrium (a closed bubble under pressure control) runs away: stop and keep
       // the state before the step that crossed the bound.
       if (objective.values().area > kDivergenceFactor * initial_area) {
-        reason = StopReason::NumericalFailure;
+        reason = StopReason::Diverged;
         std::ostringstream os;
         os << "diverged: the area grew from " << initial_area << " to "
            << objective.values().area << " (the shape control has no stable equilibrium here)";
@@ -1293,6 +1318,12 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       status.vertices = model_.mesh.num_vertices();
       status.faces = model_.mesh.num_faces();
       status.components = build_topology(model_.mesh).components;
+    }
+
+    if (const std::optional<std::string> gone = film_vanished(model_.mesh, initial_area)) {
+      reason = StopReason::NoFilm;
+      message = *gone;
+      break;
     }
 
     bool t_moved = false;

@@ -9,6 +9,7 @@
 #include <draco/mesh/mesh.h>
 
 #include <cstring>
+#include <limits>
 #include <memory>
 
 namespace plateau::protocol {
@@ -32,6 +33,24 @@ std::uint32_t read_u32(const std::string& data, std::size_t offset) {
   const auto* p = reinterpret_cast<const unsigned char*>(data.data() + offset);
   return std::uint32_t{p[0]} | (std::uint32_t{p[1]} << 8) | (std::uint32_t{p[2]} << 16) |
          (std::uint32_t{p[3]} << 24);
+}
+
+// A glTF count, offset or length: a non-negative integer (a float or a negative number would
+// convert with undefined behaviour).
+std::size_t size_of(const json& v) {
+  if (!v.is_number_integer() || (!v.is_number_unsigned() && v.get<std::int64_t>() < 0)) {
+    bad("expected a non-negative integer in the glTF JSON, got " + v.dump());
+  }
+  return static_cast<std::size_t>(v.get<std::uint64_t>());
+}
+
+// A glTF index or enum value: a non-negative integer that fits an int.
+int index_of(const json& v) {
+  const std::size_t n = size_of(v);
+  if (n > static_cast<std::size_t>(std::numeric_limits<int>::max())) {
+    bad("a glTF index is out of range: " + v.dump());
+  }
+  return static_cast<int>(n);
 }
 
 struct Glb {
@@ -71,21 +90,29 @@ std::string view_bytes(const Glb& glb, int index) {
   const json& views = glb.gltf.at("bufferViews");
   if (index < 0 || static_cast<std::size_t>(index) >= views.size()) bad("bad bufferView index");
   const json& view = views[static_cast<std::size_t>(index)];
-  if (view.value("buffer", -1) != 0) bad("bufferView does not use the GLB buffer");
-  const std::size_t offset = view.value("byteOffset", std::size_t{0});
-  const std::size_t length = view.at("byteLength").get<std::size_t>();
-  if (offset + length > glb.bin.size()) bad("bufferView exceeds the BIN chunk");
+  if (!view.contains("buffer") || size_of(view["buffer"]) != 0) {
+    bad("bufferView does not use the GLB buffer");
+  }
+  const std::size_t offset = view.contains("byteOffset") ? size_of(view["byteOffset"]) : 0;
+  const std::size_t length = size_of(view.at("byteLength"));
+  // Written so that no sum can wrap around (a fuzzed offset near 2^64 once did).
+  if (offset > glb.bin.size() || length > glb.bin.size() - offset) {
+    bad("bufferView exceeds the BIN chunk");
+  }
   return glb.bin.substr(offset, length);
 }
 
 template <typename T>
 std::vector<T> read_accessor(const Glb& glb, int index, int component_type, std::size_t width) {
   const json& acc = glb.gltf.at("accessors").at(static_cast<std::size_t>(index));
-  if (acc.at("componentType").get<int>() != component_type) bad("unexpected component type");
-  const std::size_t count = acc.at("count").get<std::size_t>();
-  const std::string bytes = view_bytes(glb, acc.at("bufferView").get<int>());
-  const std::size_t offset = acc.value("byteOffset", std::size_t{0});
-  if (offset + count * width * sizeof(T) > bytes.size()) bad("accessor exceeds its bufferView");
+  if (index_of(acc.at("componentType")) != component_type) bad("unexpected component type");
+  const std::size_t count = size_of(acc.at("count"));
+  const std::string bytes = view_bytes(glb, index_of(acc.at("bufferView")));
+  const std::size_t offset = acc.contains("byteOffset") ? size_of(acc["byteOffset"]) : 0;
+  // No product or sum can wrap around (a fuzzed count of 2^62 once made count * 12 zero).
+  if (offset > bytes.size() || count > (bytes.size() - offset) / (width * sizeof(T))) {
+    bad("accessor exceeds its bufferView");
+  }
   std::vector<T> out(count * width);
   std::memcpy(out.data(), bytes.data() + offset, out.size() * sizeof(T));
   return out;
@@ -114,7 +141,7 @@ std::string extract_draco_buffer(const std::string& glb) {
   if (!prim.contains("extensions") || !prim["extensions"].contains("KHR_draco_mesh_compression")) {
     bad("the primitive is not Draco-compressed");
   }
-  return view_bytes(g, prim["extensions"]["KHR_draco_mesh_compression"].at("bufferView").get<int>());
+  return view_bytes(g, index_of(prim["extensions"]["KHR_draco_mesh_compression"].at("bufferView")));
 }
 
 DecodedFrame decode_frame_glb(const std::string& glb) {
@@ -122,7 +149,7 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
   DecodedFrame out;
   out.gltf = g.gltf;
   try {
-    const std::size_t scene = g.gltf.value("scene", 0);
+    const std::size_t scene = g.gltf.contains("scene") ? size_of(g.gltf["scene"]) : 0;
     const json& s = g.gltf.at("scenes").at(scene);
     out.extras = s.contains("extras") ? s["extras"] : json(nullptr);
     const json& prim = g.gltf.at("meshes").at(0).at("primitives").at(0);
@@ -130,7 +157,7 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
     if (prim.contains("extensions") && prim["extensions"].contains("KHR_draco_mesh_compression")) {
       out.draco = true;
       const json& ext = prim["extensions"]["KHR_draco_mesh_compression"];
-      const std::string bytes = view_bytes(g, ext.at("bufferView").get<int>());
+      const std::string bytes = view_bytes(g, index_of(ext.at("bufferView")));
       draco::DecoderBuffer buffer;
       buffer.Init(bytes.data(), bytes.size());
       draco::Decoder decoder;
@@ -138,10 +165,10 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
       if (!decoded.ok()) bad("Draco decoding failed: " + decoded.status().error_msg_string());
       const std::unique_ptr<draco::Mesh> mesh = std::move(decoded).value();
       const json& ids = ext.at("attributes");
-      out.positions = draco_floats(*mesh, ids.at("POSITION").get<int>(), 3);
-      if (ids.contains("NORMAL")) out.normals = draco_floats(*mesh, ids["NORMAL"].get<int>(), 3);
+      out.positions = draco_floats(*mesh, index_of(ids.at("POSITION")), 3);
+      if (ids.contains("NORMAL")) out.normals = draco_floats(*mesh, index_of(ids["NORMAL"]), 3);
       if (ids.contains("_CURVATURE")) {
-        out.curvature = draco_floats(*mesh, ids["_CURVATURE"].get<int>(), 1);
+        out.curvature = draco_floats(*mesh, index_of(ids["_CURVATURE"]), 1);
       }
       out.indices.reserve(3 * mesh->num_faces());
       for (draco::FaceIndex f(0); f < mesh->num_faces(); ++f) {
@@ -149,22 +176,22 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
       }
       // The accessors promise what a glTF client will allocate; they must match the decode.
       const json& accessors = g.gltf.at("accessors");
-      if (accessors.at(attributes.at("POSITION").get<std::size_t>()).at("count") !=
+      if (accessors.at(size_of(attributes.at("POSITION"))).at("count") !=
               mesh->num_points() ||
-          accessors.at(prim.at("indices").get<std::size_t>()).at("count") !=
+          accessors.at(size_of(prim.at("indices"))).at("count") !=
               out.indices.size()) {
         bad("accessor counts do not match the decoded Draco mesh");
       }
     } else {
-      out.positions = read_accessor<float>(g, attributes.at("POSITION").get<int>(), kFloat, 3);
+      out.positions = read_accessor<float>(g, index_of(attributes.at("POSITION")), kFloat, 3);
       if (attributes.contains("NORMAL")) {
-        out.normals = read_accessor<float>(g, attributes["NORMAL"].get<int>(), kFloat, 3);
+        out.normals = read_accessor<float>(g, index_of(attributes["NORMAL"]), kFloat, 3);
       }
       if (attributes.contains("_CURVATURE")) {
-        out.curvature = read_accessor<float>(g, attributes["_CURVATURE"].get<int>(), kFloat, 1);
+        out.curvature = read_accessor<float>(g, index_of(attributes["_CURVATURE"]), kFloat, 1);
       }
-      const int idx = prim.at("indices").get<int>();
-      const int type = g.gltf.at("accessors").at(static_cast<std::size_t>(idx)).at("componentType");
+      const int idx = index_of(prim.at("indices"));
+      const int type = index_of(g.gltf.at("accessors").at(static_cast<std::size_t>(idx)).at("componentType"));
       if (type == kUnsignedShort) {
         const std::vector<std::uint16_t> small = read_accessor<std::uint16_t>(g, idx, type, 1);
         out.indices.assign(small.begin(), small.end());

@@ -1,6 +1,7 @@
 // The problem file format (issue 3): strict parsing with JSON-pointer errors, and its inverse.
 #include "plateau/protocol/problem_json.hpp"
 
+#include "boundary_overlap.hpp"
 #include "json_read.hpp"
 
 #include "plateau/engine/io.hpp"
@@ -244,6 +245,7 @@ Boundaries read_boundary_items(const json& value, const std::string& ptr, bool a
         break;
     }
   }
+  detail::check_curves_apart(out.curves, out.sources.curves, ptr);
   return out;
 }
 

@@ -319,6 +319,10 @@ int exit_code_for(engine::StopReason reason) {
     case engine::StopReason::Cancelled:
     // A stall leaves a valid, unconverged state, like a limit; 1 is kept for runs that fail.
     case engine::StopReason::Stalled:
+    // The user's own control has no stable equilibrium, or leaves no film: the problem's limit,
+    // not a failure of the program.
+    case engine::StopReason::Diverged:
+    case engine::StopReason::NoFilm:
       return kExitStopped;
     case engine::StopReason::NumericalFailure:
       break;

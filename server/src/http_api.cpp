@@ -139,7 +139,9 @@ HttpResponse Api::handle(const HttpRequest& request) const {
     return error_response(400, protocol::make_error(e));
   } catch (const StoreError& e) {
     spdlog::error("http {} {}: {}", request.method, request.path, e.what());
-    return error_response(503, {protocol::kErrorInternal, "the job database is unavailable", ""});
+    return error_response(
+        503, {protocol::kErrorStorage, std::string("the job database is unavailable: ") + e.what(),
+              ""});
   } catch (const std::exception& e) {
     spdlog::error("http {} {}: {}", request.method, request.path, e.what());
     return error_response(500, {protocol::kErrorInternal, e.what(), ""});
@@ -260,7 +262,18 @@ HttpResponse Api::index(const HttpRequest& request) const {
 }
 
 HttpResponse Api::healthz() const {
-  return json_response(200, {{"status", "ok"}, {"version", version()}});
+  // "degraded": the server answers, but its data directory needs an operator: finished jobs the
+  // database could not record, or result files of no job (an emptied or replaced database).
+  const StoreHealth h = jobs_.store_health();
+  json store = {{"orphan_results", h.orphan_results},
+                {"database_was_empty", h.database_was_empty},
+                {"unsaved_jobs", h.unsaved_jobs}};
+  if (!h.orphans.empty()) store["orphans"] = h.orphans;
+  if (!h.last_storage_error.empty()) store["last_error"] = h.last_storage_error;
+  const bool degraded = h.unsaved_jobs > 0 || h.orphan_results > 0;
+  return json_response(200, {{"status", degraded ? "degraded" : "ok"},
+                             {"version", version()},
+                             {"store", store}});
 }
 
 HttpResponse Api::config(const HttpRequest& request) const {
@@ -292,6 +305,9 @@ HttpResponse Api::metrics() const {
   g.jobs_by_state = jobs_.counts();
   g.max_queued_jobs = jobs_.limits().max_queued;
   g.workers = jobs_.limits().workers;
+  const StoreHealth h = jobs_.store_health();
+  g.orphan_results = h.orphan_results;
+  g.unsaved_jobs = h.unsaved_jobs;
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4; charset=utf-8";
   r.body = render_prometheus(metrics_, g, version());

@@ -144,6 +144,11 @@ JobStore::JobStore(const std::filesystem::path& path) {
   }
   try {
     sqlite3_busy_timeout(db_, 5000);
+    check_integrity(path);
+    {
+      Statement tables(db_, "SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = 'jobs'");
+      had_jobs_table_ = tables.step() && tables.integer(0) > 0;
+    }
     // WAL: readers (GET) never wait for a worker's write; NORMAL sync is durable across a
     // process crash, which is what a restart needs.
     exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;");
@@ -164,6 +169,43 @@ JobStore::JobStore(const std::filesystem::path& path) {
 }
 
 JobStore::~JobStore() { sqlite3_close(db_); }
+
+void JobStore::check_integrity(const std::filesystem::path& path) {
+  // quick_check reads every page (O(N), without integrity_check's index cross-checks): a torn or
+  // overwritten page, a truncated file or a file that is not a database at all is found here,
+  // before any new job is written into it.
+  std::string found;
+  int rc = SQLITE_OK;
+  {
+    sqlite3_stmt* stmt = nullptr;
+    rc = sqlite3_prepare_v2(db_, "PRAGMA quick_check(20)", -1, &stmt, nullptr);
+    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
+      rc = stmt ? sqlite3_step(stmt) : SQLITE_ERROR;
+      if (rc != SQLITE_ROW) break;
+      const unsigned char* text = sqlite3_column_text(stmt, 0);
+      const std::string line = text ? reinterpret_cast<const char*>(text) : "";
+      if (line == "ok") continue;
+      if (!found.empty()) found += "; ";
+      found += line;
+    }
+    if (rc != SQLITE_DONE && found.empty()) found = sqlite3_errmsg(db_);
+    sqlite3_finalize(stmt);
+  }
+  if (found.empty()) return;
+  if (found.size() > 600) found = found.substr(0, 600) + "...";
+  throw StoreError("job database " + path.string() +
+                   " is damaged and was not opened (SQLite integrity check: " + found +
+                   "). Move it aside to start with an empty history, or restore a backup; the "
+                   "result files stay in the results directory");
+}
+
+std::set<std::string> JobStore::ids() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Statement s(db_, "SELECT id FROM jobs");
+  std::set<std::string> out;
+  while (s.step()) out.insert(s.text(0));
+  return out;
+}
 
 std::int64_t JobStore::insert(const StoredJob& job) {
   std::lock_guard<std::mutex> lock(mutex_);

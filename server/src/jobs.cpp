@@ -10,13 +10,18 @@
 #include "plateau/server/api_error.hpp"
 #include "plateau/server/cli.hpp"
 
+#include <fcntl.h>
 #include <omp.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <system_error>
 
@@ -45,23 +50,50 @@ std::string read_file(const fs::path& path) {
   return text.str();
 }
 
+// Why a write failed, in words an operator acts on (disk full, read-only).
+std::string errno_text(int error) {
+  std::string text = std::strerror(error);
+  if (error == ENOSPC || error == EDQUOT) text += " (the disk is full)";
+  if (error == EROFS) text += " (the file system is read-only)";
+  return text;
+}
+
+[[noreturn]] void write_failed(const std::string& what, const fs::path& path, int error) {
+  throw StoreError("cannot " + what + " " + path.string() + ": " + errno_text(error));
+}
+
 // Write-then-rename, so a reader (or a restart after a crash) never sees half a file. The
 // temporary name carries the thread id: two requests converting the same result do not collide.
+// Throws StoreError with the system's reason (ENOSPC, EROFS, ...).
 void write_file_atomically(const fs::path& path, const std::string& bytes) {
   std::ostringstream suffix;
   suffix << ".partial-" << std::this_thread::get_id();
   const fs::path partial = path.string() + suffix.str();
-  {
-    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
-    out << bytes;
-    out.close();
-    if (!out) {
-      std::error_code ignored;
-      fs::remove(partial, ignored);
-      throw std::runtime_error("cannot write " + partial.string());
-    }
+  const int fd = ::open(partial.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) write_failed("create", path, errno);
+  const auto give_up = [&](const char* what) {
+    const int error = errno;
+    ::close(fd);
+    ::unlink(partial.c_str());
+    write_failed(what, path, error);
+  };
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) give_up("write");
+    done += static_cast<std::size_t>(n);
   }
-  fs::rename(partial, path);
+  if (::close(fd) != 0) {
+    const int error = errno;
+    ::unlink(partial.c_str());
+    write_failed("write", path, error);
+  }
+  if (::rename(partial.c_str(), path.c_str()) != 0) {
+    const int error = errno;
+    ::unlink(partial.c_str());
+    write_failed("rename to", path, error);
+  }
 }
 
 std::string export_bytes(const engine::Mesh& mesh, ExportFormat format) {
@@ -106,10 +138,102 @@ JobManager::JobManager(const fs::path& data_dir, JobLimits limits, Metrics& metr
       limits_(limits),
       metrics_(metrics),
       store_(prepare_data_dir(data_dir)),
+      write_file_(write_file_atomically),
       random_(std::random_device{}()) {
   limits_.workers = std::max(1, limits_.workers);
   limits_.max_queued = std::max(0, limits_.max_queued);
   limits_.omp_threads = std::max(1, limits_.omp_threads);
+  find_orphans();
+}
+
+void JobManager::find_orphans() {
+  // Result files are named ID.FORMAT: one whose ID has no row lost its record (an emptied or
+  // replaced database, or a removal interrupted between the row and its files).
+  const std::set<std::string> ids = store_.ids();
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(results_dir_, ec)) {
+    if (!entry.is_regular_file(ec)) continue;
+    const std::string name = entry.path().filename().string();
+    if (name.find(".partial-") != std::string::npos) continue;
+    if (ids.count(entry.path().stem().string())) continue;
+    ++health_.orphan_results;
+    if (health_.orphans.size() < 20) health_.orphans.push_back(name);
+  }
+  std::sort(health_.orphans.begin(), health_.orphans.end());
+  health_.database_was_empty = !store_.had_jobs_table();
+  if (health_.orphan_results == 0) return;
+  std::string names;
+  for (std::size_t i = 0; i < health_.orphans.size() && i < 5; ++i)
+    names += (i ? ", " : "") + health_.orphans[i];
+  if (health_.orphan_results > 5) names += ", ...";
+  spdlog::warn("jobs: {} result file(s) in {} belong to no job in the database{}: {}",
+               health_.orphan_results, results_dir_.string(),
+               health_.database_was_empty
+                   ? " (the database file was empty or had no jobs table: emptied or replaced?)"
+                   : "",
+               names);
+}
+
+StoreHealth JobManager::store_health() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  StoreHealth h = health_;
+  h.unsaved_jobs = static_cast<int>(unsaved_.size());
+  return h;
+}
+
+void JobManager::set_file_writer(FileWriter writer) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  write_file_ = writer ? std::move(writer) : FileWriter(write_file_atomically);
+}
+
+void JobManager::save_final_locked(const StoredJob& job) {
+  try {
+    store_.update(job);
+    unsaved_.erase(job.id);
+  } catch (const StoreError& e) {
+    // Shown from memory until the database takes it: a client polling the job sees it end.
+    health_.last_storage_error = e.what();
+    if (!unsaved_.count(job.id)) {
+      spdlog::error("job {}: the database cannot record it as {} ({}); kept in memory and "
+                    "retried",
+                    job.id, protocol::to_string(job.state), e.what());
+    }
+    unsaved_[job.id] = job;
+  }
+}
+
+void JobManager::retry_unsaved_locked() {
+  for (auto it = unsaved_.begin(); it != unsaved_.end();) {
+    try {
+      store_.update(it->second);
+      spdlog::info("job {}: recorded as {} after the storage fault", it->first,
+                   protocol::to_string(it->second.state));
+      it = unsaved_.erase(it);
+    } catch (const StoreError&) {
+      return;  // still failing: next time
+    }
+  }
+}
+
+void JobManager::fail_for_storage(const std::string& id, const std::string& why) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  health_.last_storage_error = why;
+  const auto running = running_.find(id);
+  if (running != running_.end() && running->second->user_cancelled) return;
+  StoredJob job;
+  try {
+    std::optional<StoredJob> found = store_.find(id);
+    if (found) job = std::move(*found);
+  } catch (const StoreError&) {
+  }
+  job.id = id;
+  job.problem.clear();
+  job.state = JobState::Failed;
+  job.error = protocol::ErrorMessage{protocol::kErrorStorage,
+                                     "the job could not be recorded: " + why, ""};
+  job.updated_ms = now_ms();
+  spdlog::info("job {}: failed: {}", id, job.error->message);
+  save_final_locked(job);
 }
 
 JobManager::~JobManager() { stop(); }
@@ -185,6 +309,11 @@ StoredJob JobManager::submit(const std::string& problem_text, const engine::Prob
 std::optional<JobView> JobManager::get(const std::string& id) const {
   std::optional<StoredJob> job = store_.find(id);
   if (!job) return std::nullopt;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto unsaved = unsaved_.find(id);
+    if (unsaved != unsaved_.end()) job = unsaved->second;
+  }
   job->problem.clear();  // can be 64 MiB; GET never shows it
   JobView view{std::move(*job), std::nullopt, std::nullopt};
   std::shared_ptr<Running> running;
@@ -213,6 +342,12 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
   }
   std::lock_guard<std::mutex> lock(mutex_);
   for (JobView& v : views) {
+    const auto unsaved = unsaved_.find(v.job.id);
+    if (unsaved != unsaved_.end()) {
+      v.job = unsaved->second;
+      v.job.problem.clear();
+      continue;
+    }
     const auto it = running_.find(v.job.id);
     if (it == running_.end() || v.job.state != JobState::Running) continue;
     std::lock_guard<std::mutex> status_lock(it->second->mutex);
@@ -283,11 +418,31 @@ fs::path JobManager::result_file(const std::string& id, ExportFormat format) {
   // Converted on first request and kept beside the canonical OBJ (exact coordinates).
   const engine::Mesh mesh =
       engine::read_mesh_string(read_file(canonical), engine::MeshFormat::Obj, job->result);
-  write_file_atomically(wanted, export_bytes(mesh, format));
+  FileWriter writer;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    writer = write_file_;
+  }
+  try {
+    writer(wanted, export_bytes(mesh, format));
+  } catch (const StoreError& e) {
+    throw ApiError(503, protocol::kErrorStorage,
+                   std::string("the result could not be converted: ") + e.what());
+  }
   return wanted;
 }
 
-std::map<std::string, int> JobManager::counts() const { return store_.count_by_state(); }
+std::map<std::string, int> JobManager::counts() const {
+  std::map<std::string, int> counts = store_.count_by_state();
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& [id, job] : unsaved_) {
+    const std::optional<StoredJob> stored = store_.find(id);
+    if (!stored || stored->state == job.state) continue;
+    --counts[protocol::to_string(stored->state)];
+    ++counts[protocol::to_string(job.state)];
+  }
+  return counts;
+}
 
 int JobManager::retry_after_seconds() const {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -305,7 +460,16 @@ void JobManager::worker_main() {
     std::shared_ptr<Running> running;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      // Rows the database refused are retried every second while the worker waits.
+      for (;;) {
+        if (!unsaved_.empty()) retry_unsaved_locked();
+        if (stopping_ || !queue_.empty()) break;
+        if (unsaved_.empty()) {
+          wake_.wait(lock);
+        } else {
+          wake_.wait_for(lock, std::chrono::seconds(1));
+        }
+      }
       if (stopping_) return;
       id = queue_.front();
       queue_.pop_front();
@@ -315,9 +479,11 @@ void JobManager::worker_main() {
     try {
       run_job(id, *running);
     } catch (const std::exception& e) {
-      // Only the store can throw here (disk full, database removed): the job stays as the
-      // database has it and the worker lives on.
+      // Only the store can throw here (disk full, read-only, database removed): the job ends
+      // failed, saying why (in memory when the database cannot take even that), and the worker
+      // lives on.
       spdlog::error("job {}: {}", id, e.what());
+      fail_for_storage(id, e.what());
     }
     std::lock_guard<std::mutex> lock(mutex_);
     running_.erase(id);
@@ -405,6 +571,7 @@ void JobManager::run_job(const std::string& id, Running& running) {
   // The report and the mesh file are written before taking the lock: both can take a while
   // for a large mesh and GET must not wait for them.
   std::string result_name;
+  std::string storage_failure;  // why the result file could not be written
   if (solved) {
     protocol::ReportExtras extras;
     extras.version = version();
@@ -412,8 +579,18 @@ void JobManager::run_job(const std::string& id, Running& running) {
                          : protocol::make_report(result, extras);
     if (result.reason != engine::StopReason::Cancelled) {
       result_name = id + ".obj";
-      write_file_atomically(results_dir_ / result_name,
-                            engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj));
+      FileWriter writer;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        writer = write_file_;
+      }
+      try {
+        writer(results_dir_ / result_name,
+               engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj));
+      } catch (const std::exception& e) {
+        storage_failure = e.what();
+        result_name.clear();
+      }
     }
   }
 
@@ -429,11 +606,25 @@ void JobManager::run_job(const std::string& id, Running& running) {
     // Interrupted by shutdown: the row stays "running" and the next start runs it again.
     spdlog::info("job {}: interrupted by shutdown; queued for the next start", id);
     return;
+  } else if (!storage_failure.empty()) {
+    job.state = JobState::Failed;
+    job.result.clear();
+    job.error = protocol::ErrorMessage{
+        protocol::kErrorStorage,
+        "the solve ended (" + std::string(engine::to_string(result.reason)) +
+            ") but its result could not be saved: " + storage_failure,
+        ""};
+    health_.last_storage_error = storage_failure;
   } else if (solved) {
     job.result = result_name;
     if (result.reason == engine::StopReason::NumericalFailure) {
       job.state = JobState::Failed;  // the last good state is still served as the result
       job.error = protocol::ErrorMessage{protocol::kErrorInternal, result.message, ""};
+    } else if (result.reason == engine::StopReason::Diverged ||
+               result.reason == engine::StopReason::NoFilm) {
+      // The problem's own limit (its control has no stable film): failed, with the last state.
+      job.state = JobState::Failed;
+      job.error = protocol::ErrorMessage{protocol::kErrorLimit, result.message, ""};
     } else {
       job.state = JobState::Done;
       job.progress = 1.0;
@@ -447,7 +638,7 @@ void JobManager::run_job(const std::string& id, Running& running) {
   spdlog::info("job {}: {} after {:.2f} s{}{}", id, protocol::to_string(job.state), seconds,
                solved ? std::string(" (") + engine::to_string(result.reason) + ")" : "",
                job.error ? ": " + job.error->message : "");
-  store_.update(job);
+  save_final_locked(job);
 }
 
 }  // namespace plateau::server

@@ -78,6 +78,11 @@ std::string render_prometheus(const Metrics& m, const MetricsGauges& g,
   }
   gauge("plateau_jobs_queue_max", "Cap on queued jobs (--max-queued-jobs).", g.max_queued_jobs);
   gauge("plateau_job_workers", "Worker threads running batch jobs (--workers).", g.workers);
+  gauge("plateau_orphan_results", "Result files in DATA/results of no job row, found at start.",
+        g.orphan_results);
+  gauge("plateau_unsaved_jobs",
+        "Finished jobs the job database could not record (storage fault), held in memory.",
+        g.unsaved_jobs);
   counter("plateau_jobs_submitted_total", "Jobs accepted by POST /api/v1/jobs.", m.jobs_submitted);
   counter("plateau_jobs_rejected_total", "Jobs refused with 429 because the queue was full.",
           m.jobs_rejected);

@@ -135,7 +135,21 @@ json components() {
   schemas["Health"] = {{"type", "object"},
                        {"required", {"status", "version"}},
                        {"properties",
-                        {{"status", {{"const", "ok"}}}, {"version", {{"type", "string"}}}}}};
+                        {{"status", {{"enum", {"ok", "degraded"}}}},
+                         {"version", {{"type", "string"}}},
+                         {"store",
+                          {{"type", "object"},
+                           {"description",
+                            "The data directory: result files of no job found at start "
+                            "(orphans), whether the database file was empty, finished jobs the "
+                            "database could not record (storage fault), the last storage error. "
+                            "Any orphan or unsaved job makes the status \"degraded\"."},
+                           {"properties",
+                            {{"orphan_results", {{"type", "integer"}}},
+                             {"orphans", {{"type", "array"}, {"items", {{"type", "string"}}}}},
+                             {"database_was_empty", {{"type", "boolean"}}},
+                             {"unsaved_jobs", {{"type", "integer"}}},
+                             {"last_error", {{"type", "string"}}}}}}}}}};
   return {{"schemas", schemas}};
 }
 

@@ -144,7 +144,7 @@ TEST_CASE("solver: a closed bubble under pressure control runs away, stops and k
     non_finite += !m.mesh.x.allFinite();
   });
   MESSAGE(r.message);
-  CHECK(r.reason == StopReason::NumericalFailure);
+  CHECK(r.reason == StopReason::Diverged);
   CHECK(r.message.find("diverged") != std::string::npos);
   CHECK(r.model.mesh.x.allFinite());
   CHECK(non_finite == 0);

@@ -54,8 +54,23 @@ struct SolverEvent {
 
 /// Converged: gradient tolerance met and a flip pass changed nothing. Stalled: the line search
 /// could make no progress above the tolerance. NumericalFailure: no finite state could be reached.
-enum class StopReason { Converged, IterationLimit, TimeLimit, Cancelled, Stalled, NumericalFailure };
+/// Diverged: the area grew without bound (the control has no stable equilibrium, e.g. a closed
+/// bubble under pressure control). NoFilm: the surface shrank away (its area fell below
+/// kNoFilmAreaFraction of the initial area, or it kept fewer than 4 vertices), as a closed
+/// surface does under t = 0.
+enum class StopReason {
+  Converged,
+  IterationLimit,
+  TimeLimit,
+  Cancelled,
+  Stalled,
+  NumericalFailure,
+  Diverged,
+  NoFilm
+};
 const char* to_string(StopReason reason);
+/// A film whose area falls below this fraction of its initial area has shrunk away (NoFilm).
+inline constexpr double kNoFilmAreaFraction = 1e-4;
 
 /// Spread of a measured angle over the vertices where it was measured.
 struct AngleSummary {

@@ -154,6 +154,7 @@ inline constexpr const char* kErrorTooLarge = "too_large";          ///< over a 
 inline constexpr const char* kErrorLimit = "limit";                 ///< sessions/jobs cap reached
 inline constexpr const char* kErrorNotFound = "not_found";          ///< unknown job or route
 inline constexpr const char* kErrorInternal = "internal";           ///< a bug or numerical failure
+inline constexpr const char* kErrorStorage = "storage";  ///< the data directory refused a write (disk full, read-only)
 
 /// A request could not be honoured. pointer is the JSON pointer of the offending value in the
 /// client's message ("" when the message as a whole is at fault). Also the body of REST errors.

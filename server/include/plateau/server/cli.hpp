@@ -11,7 +11,7 @@ namespace plateau::server {
 inline constexpr int kExitOk = 0;        ///< converged / done
 inline constexpr int kExitFailure = 1;   ///< numerical or internal failure
 inline constexpr int kExitBadInput = 2;  ///< bad problem file, option or usage
-inline constexpr int kExitStopped = 3;   ///< stopped before converging: limit, stall, Ctrl-C
+inline constexpr int kExitStopped = 3;   ///< stopped before converging: limit, stall, Ctrl-C, divergence, no film
 
 /// Program version, "0.1.0" (PLATEAU_VERSION when the build defines it).
 const char* version();

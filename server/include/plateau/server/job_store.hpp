@@ -10,6 +10,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <variant>
@@ -44,7 +45,8 @@ struct StoredJob {
 /// workers all go through here, and every statement is short.
 class JobStore {
  public:
-  /// Opens or creates the database at `path`; throws StoreError.
+  /// Opens or creates the database at `path`; throws StoreError, also when the file fails
+  /// SQLite's integrity check (a damaged store is refused, never written into).
   explicit JobStore(const std::filesystem::path& path);
   ~JobStore();
   JobStore(const JobStore&) = delete;
@@ -65,14 +67,21 @@ class JobStore {
   std::map<std::string, int> count_by_state() const;
   /// Deletes a job's row; false when there was none.
   bool remove(const std::string& id);
+  /// Every job id.
+  std::set<std::string> ids() const;
+  /// False when the file had no jobs table when it was opened: new, or emptied (0 bytes).
+  bool had_jobs_table() const { return had_jobs_table_; }
 
  private:
   using Arg = std::variant<std::string, std::int64_t>;
   std::vector<StoredJob> query(const char* sql, const std::vector<Arg>& args,
                                bool with_problem) const;
 
+  void check_integrity(const std::filesystem::path& path);
+
   mutable std::mutex mutex_;
   sqlite3* db_ = nullptr;
+  bool had_jobs_table_ = false;
 };
 
 }  // namespace plateau::server

@@ -11,6 +11,7 @@
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -37,9 +38,22 @@ struct JobView {
   std::optional<int> live_step;
 };
 
+/// What the data directory holds that the job database does not explain, found at start.
+struct StoreHealth {
+  bool database_was_empty = false;   ///< no jobs table in the file (new, or emptied to 0 bytes)
+  int orphan_results = 0;            ///< files in results/ of no job row
+  std::vector<std::string> orphans;  ///< their names (at most 20)
+  int unsaved_jobs = 0;              ///< finished jobs the database could not record (in memory)
+  std::string last_storage_error;    ///< the last write that failed ("" when none)
+};
+
 /// Owns the job queue and the workers. Thread-safe; every public call is short except stop().
 class JobManager {
  public:
+  /// Writes a whole file (the result meshes); throws on failure with the system's reason.
+  using FileWriter =
+      std::function<void(const std::filesystem::path& path, const std::string& bytes)>;
+
   /// Opens (or creates) DATA/jobs.sqlite and DATA/results/; throws StoreError or
   /// std::filesystem::filesystem_error when the directory is unusable.
   JobManager(const std::filesystem::path& data_dir, JobLimits limits, Metrics& metrics);
@@ -81,6 +95,11 @@ class JobManager {
   /// Seconds a client should wait after a 429: the expected time until a queue slot frees.
   int retry_after_seconds() const;
   const JobLimits& limits() const { return limits_; }
+  /// Orphaned results found at start and storage failures since.
+  StoreHealth store_health() const;
+  /// Replaces how result files are written (write-then-rename by default): a fault-injection
+  /// seam for tests (a writer that throws as a full disk does).
+  void set_file_writer(FileWriter writer);
 
  private:
   struct Running {
@@ -96,6 +115,13 @@ class JobManager {
 
   void worker_main();
   void run_job(const std::string& id, Running& running);
+  // Records a job's final row; when the database cannot, keeps it in unsaved_ (GET shows it)
+  // and retries later. Needs mutex_.
+  void save_final_locked(const StoredJob& job);
+  void retry_unsaved_locked();
+  // A job whose record could not be written at all (the "running" update): failed, saying why.
+  void fail_for_storage(const std::string& id, const std::string& why);
+  void find_orphans();
   std::string new_id();
 
   std::filesystem::path data_dir_;
@@ -112,6 +138,9 @@ class JobManager {
   bool stopping_ = false;
   bool started_ = false;
   double mean_job_seconds_ = 0.0;  // moving average of finished jobs, for Retry-After
+  FileWriter write_file_;          // guarded by mutex_ (copied before use)
+  std::map<std::string, StoredJob> unsaved_;  // final rows the database refused
+  StoreHealth health_;             // guarded by mutex_
   std::mt19937_64 random_;
 };
 

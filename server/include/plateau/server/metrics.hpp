@@ -56,6 +56,8 @@ struct MetricsGauges {
   std::map<std::string, int> jobs_by_state;  ///< every state name present, zeros included
   int max_queued_jobs = 0;
   int workers = 0;
+  int orphan_results = 0;  ///< result files of no job, found at start
+  int unsaved_jobs = 0;    ///< finished jobs the database could not record yet
 };
 
 /// The Prometheus text exposition (version 0.0.4) of the counters and gauges.
