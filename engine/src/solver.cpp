@@ -56,12 +56,14 @@ constexpr double kBorderSettled = 1e-6;
 constexpr double kSheetsFollowUntil = 1e-3;
 
 // A film that shrinks away (a closed surface under t = 0) has no answer: the run must say so
-// instead of converging to a point. The reason when the mesh has fewer than 4 vertices (a
-// tetrahedron is the smallest closed surface), no faces, or an area below kNoFilmAreaFraction of
-// the initial one; nothing while the film stands.
-std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area) {
+// instead of converging to a point. The reason when the mesh has lost vertices down to fewer
+// than 4 (a tetrahedron is the smallest closed surface; a film that starts as one triangle may
+// stay one), has no faces, or has an area below kNoFilmAreaFraction of the initial one; nothing
+// while the film stands.
+std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area,
+                                         int initial_vertices) {
   std::ostringstream os;
-  if (mesh.num_vertices() < 4 || mesh.num_faces() == 0) {
+  if (mesh.num_vertices() < std::min(4, initial_vertices) || mesh.num_faces() == 0) {
     os << "no film: the surface shrank away to " << mesh.num_vertices() << " vertices and "
        << mesh.num_faces() << " faces (nothing spans the boundaries under this control)";
     return os.str();
@@ -1320,7 +1322,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       status.components = build_topology(model_.mesh).components;
     }
 
-    if (const std::optional<std::string> gone = film_vanished(model_.mesh, initial_area)) {
+    if (const auto gone = film_vanished(model_.mesh, initial_area, held_count)) {
       reason = StopReason::NoFilm;
       message = *gone;
       break;
