@@ -26,6 +26,12 @@ constexpr double kApartFraction = 1e-4;
 constexpr int kSamples = 128;          // coarse samples of the second curve, by arc length
 constexpr int kRefinedCandidates = 4;  // local minima of the coarse distance refined
 constexpr int kRefineIterations = 200;
+// Curves compared pairwise, at most. No problem the engine solves has more than 2 closed curves
+// (a disk 1, a tube 2, a sphere, mesh or cable loop none), and a document or message with more
+// is refused for its count (check_boundary_count, or the engine for a session's set_boundaries);
+// without a cap, 1000 concentric rings in one 100 KB message cost 500k pair checks (measured:
+// 22 s of CPU under ASan).
+constexpr std::size_t kMaxComparedCurves = 16;
 
 struct Box {
   Vec3 lo, hi;
@@ -117,7 +123,7 @@ void check_curves_apart(const std::vector<Curve>& curves, const std::vector<int>
   std::vector<int> closed;
   for (std::size_t i = 0; i < curves.size(); ++i)
     if (curves[i].closed()) closed.push_back(static_cast<int>(i));
-  if (closed.size() < 2) return;
+  if (closed.size() < 2 || closed.size() > kMaxComparedCurves) return;
   std::vector<Box> boxes;
   std::vector<double> lengths;
   for (int i : closed) {

@@ -5,9 +5,9 @@ cmake_minimum_required(VERSION 3.25)
 project(plateau_fuzz LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
-if(NOT CMAKE_BUILD_TYPE)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
-endif()
+# -O1 with line tables only: the usual fuzzing build (fast enough to run, quick to compile,
+# symbolised stacks); no CMAKE_BUILD_TYPE flags on top.
+set(CMAKE_CXX_FLAGS "${CMAKE_CXX_FLAGS} -O1 -gline-tables-only")
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "the fuzzers need clang (libFuzzer); got ${CMAKE_CXX_COMPILER_ID}")
 endif()

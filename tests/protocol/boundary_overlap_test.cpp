@@ -13,6 +13,7 @@
 
 #include <sys/wait.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -135,4 +136,18 @@ TEST_CASE("boundary overlap: two coincident rings give CLI exit 2 and HTTP 400 n
   CHECK(r.status == 400);
   CHECK(r.json()["pointer"] == "/boundaries/1");
   CHECK(r.json()["code"] == "invalid_input");
+}
+
+TEST_CASE("boundary overlap: a message with 1000 concentric rings costs no pairwise work") {
+  // 1000 rings 0.001 apart (none within the bound of another): compared pairwise they took 22 s
+  // of CPU under ASan; more than 16 closed curves are refused for their count elsewhere.
+  json rings = json::array();
+  for (int i = 0; i < 1000; ++i) rings.push_back(ring(0.0, 1.0 + 0.001 * i));
+  const auto start = std::chrono::steady_clock::now();
+  const protocol::ClientMessage m = protocol::parse_client_message(
+      json{{"protocol", 1}, {"type", "set_boundaries"}, {"boundaries", rings}}.dump());
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  CHECK(std::get<protocol::SetBoundariesMessage>(m).boundaries.size() == 1000);
+  CHECK(seconds < 2.0);
 }
