@@ -20,6 +20,7 @@ BUILD_PACKAGES=(
   python3 python3-venv python3-pip python3-setuptools python3-wheel python3-websockets
   python3-numpy python3-pytest
   iproute2  # ss: tests/abuse reads the HTTP listen backlog
+  clang-14 libclang-rt-14-dev  # the libFuzzer harnesses of tests/fuzz (ASan, UBSan, libFuzzer runtimes)
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)
