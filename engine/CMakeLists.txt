@@ -6,6 +6,14 @@ add_library(plateau_engine
   src/energy/ecvt_stencil.cpp
   src/energy/objective.cpp
   src/energy/constraints.cpp
+  src/energy/terms/term.cpp
+  src/energy/terms/term_sum.cpp
+  src/energy/terms/ecvt_term.cpp
+  src/energy/terms/area_term.cpp
+  src/energy/terms/volume_term.cpp
+  src/energy/terms/body_volume_term.cpp
+  src/energy/terms/boundary_spacing_term.cpp
+  src/energy/terms/cable_length_term.cpp
   src/remesh/flips.cpp
   src/remesh/density.cpp
   src/remesh/bridge.cpp

@@ -7,10 +7,18 @@ add_executable(plateau_tests
   support/solver_cases.cpp
   support/temp_dir.cpp
   support/moebius.cpp
+  support/term_checks.cpp
   engine/mesh_test.cpp
   engine/curve_test.cpp
   engine/energy_ecvt_test.cpp
   engine/energy_objective_test.cpp
+  engine/energy_term_ecvt_test.cpp
+  engine/energy_term_area_test.cpp
+  engine/energy_term_volume_test.cpp
+  engine/energy_term_body_volume_test.cpp
+  engine/energy_term_boundary_spacing_test.cpp
+  engine/energy_term_cable_length_test.cpp
+  engine/energy_term_sum_test.cpp
   engine/remesh_flips_test.cpp
   engine/remesh_surgery_test.cpp
   engine/remesh_density_test.cpp
