@@ -28,3 +28,9 @@ add_executable(plateau_bench_micro micro_bench.cpp ../tests/support/solver_cases
 target_include_directories(plateau_bench_micro PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_micro PRIVATE plateau::protocol plateau::engine
                                                   OpenMP::OpenMP_CXX plateau_warnings)
+
+# The polish on the bench cases, Newton against L-BFGS on the same solved state.
+add_executable(plateau_bench_polish polish_bench.cpp ../tests/support/solver_cases.cpp
+                                    ../tests/support/test_meshes.cpp)
+target_include_directories(plateau_bench_polish PRIVATE ../engine/src ../tests)
+target_link_libraries(plateau_bench_polish PRIVATE plateau::engine OpenMP::OpenMP_CXX plateau_warnings)

@@ -23,6 +23,7 @@ add_executable(plateau_tests
   engine/remesh_surgery_test.cpp
   engine/remesh_density_test.cpp
   engine/polish_test.cpp
+  engine/polish_newton_test.cpp
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/solver_test.cpp

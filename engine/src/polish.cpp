@@ -1,13 +1,19 @@
 #include "plateau/engine/polish.hpp"
 
 #include "energy/objective.hpp"
+#include "energy/terms/area_term.hpp"
+#include "energy/terms/term_sum.hpp"
+#include "energy/terms/volume_term.hpp"
 #include "optim/lbfgs.hpp"
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/quality.hpp"
 
+#include <Eigen/SparseCholesky>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -219,6 +225,21 @@ class NormalOffsetProblem final : public optim::ProjectedProblem {
   }
 
   void set_volume_scale(double scale) { volume_scale_ = scale; }
+  double volume_scale() const { return volume_scale_; }
+  Condition condition() const { return condition_; }
+  double target_volume() const { return target_volume_; }
+  double fixed_pressure() const { return pressure_; }
+  const std::vector<int>& movable() const { return movable_; }
+  /// dVol/ds at the last evaluation, and the vertex area shares of the pass.
+  const Eigen::VectorXd& volume_gradient() const { return q_; }
+  const Eigen::VectorXd& shares() const { return shares_; }
+  /// The pass's directions as a 3N vector (zero rows for held vertices).
+  void directions(Eigen::VectorXd& dirs) const {
+    dirs.setZero(x0_.size());
+    for (int k = 0; k < size(); ++k) dirs.segment<3>(3 * movable_[k]) = normals_.segment<3>(3 * k);
+  }
+  /// Whether the angle guard passes at positions x.
+  bool angles_ok(const Eigen::VectorXd& x) const { return angles_above_floor(x); }
   // Measurements evaluate without the guards (they constrain steps, not states).
   void set_guards(bool on) { guards_ = on; }
   const energy::EnergyValues& values() const { return values_; }
@@ -282,6 +303,255 @@ class NormalOffsetProblem final : public optim::ProjectedProblem {
   bool guards_ = true;
   energy::EnergyValues values_;
 };
+
+struct RunEnd {
+  bool guard = false;     // the line search met a guard or made no progress
+  bool limit = false;     // the iteration limit
+  bool singular = false;  // no usable Newton step (the shifted system stayed singular)
+  bool stalled = false;   // the residual stopped falling
+  bool unstable = false;  // the last Newton system needed a shift: no minimum near this state
+};
+
+// The L-BFGS polish: per pass, normals frozen, L-BFGS on the offsets with the volume condition
+// as a projection and retraction (kept for comparison; PolishMethod::Lbfgs).
+void run_lbfgs(NormalOffsetProblem& problem, Mesh& mesh, const PolishOptions& options,
+               double length_scale, PolishResult& result, RunEnd& end) {
+  Eigen::VectorXd s = Eigen::VectorXd::Zero(problem.size());
+  Eigen::VectorXd g(problem.size());
+  optim::LbfgsOptions lopt;
+  lopt.memory = options.lbfgs_memory;
+  optim::LbfgsCallbacks callbacks;
+  double pass_residual = 0.0;
+  callbacks.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& gp) {
+    pass_residual = problem.residual(gp) * length_scale;
+    return pass_residual <= options.tolerance;
+  };
+  // Near the optimum the decrease of f falls below its round-off (about 1e-16 |f|, reached near a
+  // scaled residual of 1e-6): the Armijo search then accepts steps that change nothing. Stop there.
+  int flat_steps = 0;
+  double f_last = 0.0;
+  int pass_iterations = 0;
+  callbacks.after_step = [&](const Eigen::VectorXd& sp, double f, const Eigen::VectorXd& gp) {
+    ++pass_iterations;
+    if (options.progress) {
+      const Eigen::VectorXd& xp = problem.positions(sp);
+      if (xp.allFinite() &&
+          !options.progress(xp, result.iterations + pass_iterations,
+                            problem.residual(gp) * length_scale)) {
+        result.stopped = true;
+        return false;
+      }
+    }
+    const double noise = 64.0 * std::numeric_limits<double>::epsilon() * std::abs(f);
+    flat_steps = f_last - f <= noise ? flat_steps + 1 : 0;
+    f_last = f;
+    return flat_steps < kFlatSteps;
+  };
+  optim::LbfgsStatus last_status = optim::LbfgsStatus::Converged;
+  for (int pass = 0; pass < options.max_passes; ++pass) {
+    const int remaining = options.max_iterations - result.iterations;
+    if (remaining <= 0) break;
+    lopt.max_iterations = remaining;
+    optim::Lbfgs lbfgs(lopt);
+    problem.begin_pass(mesh.x);
+    s.setZero();
+    f_last = std::numeric_limits<double>::infinity();
+    flat_steps = 0;
+    pass_iterations = 0;
+    const optim::LbfgsResult lr = lbfgs.minimize(problem, s, callbacks);
+    ++result.passes;
+    result.iterations += lr.iterations;
+    last_status = lr.status;
+    // L-BFGS keeps the best accepted point, which passed every guard; a failed first retraction
+    // leaves s unusable, so only a finite, evaluable s replaces the positions.
+    if (!problem.retract(s) || !std::isfinite(problem.evaluate(s, g))) break;
+    mesh.x = problem.positions(s);
+    if (lr.status == optim::LbfgsStatus::Converged && lr.iterations == 0) {
+      break;  // converged in the normals of this very state: nothing more to gain
+    }
+    if (lr.status == optim::LbfgsStatus::LineSearchFailed) break;  // a guard is active
+    if (result.stopped) break;
+  }
+
+  end.guard = last_status == optim::LbfgsStatus::LineSearchFailed;
+  end.limit = result.iterations >= options.max_iterations;
+}
+
+// The Newton polish. Every iteration takes the normals of its start state (x = x0 + s n) and
+// solves the sparse symmetric system of area - p Vol in the offsets s:
+//   pressure: K ds = -g,                        g_k = n_k . (grad A - p grad Vol)
+//   volume:   [K q; q^T 0] [ds; -p'] = -[g; V - V0],  g_k = n_k . grad A, q_k = n_k . grad Vol
+// with K_kl = n_k^T (H_A - p H_V)_kl n_l (energy::ReducedHessian over AreaTerm and VolumeTerm,
+// both exact), factored once per iteration by SimplicialLDLT (pattern analysed once); the volume
+// case solves K y1 = g, K y2 = q and takes the one multiplier from the Schur complement,
+// p' = (V0 - V + q.y1) / q.y2, ds = p' y2 - y1. The step must be a descent step of a minimum:
+// pressure: K positive definite (no negative pivot of D); volume: K positive definite on
+// q-orthogonal offsets, which by the inertia of the KKT matrix (Haynsworth) means exactly one of
+// "a negative pivot" and "q.y2 > 0" (METHOD.md 10: a cap past the hemisphere has index 1 under
+// fixed pressure and 0 under fixed volume). Otherwise K + mu M (M the vertex area shares) with
+// mu raised by decades. The line search backtracks on the polish's own merit (A - p Vol, or A
+// after the volume retraction) under the angle guard and the displacement bound.
+void run_newton(NormalOffsetProblem& problem, const Model& model, Mesh& mesh,
+                const PolishOptions& options, double edge, double area, double length_scale,
+                PolishResult& result, RunEnd& end) {
+  constexpr int kShifts = 9;        // mu = mu0 10^(j - 3), j = 0 .. kShifts - 1
+  constexpr int kBacktracks = 30;
+  constexpr double kArmijo = 1e-4;
+  constexpr int kStallSteps = 3;    // steps without a 10 % residual drop that end the polish
+  const int n = mesh.num_vertices();
+  const int k = problem.size();
+  const bool volume = problem.condition() == Condition::Volume;
+  std::vector<int> unknown(n, -1);
+  for (int i = 0; i < k; ++i) unknown[problem.movable()[i]] = i;
+  energy::TermSum sum(n);
+  sum.add(std::make_unique<energy::AreaTerm>(mesh), 1.0);
+  const int volume_term = sum.add(std::make_unique<energy::VolumeTerm>(model), 0.0);
+  energy::ReducedHessian reduced(sum, unknown, k);
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  bool analysed = false;
+  Eigen::SparseMatrix<double> shifted;
+  std::vector<int> diagonal;
+  Eigen::VectorXd s(k), g(k), gp(k), gt(k), ds(k), y1(k), y2(k), dirs, trial(k);
+  const Eigen::VectorXd x_input = mesh.x;
+  const double max_disp = options.max_displacement_edges * edge;
+  const double step_cap = options.newton_max_step_edges * edge;
+  // Shift scale: K u = lambda M u has eigenvalues of order 1/length^2; the closed sphere's unstable
+  // mode under fixed pressure is -2/R^2 = -8 pi / A, below mu0 10^1.
+  const double mu0 = 16.0 / area;
+
+  // Volume condition: start on Vol = V0.
+  problem.begin_pass(mesh.x);
+  if (volume) {
+    s.setZero();
+    if (!problem.retract(s)) {
+      end.singular = true;
+      return;
+    }
+    mesh.x = problem.positions(s);
+  }
+  const auto within_bound = [&](const Eigen::VectorXd& x) {
+    for (int v : problem.movable())
+      if ((x.segment<3>(3 * v) - x_input.segment<3>(3 * v)).squaredNorm() > max_disp * max_disp)
+        return false;
+    return true;
+  };
+  const auto projected_residual = [&](const Eigen::VectorXd& grad) {
+    gp = grad;
+    if (volume) {
+      const Eigen::VectorXd& q = problem.volume_gradient();
+      const double qq = q.squaredNorm();
+      if (qq > 0.0) gp.noalias() -= (gp.dot(q) / qq) * q;
+    }
+    return problem.residual(gp) * length_scale;
+  };
+
+  double best = std::numeric_limits<double>::infinity();
+  int stall = 0;
+  while (true) {
+    problem.begin_pass(mesh.x);
+    s.setZero();
+    problem.set_guards(false);
+    const double f0 = problem.evaluate(s, g);
+    problem.set_guards(true);
+    if (!std::isfinite(f0) || !g.allFinite()) {
+      end.singular = true;
+      return;
+    }
+    const double res = projected_residual(g);
+    if (res <= options.tolerance) return;
+    if (result.iterations >= options.max_newton_iterations) {
+      end.limit = true;
+      return;
+    }
+    stall = res < 0.9 * best ? 0 : stall + 1;
+    best = std::min(best, res);
+    if (stall >= kStallSteps) {
+      end.stalled = true;
+      return;
+    }
+    const Eigen::VectorXd q = problem.volume_gradient();
+    const double p = volume ? problem.pressure(g) : problem.fixed_pressure();
+    const double volume_now = problem.values().volume;
+
+    sum.set_weight(volume_term, -p);
+    problem.directions(dirs);
+    const Eigen::SparseMatrix<double>& K =
+        reduced.assemble(sum, mesh.x, dirs, energy::HessianKind::Exact);
+    if (diagonal.empty()) {
+      diagonal.resize(k);
+      for (int i = 0; i < k; ++i) {
+        const int* rows = K.innerIndexPtr();
+        const int* at = std::lower_bound(rows + K.outerIndexPtr()[i], rows + K.outerIndexPtr()[i + 1], i);
+        diagonal[i] = static_cast<int>(at - rows);
+      }
+    }
+    bool ok = false;
+    double slope = 0.0;
+    int j = 0;
+    for (; j < kShifts && !ok; ++j) {
+      const double mu = j == 0 ? 0.0 : mu0 * std::pow(10.0, j - 4);
+      shifted = K;
+      for (int i = 0; i < k; ++i) shifted.valuePtr()[diagonal[i]] += mu * problem.shares()[i];
+      if (!analysed) {
+        ldlt.analyzePattern(shifted);
+        analysed = true;
+      }
+      ldlt.factorize(shifted);
+      if (ldlt.info() != Eigen::Success) continue;
+      const Eigen::VectorXd& D = ldlt.vectorD();
+      const double dmax = D.cwiseAbs().maxCoeff();
+      int negative = 0;
+      bool tiny = false;
+      for (int i = 0; i < k; ++i) {
+        negative += D[i] < 0.0 ? 1 : 0;
+        tiny = tiny || !(std::abs(D[i]) > 1e-14 * dmax);
+      }
+      if (tiny) continue;
+      if (volume) {
+        y1 = ldlt.solve(g);
+        y2 = ldlt.solve(q);
+        const double qy2 = q.dot(y2);
+        if (negative + (qy2 > 0.0 ? 1 : 0) != 1 || !(std::abs(qy2) > 0.0)) continue;
+        const double multiplier = (problem.target_volume() - volume_now + q.dot(y1)) / qy2;
+        ds = multiplier * y2 - y1;
+      } else {
+        if (negative > 0) continue;
+        ds = -ldlt.solve(g);
+      }
+      slope = g.dot(ds);
+      ok = ds.allFinite() && slope < 0.0;
+    }
+    end.unstable = j > 1;  // the unshifted system was not that of a minimum
+    if (!ok) {
+      end.singular = true;
+      return;
+    }
+
+    const double dmax = ds.cwiseAbs().maxCoeff();
+    double alpha = dmax > step_cap ? step_cap / dmax : 1.0;
+    const double noise = 64.0 * std::numeric_limits<double>::epsilon() * std::abs(f0);
+    bool accepted = false;
+    double ft = 0.0;
+    for (int b = 0; b < kBacktracks && !accepted; ++b, alpha *= 0.5) {
+      trial = alpha * ds;
+      if (volume && !problem.retract(trial)) continue;
+      if (!within_bound(problem.positions(trial))) continue;
+      ft = problem.evaluate(trial, gt);  // NaN when a guard fails
+      accepted = std::isfinite(ft) && ft <= f0 + kArmijo * alpha * slope + noise;
+    }
+    if (!accepted) {
+      end.guard = true;
+      return;
+    }
+    mesh.x = problem.positions(trial);
+    ++result.iterations;
+    ++result.passes;
+    if (options.progress && !options.progress(mesh.x, result.iterations, projected_residual(gt))) {
+      result.stopped = true;
+      return;
+    }
+  }
+}
 
 }  // namespace
 
@@ -372,59 +642,11 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   if (!measure(mesh.x, result.residual_before, result.pressure))
     throw InvalidInput("mesh", "the area gradient is not finite (degenerate faces?)");
 
-  optim::LbfgsOptions lopt;
-  lopt.memory = options.lbfgs_memory;
-  optim::LbfgsCallbacks callbacks;
-  double pass_residual = 0.0;
-  callbacks.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& gp) {
-    pass_residual = problem.residual(gp) * length_scale;
-    return pass_residual <= options.tolerance;
-  };
-  // Near the optimum the decrease of f falls below its round-off (about 1e-16 |f|, reached near a
-  // scaled residual of 1e-6): the Armijo search then accepts steps that change nothing. Stop there.
-  int flat_steps = 0;
-  double f_last = 0.0;
-  int pass_iterations = 0;
-  callbacks.after_step = [&](const Eigen::VectorXd& sp, double f, const Eigen::VectorXd& gp) {
-    ++pass_iterations;
-    if (options.progress) {
-      const Eigen::VectorXd& xp = problem.positions(sp);
-      if (xp.allFinite() &&
-          !options.progress(xp, result.iterations + pass_iterations,
-                            problem.residual(gp) * length_scale)) {
-        result.stopped = true;
-        return false;
-      }
-    }
-    const double noise = 64.0 * std::numeric_limits<double>::epsilon() * std::abs(f);
-    flat_steps = f_last - f <= noise ? flat_steps + 1 : 0;
-    f_last = f;
-    return flat_steps < kFlatSteps;
-  };
-  optim::LbfgsStatus last_status = optim::LbfgsStatus::Converged;
-  for (int pass = 0; pass < options.max_passes; ++pass) {
-    const int remaining = options.max_iterations - result.iterations;
-    if (remaining <= 0) break;
-    lopt.max_iterations = remaining;
-    optim::Lbfgs lbfgs(lopt);
-    problem.begin_pass(mesh.x);
-    s.setZero();
-    f_last = std::numeric_limits<double>::infinity();
-    flat_steps = 0;
-    pass_iterations = 0;
-    const optim::LbfgsResult lr = lbfgs.minimize(problem, s, callbacks);
-    ++result.passes;
-    result.iterations += lr.iterations;
-    last_status = lr.status;
-    // L-BFGS keeps the best accepted point, which passed every guard; a failed first retraction
-    // leaves s unusable, so only a finite, evaluable s replaces the positions.
-    if (!problem.retract(s) || !std::isfinite(problem.evaluate(s, g))) break;
-    mesh.x = problem.positions(s);
-    if (lr.status == optim::LbfgsStatus::Converged && lr.iterations == 0) {
-      break;  // converged in the normals of this very state: nothing more to gain
-    }
-    if (lr.status == optim::LbfgsStatus::LineSearchFailed) break;  // a guard is active
-    if (result.stopped) break;
+  RunEnd end;
+  if (options.method == PolishMethod::Lbfgs) {
+    run_lbfgs(problem, mesh, options, length_scale, result, end);
+  } else {
+    run_newton(problem, model, mesh, options, edge, before.area, length_scale, result, end);
   }
 
   if (!mesh.x.allFinite()) {  // cannot happen by construction; never let a NaN out
@@ -437,7 +659,7 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   measure(mesh.x, result.residual, result.pressure);
   bool restored = false;
   if (result.residual * length_scale > options.tolerance &&
-      !(result.residual < result.residual_before)) {
+      (!(result.residual < result.residual_before) || end.unstable)) {
     mesh.x = x_input;
     measure(mesh.x, result.residual, result.pressure);
     restored = true;
@@ -454,22 +676,34 @@ PolishResult polish(Model& model, const Control& control, const PolishOptions& o
   std::ostringstream os;
   if (result.stopped) {
     os << "stopped by the caller at residual " << result.scaled_residual;
+  } else if (restored && end.unstable) {
+    os << "not converged (residual " << result.residual_before * length_scale
+       << " at the input), input kept: the Newton system has no minimum here, an unstable "
+          "equilibrium (fixed pressure on a closed bubble or past a cap's hemisphere)";
   } else if (restored) {
     os << "no improvement on the input's residual " << result.residual_before * length_scale
        << ", input kept: every step met a guard, or an unstable equilibrium (fixed pressure on a "
           "closed bubble or past a cap's hemisphere) ran into the displacement bound";
   } else if (result.converged) {
     os << "converged: residual " << result.scaled_residual << " <= " << options.tolerance;
-  } else if (last_status == optim::LbfgsStatus::LineSearchFailed) {
+  } else if (end.guard) {
     os << "stopped at residual " << result.scaled_residual
        << ": the line search met a guard (angle floor " << result.angle_floor_deg
        << " deg or displacement bound) or made no progress";
-  } else if (result.iterations >= options.max_iterations) {
+  } else if (end.limit) {
     os << "iteration limit at residual " << result.scaled_residual;
+  } else if (end.singular) {
+    os << "stopped at residual " << result.scaled_residual
+       << ": no descent step (the Newton system stayed singular under every shift)";
+  } else if (end.stalled) {
+    os << "stopped at residual " << result.scaled_residual << ": the residual stopped falling";
   } else {
     os << "pass limit at residual " << result.scaled_residual;
   }
-  os << " (" << result.passes << " passes, " << result.iterations << " iterations)";
+  if (options.method == PolishMethod::Lbfgs)
+    os << " (L-BFGS: " << result.passes << " passes, " << result.iterations << " iterations)";
+  else
+    os << " (Newton: " << result.iterations << " iterations)";
   result.message = os.str();
   return result;
 }

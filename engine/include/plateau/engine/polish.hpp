@@ -6,9 +6,18 @@
 // minimises the true area A under the shape condition in the N_free scalar unknowns s_i:
 //   volume:   A subject to Vol = V     (residual n_i . (grad A - p grad Vol)_i, p the multiplier)
 //   pressure: A - p Vol, p fixed
-// then recomputes the normals and repeats. Tangential positions, and so the CVT triangles, stay
-// as the solver left them; METHOD.md 6 measured 6.8e-4 max distance on the catenoid at N = 648
-// (ECVT alone 6.8e-3) with the smallest angle unchanged, in about 50 L-BFGS iterations.
+// Tangential positions, and so the CVT triangles, stay as the solver left them; METHOD.md 6
+// measured 6.8e-4 max distance on the catenoid at N = 648 (ECVT alone 6.8e-3) with the smallest
+// angle unchanged.
+//
+// Two methods solve it. Newton (the default): each iteration takes the normals of its start
+// state and solves the sparse symmetric system of the exact Hessian of area - p Vol restricted to
+// the normal offsets, n_i^T H_ij n_j (METHOD.md 10: the discrete Jacobi operator), with the one
+// volume multiplier by a Schur complement (energy terms, engine/src/energy/terms), then a line
+// search on A - p Vol (or on A after the volume retraction) under the angle guard; it converges
+// quadratically to the state whose residual, in its own normals, is below the tolerance.
+// L-BFGS (kept for comparison): per pass the normals are frozen and L-BFGS minimises over the
+// offsets, then the normals are recomputed and the pass repeats.
 #pragma once
 #include "plateau/engine/model.hpp"
 #include "plateau/engine/problem.hpp"
@@ -20,9 +29,15 @@
 
 namespace plateau::engine {
 
+enum class PolishMethod { Newton, Lbfgs };
+
 struct PolishOptions {
-  int max_passes = 6;           ///< outer passes (normals recomputed at the start of each)
-  int max_iterations = 3000;    ///< L-BFGS iterations over all passes
+  PolishMethod method = PolishMethod::Newton;
+  int max_newton_iterations = 30;  ///< Newton: steps (each in the normals of its start state)
+  /// Newton: largest normal move per step, in mean edges (the full step is taken below it).
+  double newton_max_step_edges = 0.5;
+  int max_passes = 6;           ///< L-BFGS: outer passes (normals recomputed at the start of each)
+  int max_iterations = 3000;    ///< L-BFGS: iterations over all passes
   int lbfgs_memory = 10;
   /// Stop when the dimensionless residual (PolishResult::residual * sqrt(area)) is below this.
   double tolerance = 1e-5;
@@ -31,16 +46,17 @@ struct PolishOptions {
   double min_angle_floor_deg = 30.0;
   double max_angle_drop_deg = 5.0;
   double max_step_edges = 0.1;          ///< largest normal move per L-BFGS step, in mean edges
-  double max_displacement_edges = 1.0;  ///< largest normal move of a vertex in one pass
-  /// Called after every accepted L-BFGS step with the current positions (3N, finite), the
-  /// iterations so far and the scaled residual; returning false stops the polish, which keeps
+  /// Largest move of a vertex: in one pass (L-BFGS), from the input over the whole polish (Newton).
+  double max_displacement_edges = 1.0;
+  /// Called after every accepted step (Newton or L-BFGS) with the current positions (3N, finite),
+  /// the iterations so far and the scaled residual (in the normals the step was taken in); returning false stops the polish, which keeps
   /// that state (PolishResult::stopped). Must not keep references past the call.
   std::function<bool(const Eigen::VectorXd& x, int iterations, double scaled_residual)> progress;
 };
 
 struct PolishResult {
-  int iterations = 0;  ///< L-BFGS iterations over all passes
-  int passes = 0;      ///< outer passes run
+  int iterations = 0;  ///< Newton steps, or L-BFGS iterations over all passes
+  int passes = 0;      ///< normal frames used: one per Newton step, or the L-BFGS outer passes
   double area_before = 0.0;
   double area_after = 0.0;
   double volume_before = 0.0;  ///< Vol (open surfaces closed by cones, METHOD.md 3)
@@ -77,8 +93,8 @@ struct PolishResult {
 /// Vertices on boundary or non-manifold edges are held too, except contact-line vertices on a
 /// plane support (VertexKind::OnSurface): they move in the plane across the contact line, so the
 /// contact angle is part of the stationarity (90 deg for a film that does not wet the support).
-/// Cable vertices and contact lines on curved supports are held. Allocates per pass, not per
-/// iteration; the assembly runs on all cores. Precondition: check_model passes. Throws
+/// Cable vertices and contact lines on curved supports are held. The Hessian pattern and its
+/// symbolic factorisation are built once (Newton); the assembly runs on all cores. Precondition: check_model passes. Throws
 /// InvalidInput (model left unchanged) for an unusable model or a non-finite area gradient.
 PolishResult polish(Model& model, const Control& control, const PolishOptions& options = {});
 

@@ -24,7 +24,9 @@
 #include "plateau/engine/mesh.hpp"
 
 #include <Eigen/Core>
+#include <omp.h>
 
+#include <algorithm>
 #include <array>
 #include <string>
 #include <vector>
@@ -112,14 +114,31 @@ double FaceGather::run(const Eigen::VectorXd& x, double weight, Eigen::VectorXd*
   const int m = num_faces();
   const double* px = x.data();
   double* buf = buf_.data();
-  double sum = 0.0;
+  // Per-thread partial sums over contiguous face ranges, added in thread order: reproducible for
+  // a given thread count.
+  constexpr int kMaxThreads = 64;
+  std::array<double, kMaxThreads> partial{};
   const bool par = parallel();
-#pragma omp parallel for schedule(static) reduction(+ : sum) if (par)
-  for (int i = 0; i < m; ++i) {
-    const Face& t = faces_[i];
-    const Vec3 a(px + 3 * t[0]), b(px + 3 * t[1]), c(px + 3 * t[2]);
-    sum += f(i, a, b, c, buf + 9 * static_cast<std::size_t>(i));
+  int used = 1;
+#pragma omp parallel if (par)
+  {
+    const int nt = std::min(omp_get_num_threads(), kMaxThreads);
+    const int tid = omp_get_thread_num();
+    if (tid == 0) used = nt;
+    if (tid < nt) {
+      const int begin = static_cast<int>(static_cast<long long>(m) * tid / nt);
+      const int end = static_cast<int>(static_cast<long long>(m) * (tid + 1) / nt);
+      double sum = 0.0;
+      for (int i = begin; i < end; ++i) {
+        const Face& t = faces_[i];
+        const Vec3 a(px + 3 * t[0]), b(px + 3 * t[1]), c(px + 3 * t[2]);
+        sum += f(i, a, b, c, buf + 9 * static_cast<std::size_t>(i));
+      }
+      partial[tid] = sum;
+    }
   }
+  double sum = 0.0;
+  for (int i = 0; i < used; ++i) sum += partial[i];
   if (grad) gather(weight, *grad);
   return sum;
 }

@@ -9,59 +9,55 @@
 namespace plateau::engine::energy {
 namespace {
 
-// Below this many elements per term the OpenMP fork/join costs more than the assembly.
-constexpr int kParallelElements = 2000;
+// Elements per chunk of the assembly, and the chunk size below which it runs on one thread.
+constexpr int kChunk = 4096;
+constexpr int kParallelElements = 512;
 
 // Adds the element blocks of every term into the pattern's values: block 3 copies the 3x3
-// blocks, block 1 contracts them with the directions (n_r^T H_rc n_c).
-void assemble_into(HessianPattern& pattern, const std::vector<const Term*>& terms,
-                   const std::vector<double>& weights, const std::vector<int>& unknown,
-                   const Eigen::VectorXd& x, const Eigen::VectorXd* directions, HessianKind kind) {
+// blocks, block 1 contracts them with the directions (n_r^T H_rc n_c). The element Hessians of a
+// chunk are computed in parallel into the chunk buffer, then added in element order, so that the
+// result is the same for any thread count.
+void assemble_into(HessianPattern& pattern, std::vector<double>& chunk,
+                   const std::vector<const Term*>& terms, const std::vector<double>& weights,
+                   const std::vector<int>& unknown, const Eigen::VectorXd& x,
+                   const Eigen::VectorXd* directions, HessianKind kind) {
   Eigen::SparseMatrix<double>& m = pattern.matrix();
   double* val = m.valuePtr();
   std::fill(val, val + m.nonZeros(), 0.0);
+  chunk.resize(81 * static_cast<std::size_t>(kChunk));
   for (int t = 0; t < static_cast<int>(terms.size()); ++t) {
     const Term& term = *terms[t];
     const double w = weights[t];
     if (w == 0.0) continue;
     const int ne = term.num_elements();
-    const bool parallel = ne >= kParallelElements;
-#pragma omp parallel for schedule(static) if (parallel)
-    for (int e = 0; e < ne; ++e) {
-      double h[81];
-      term.element_hessian(x, e, w, kind, h);
-      const Stencil s = term.element(e);
-      for (int k = 0; k < 3; ++k) {
-        if (s[k] < 0) continue;
-        for (int l = 0; l < 3; ++l) {
-          if (s[l] < 0) continue;
-          const long base = pattern.base(t, e, k, l);
-          if (base < 0) continue;
-          const int col = unknown.empty() ? s[l] : unknown[s[l]];
-          if (directions) {
-            const double* nr = directions->data() + 3 * s[k];
-            const double* nc = directions->data() + 3 * s[l];
-            double sum = 0.0;
-            for (int i = 0; i < 3; ++i)
-              for (int j = 0; j < 3; ++j) sum += nr[i] * h[9 * (3 * k + i) + 3 * l + j] * nc[j];
-            if (parallel) {
-#pragma omp atomic
+    for (int begin = 0; begin < ne; begin += kChunk) {
+      const int count = std::min(kChunk, ne - begin);
+#pragma omp parallel for schedule(static) if (count >= kParallelElements)
+      for (int i = 0; i < count; ++i)
+        term.element_hessian(x, begin + i, w, kind, chunk.data() + 81 * static_cast<std::size_t>(i));
+      for (int i = 0; i < count; ++i) {
+        const int e = begin + i;
+        const double* h = chunk.data() + 81 * static_cast<std::size_t>(i);
+        const Stencil s = term.element(e);
+        for (int k = 0; k < 3; ++k) {
+          if (s[k] < 0) continue;
+          for (int l = 0; l < 3; ++l) {
+            if (s[l] < 0) continue;
+            const long base = pattern.base(t, e, k, l);
+            if (base < 0) continue;
+            if (directions) {
+              const double* nr = directions->data() + 3 * s[k];
+              const double* nc = directions->data() + 3 * s[l];
+              double sum = 0.0;
+              for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b) sum += nr[a] * h[9 * (3 * k + a) + 3 * l + b] * nc[b];
               val[base] += sum;
             } else {
-              val[base] += sum;
+              const int col = unknown.empty() ? s[l] : unknown[s[l]];
+              for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b)
+                  val[pattern.entry(base, col, a, b)] += h[9 * (3 * k + a) + 3 * l + b];
             }
-          } else {
-            for (int i = 0; i < 3; ++i)
-              for (int j = 0; j < 3; ++j) {
-                const long at = pattern.entry(base, col, i, j);
-                const double v = h[9 * (3 * k + i) + 3 * l + j];
-                if (parallel) {
-#pragma omp atomic
-                  val[at] += v;
-                } else {
-                  val[at] += v;
-                }
-              }
           }
         }
       }
@@ -161,7 +157,7 @@ const Eigen::SparseMatrix<double>& TermSum::hessian(const Eigen::VectorXd& x, He
     throw std::logic_error("TermSum::hessian: a term has no exact Hessian");
   const std::vector<const Term*> terms = term_pointers();
   if (!pattern_.built()) pattern_.build(terms, {}, n_, 3);
-  assemble_into(pattern_, terms, weights_, {}, x, nullptr, kind);
+  assemble_into(pattern_, chunk_, terms, weights_, {}, x, nullptr, kind);
   return pattern_.matrix();
 }
 
@@ -183,7 +179,7 @@ const Eigen::SparseMatrix<double>& ReducedHessian::assemble(TermSum& sum, const 
                                                             HessianKind kind) {
   std::vector<double> weights(sum.size());
   for (int i = 0; i < sum.size(); ++i) weights[i] = sum.weight(i);
-  assemble_into(pattern_, sum.term_pointers(), weights, unknown_, x, &directions, kind);
+  assemble_into(pattern_, chunk_, sum.term_pointers(), weights, unknown_, x, &directions, kind);
   return pattern_.matrix();
 }
 

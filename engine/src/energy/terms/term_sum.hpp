@@ -4,8 +4,9 @@
 //
 // Hessians are assembled into a fixed sparsity pattern: the pattern (the union of the terms'
 // element stencils) is built once on the first assembly, with a map from every element block to
-// its place in the CSC value array; later assemblies only zero and refill the values, in parallel
-// (atomic adds), allocating nothing. The pattern holds until a term is added.
+// its place in the CSC value array; later assemblies only zero and refill the values, allocating
+// nothing: element Hessians are computed in parallel chunk by chunk and added in element order
+// (the same result for any thread count). The pattern holds until a term is added.
 //
 // ReducedHessian contracts the same element blocks with one fixed direction per vertex, giving
 // the Hessian in one scalar unknown per moving vertex (x_v = x0_v + s_v n_v): entries
@@ -75,6 +76,7 @@ class TermSum {
   std::vector<std::unique_ptr<Term>> terms_;
   std::vector<double> weights_;
   HessianPattern pattern_;
+  std::vector<double> chunk_;  // element Hessians of one assembly chunk
 };
 
 /// The Hessian of a TermSum in one scalar unknown per moving vertex along fixed directions.
@@ -91,6 +93,7 @@ class ReducedHessian {
   std::vector<int> unknown_;
   int k_ = 0;
   HessianPattern pattern_;
+  std::vector<double> chunk_;
 };
 
 }  // namespace plateau::engine::energy
