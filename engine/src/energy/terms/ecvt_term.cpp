@@ -27,7 +27,7 @@ void EcvtTerm::element_hessian(const Eigen::VectorXd& x, int e, double weight, H
                                  x.segment<3>(3 * t[2])};
   const double twice_area = (p[1] - p[0]).cross(p[2] - p[0]).norm();
   if (!(twice_area > 0.0)) return;
-  const double scale = weight * n_ * (twice_area / std::sqrt(3.0));  // w N 2 S_T / sqrt 3
+  const double scale = weight * n_ * (0.5 * twice_area / std::sqrt(3.0));  // w N S_T / sqrt 3
   for (int k = 0; k < 3; ++k) {
     // Edge (i, j) opposite corner k: cot at k = (u . v) / |u x v| with u, v the corner's edges.
     const int i = (k + 1) % 3, j = (k + 2) % 3;

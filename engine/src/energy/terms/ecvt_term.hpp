@@ -4,13 +4,16 @@
 // Hessian: the exact second derivative is not available (has_exact_hessian() is false). The
 // Projected kind is a PSD surrogate, a clamped cotangent Laplacian per face acting on x, y, z
 // alike:
-//   H_T = w N (2 S_T / sqrt 3) (K_T (x) I_3),   K_T = sum over the face's edges e = (i, j) of
+//   H_T = w N (S_T / sqrt 3) (K_T (x) I_3),   K_T = sum over the face's edges e = (i, j) of
 //         (max(cot g_e, 0) / 2) (e_i - e_j)(e_i - e_j)^T,  g_e the angle opposite e,
 // a weighted graph Laplacian with non-negative weights, so PSD for any face (zero for w <= 0).
-// Its scale: on an equilateral face each corner's diagonal, N (2 S_T / sqrt 3)(1 / sqrt 3) =
-// 2 N S_T / 3, equals the Lloyd Hessian 2 N m_a of that corner's Voronoi part (m_a = S_T / 3),
-// the stiffness of F_ECVT against moving a vertex off its centroid (METHOD.md 2: the gradient is
-// 2 m (x - c) plus edge terms). The cotangent Laplacian is METHOD.md 9's preconditioner.
+// Its scale: on an equilateral face each corner's diagonal is N S_T / 3 = N m_a, half the Lloyd
+// Hessian 2 N m_a of that corner's Voronoi part (the stiffness against moving a vertex off a
+// fixed cell's centroid; METHOD.md 2: the gradient is 2 m (x - c) plus edge terms). The half is
+// measured: the true curvature v.H v of random displacements on a jittered flat patch is
+// 0.78-0.88 of this surrogate's in the plane and 1.1 out of it (tests/engine/
+// energy_term_ecvt_test.cpp), where the full Lloyd scale overestimates both about twice (the
+// cells move with the vertices). The cotangent Laplacian is METHOD.md 9's preconditioner.
 #pragma once
 #include "energy/objective.hpp"
 #include "energy/terms/term.hpp"
