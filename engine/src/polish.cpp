@@ -447,6 +447,7 @@ void run_newton(NormalOffsetProblem& problem, const Model& model, Mesh& mesh,
 
   double best = std::numeric_limits<double>::infinity();
   int stall = 0;
+  bool guarded = false;  // the last line search had a trial refused by a guard
   while (true) {
     problem.begin_pass(mesh.x);
     s.setZero();
@@ -466,7 +467,7 @@ void run_newton(NormalOffsetProblem& problem, const Model& model, Mesh& mesh,
     stall = res < 0.9 * best ? 0 : stall + 1;
     best = std::min(best, res);
     if (stall >= kStallSteps) {
-      end.stalled = true;
+      (guarded ? end.guard : end.stalled) = true;
       return;
     }
     const Eigen::VectorXd q = problem.volume_gradient();
@@ -531,12 +532,17 @@ void run_newton(NormalOffsetProblem& problem, const Model& model, Mesh& mesh,
     double alpha = dmax > step_cap ? step_cap / dmax : 1.0;
     const double noise = 64.0 * std::numeric_limits<double>::epsilon() * std::abs(f0);
     bool accepted = false;
+    guarded = false;
     double ft = 0.0;
     for (int b = 0; b < kBacktracks && !accepted; ++b, alpha *= 0.5) {
       trial = alpha * ds;
       if (volume && !problem.retract(trial)) continue;
-      if (!within_bound(problem.positions(trial))) continue;
+      if (!within_bound(problem.positions(trial))) {
+        guarded = true;
+        continue;
+      }
       ft = problem.evaluate(trial, gt);  // NaN when a guard fails
+      guarded = guarded || !std::isfinite(ft);
       accepted = std::isfinite(ft) && ft <= f0 + kArmijo * alpha * slope + noise;
     }
     if (!accepted) {
