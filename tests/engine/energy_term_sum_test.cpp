@@ -11,6 +11,7 @@
 
 #include <Eigen/Dense>
 #include <doctest/doctest.h>
+#include <omp.h>
 
 #include <memory>
 #include <stdexcept>
@@ -94,4 +95,29 @@ TEST_CASE("term sum: an exact Hessian is refused with ECVT, mismatched terms are
   CHECK(es.eigenvalues().minCoeff() >= -1e-12 * es.eigenvalues().maxCoeff());
   const Model other = free_model(jittered_grid(3, 0.2, 0.1, 2));
   CHECK_THROWS_AS(sum.add(std::make_unique<AreaTerm>(other.mesh), 1.0), InvalidInput);
+}
+
+TEST_CASE("term sum: the assembly is reproducible, and the Hessian the same for any thread count") {
+  // 5120 faces: above the parallel thresholds of the face loop and of the Hessian chunks.
+  Mesh sphere = icosphere(4, 1.0);
+  sphere.x = jitter(sphere.x, 0.002, 12);
+  const Model model = free_model(sphere);
+  TermSum sum(model.mesh.num_vertices());
+  sum.add(std::make_unique<AreaTerm>(model.mesh), 1.0);
+  sum.add(std::make_unique<VolumeTerm>(model), -2.0);
+  const int threads = omp_get_max_threads();
+  Eigen::VectorXd g1, g2;
+  const double f1 = sum.value_gradient(model.mesh.x, &g1);
+  const double f2 = sum.value_gradient(model.mesh.x, &g2);
+  CHECK(f1 == f2);
+  CHECK(g1 == g2);
+  omp_set_num_threads(2);
+  const Eigen::SparseMatrix<double> h2 = sum.hessian(model.mesh.x, HessianKind::Projected);
+  omp_set_num_threads(1);
+  const Eigen::SparseMatrix<double> h1 = sum.hessian(model.mesh.x, HessianKind::Projected);
+  omp_set_num_threads(threads);
+  REQUIRE(h1.nonZeros() == h2.nonZeros());
+  bool same = true;
+  for (Eigen::Index i = 0; i < h1.nonZeros(); ++i) same = same && h1.valuePtr()[i] == h2.valuePtr()[i];
+  CHECK(same);
 }
