@@ -10,6 +10,7 @@ add_library(plateau_engine
   src/remesh/density.cpp
   src/remesh/bridge.cpp
   src/optim/lbfgs.cpp
+  src/optim/preconditioner.cpp
   src/solver.cpp
   src/warm_start.cpp
   src/process.cpp

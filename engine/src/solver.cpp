@@ -3,6 +3,7 @@
 #include "energy/constraints.hpp"
 #include "energy/objective.hpp"
 #include "optim/lbfgs.hpp"
+#include "optim/preconditioner.hpp"
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/quality.hpp"
 #include "remesh/bridge.hpp"
@@ -42,6 +43,14 @@ constexpr double kSlideWeight = 2.0;
 // and the L-BFGS iterations spent on each intermediate target.
 constexpr double kVolumeStepEdges = 0.5;
 constexpr int kContinuationIterations = 60;
+// The same with the Laplacian metric, whose retraction moves the surface along P^-1 grad Vol
+// (a smooth bump) rather than along each vertex normal. Measured on the V = 4 cap at 2k vertices
+// (edges per step, iterations per step -> total iterations, smallest angle): 0.5, 60 -> 687,
+// 33.8; 2, 30 -> 327, 32.8; 2, 15 -> 338, 35.1; 2, 8 -> 218, 34.0; 4, 15 -> 257, 34.7; one jump
+// to the target -> 4037, 34.1 (the rim's triangles then need surgery-free repair for thousands of
+// iterations).
+constexpr double kMetricVolumeStepEdges = 2.0;
+constexpr int kMetricContinuationIterations = 15;
 constexpr int kMaxContinuationSteps = 1000;
 // A run whose area exceeds this multiple of the initial area has diverged.
 constexpr double kDivergenceFactor = 1000.0;
@@ -390,9 +399,40 @@ class ConstrainedProblem : public optim::ProjectedProblem {
 
   bool retract(Eigen::VectorXd& x) override {
     projector_.to_constraints(x);
-    return constraints_.restore(
-        x, linear(), [this](Eigen::VectorXd& y) { projector_.to_constraints(y); },
-        [this](const Eigen::VectorXd& y) { projector_.refresh(y); });
+    const auto to_constraints = [this](Eigen::VectorXd& y) { projector_.to_constraints(y); };
+    const auto refresh = [this](const Eigen::VectorXd& y) { projector_.refresh(y); };
+    if (metric_ && metric_->ok()) {
+      // Newton steps in the Laplacian metric: a volume change moves the surface along
+      // P^-1 grad Vol, a smooth bump that vanishes at held boundaries (a cap's shape), instead
+      // of shoving every vertex along its own normal.
+      const auto metric_projection = [this](Eigen::VectorXd& v) {
+        metric_->solve(v);
+        projector_.project(v, VertexProjector::Mode::Linear);
+      };
+      return constraints_.restore(x, metric_projection, to_constraints, refresh);
+    }
+    return constraints_.restore(x, linear(), to_constraints, refresh);
+  }
+
+  bool precondition(const Eigen::VectorXd& x, Eigen::VectorXd& v) override {
+    if (!metric_ || !metric_->ok()) return false;
+    metric_->solve(v);
+    projector_.refresh(x);
+    projector_.project(v, VertexProjector::Mode::Linear);
+    constraints_.remove_span(x, v, linear());
+    return true;
+  }
+
+  double metric_norm2(const Eigen::Ref<const Eigen::VectorXd>& s) override {
+    return metric_ && metric_->ok() ? metric_->norm2(s) : s.squaredNorm();
+  }
+
+  /// Preconditions L-BFGS with the Laplacian metric of `model` (optim/preconditioner.hpp).
+  void use_laplacian_metric(const Model& model) {
+    std::vector<char> held(model.mesh.num_vertices(), 0);
+    for (int v = 0; v < model.mesh.num_vertices(); ++v)
+      held[v] = projector_.moves()[v] == Move::Fixed ? 1 : projector_.moves()[v] == Move::Free ? 0 : 2;
+    metric_.emplace(model.mesh, model.mesh.x, held);
   }
 
   double max_step(const Eigen::VectorXd& d) override {
@@ -415,6 +455,7 @@ class ConstrainedProblem : public optim::ProjectedProblem {
 
   VertexProjector projector_;
   ConstraintSet constraints_;
+  std::optional<optim::LaplacianMetric> metric_;
 
  private:
   double step_cap_;
@@ -461,6 +502,25 @@ class CmcObjective final : public ConstrainedProblem {
     }
     for (double tb : holds_.body_t)
       if (tb != 0.0) pressure_bodies_ = true;
+    // 1 / (2 N m_i h_i) per vertex, m_i the barycentric cell area and h_i = sqrt(2 m_i / sqrt 3)
+    // the edge length of an equilateral mesh with that cell: an interior vertex's ECVT gradient
+    // is 2 N m_i (x_i - c_i) (the edge terms of METHOD.md 2 cancel), so |g_i| times this is its
+    // distance from the centroid in local edge lengths.
+    {
+      const int n = model.mesh.num_vertices();
+      std::vector<double> mass(n, 0.0);
+      for (const Face& f : model.mesh.faces) {
+        const double a = 0.5 * (model.mesh.point(f[1]) - model.mesh.point(f[0]))
+                                   .cross(model.mesh.point(f[2]) - model.mesh.point(f[0]))
+                                   .norm();
+        for (int k = 0; k < 3; ++k) mass[f[k]] += a / 3.0;
+      }
+      cell_scale_.resize(n);
+      for (int v = 0; v < n; ++v) {
+        const double h = std::sqrt(2.0 * mass[v] / std::sqrt(3.0));
+        cell_scale_[v] = mass[v] > 0.0 ? 1.0 / (2.0 * n * mass[v] * h) : 0.0;
+      }
+    }
     g_ecvt_.resize(n3);
     g_vol_.resize(n3);
   }
@@ -520,6 +580,16 @@ class CmcObjective final : public ConstrainedProblem {
     return scale_ > 0.0 ? gmax * std::sqrt(values_.area) / scale_ : gmax;
   }
 
+  // max_i |x_i - c_i| / h_i estimated from the projected gradient g of the last evaluate().
+  double centroid_residual(const Eigen::VectorXd& g) const {
+    // g is d(sqrt F)/dx = dF/dx / (2 sqrt F) in the sqrt form: undo that factor.
+    const double to_ecvt = form_ == EnergyForm::Ecvt ? 1.0 : 2.0 * std::sqrt(std::max(fe_total_, 0.0));
+    double r = 0.0;
+    for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(cell_scale_.size()); ++v)
+      r = std::max(r, g.segment<3>(3 * v).norm() * cell_scale_[v]);
+    return r * to_ecvt;
+  }
+
   // t for which the current state is stationary in the least-squares sense (METHOD.md 5, with
   // our sign): <P dF, P dF_Vol> / |P dF_Vol|^2, P the boundary projection.
   double stationary_t(const Eigen::VectorXd& x) {
@@ -560,6 +630,7 @@ class CmcObjective final : public ConstrainedProblem {
   std::vector<std::array<int, 2>> sliding_edges_;
   double slide_weight_ = 0.0;
   double fe_total_ = 0.0;  // F_ECVT plus the boundary term at the last evaluate()
+  std::vector<double> cell_scale_;
 };
 
 
@@ -1029,14 +1100,20 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   bool density_on = options_.density_control && !cluster;
   int density_rounds = 0;
 
+  const double volume_step_edges =
+      options_.preconditioner ? kMetricVolumeStepEdges : kVolumeStepEdges;
+  const int continuation_iterations =
+      options_.preconditioner ? kMetricContinuationIterations : kContinuationIterations;
   int regular_rounds = 0;
+  int kept_count = -1;      // vertex count of the last round (its L-BFGS pairs are reused)
+  bool loose_round = true;  // until a flip pass flips nothing (SolverOptions::loose_round_factor)
   double slide_weight = -1.0;  // the boundary term's weight, kept until the connectivity changes
   for (int round = 0; !stop; ++round) {
     bool continuing = false;
     if (volume_mode && volume_target != control.value && round < kMaxContinuationSteps) {
       energy::Assembler probe(model_);
       const double area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
-      const double max_change = kVolumeStepEdges * mean_edge_length(model_.mesh) * area;
+      const double max_change = volume_step_edges * mean_edge_length(model_.mesh) * area;
       const double gap = control.value - volume_target;
       volume_target = std::abs(gap) <= max_change ? control.value
                                                   : volume_target + std::copysign(max_change, gap);
@@ -1049,7 +1126,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     if (cluster) {
       energy::Assembler probe(model_);
       const energy::EnergyValues pv = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, true});
-      const double max_change = kVolumeStepEdges * mean_edge_length(model_.mesh) * pv.area;
+      const double max_change = volume_step_edges * mean_edge_length(model_.mesh) * pv.area;
       holds.body_t.assign(num_bodies, 0.0);
       for (int b = 0; b < num_bodies; ++b) {
         const BodyControl& bc = model_.bodies[b];
@@ -1068,6 +1145,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     if (!continuing && ++regular_rounds > options_.max_rounds) break;
     CmcObjective objective(model_, form, holds, t_, slide_weight);
+    if (options_.preconditioner) objective.use_laplacian_metric(model_);
     slide_weight = objective.slide_weight();
     const int remaining = problem_.max_iterations - status.iteration;
     if (remaining <= 0) {
@@ -1077,9 +1155,13 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     optim::LbfgsOptions ro = lopt;
     ro.max_iterations =
-        std::min(remaining, continuing ? kContinuationIterations : options_.max_round_iterations);
-    lbfgs = optim::Lbfgs(ro);
-    double last_gnorm = 0.0;
+        std::min(remaining, continuing ? continuation_iterations : options_.max_round_iterations);
+    // The pairs of the last round stay when the coordinates still mean the same vertices.
+    ro.keep_history = options_.preconditioner && kept_count == model_.mesh.num_vertices();
+    kept_count = model_.mesh.num_vertices();
+    lbfgs.set_options(ro);
+    double last_gnorm = 0.0, last_centroid = 0.0;
+    const double round_factor = loose_round ? options_.loose_round_factor : 1.0;
     const auto fill_status = [&](double f) {
       const auto& v = objective.values();
       status.energy = f;
@@ -1089,13 +1171,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       status.t = t_;
       status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
       status.grad_norm = last_gnorm;
+      status.centroid_residual = last_centroid;
       status.round = round;
       status.seconds = elapsed();
     };
     optim::LbfgsCallbacks callbacks;
     callbacks.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
       last_gnorm = objective.scaled_gradient(g);
-      return last_gnorm <= problem_.tolerance;
+      last_centroid = objective.centroid_residual(g);
+      return problem_.tolerance > 0.0 ? last_gnorm <= round_factor * problem_.tolerance
+                                       : last_centroid <= round_factor * problem_.centroid_tolerance;
     };
     callbacks.after_step = [&](const Eigen::VectorXd& xs, double f, const Eigen::VectorXd& g) {
       ++status.iteration;
@@ -1111,6 +1196,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         return false;
       }
       last_gnorm = objective.scaled_gradient(g);
+      last_centroid = objective.centroid_residual(g);
       if (!xs.allFinite() || !std::isfinite(f)) return true;  // never stream a NaN (cannot happen:
                                                               // L-BFGS accepts finite values only)
       if (volume_mode) t_ = objective.stationary_t_last(xs);
@@ -1144,6 +1230,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       const double f = objective.evaluate(x, g);
       objective.project_gradient(x, g);
       last_gnorm = objective.scaled_gradient(g);
+      last_centroid = objective.centroid_residual(g);
       if (volume_mode) t_ = objective.stationary_t(x);
       fill_status(f);
     }
@@ -1301,14 +1388,26 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       t_moved = std::abs(t_new - t_) > 1e-9 * std::max(1e-12, std::abs(t_new));
       t_ = t_new;
     }
-    const bool converged_round = lr.status == optim::LbfgsStatus::Converged;
+    // A loose round is never the last: the next one runs to the tolerance once the connectivity
+    // has settled.
+    const bool converged_round = lr.status == optim::LbfgsStatus::Converged && !loose_round;
+    const bool settled = fr.flips == 0 && !topology_changed && !density_changed;
+    if (topology_changed || density_changed) kept_count = -1;
     if (continuing) continue;
+    if (loose_round && settled) {
+      loose_round = false;
+      if (lr.status == optim::LbfgsStatus::Converged) continue;
+    }
     if (fr.flips == 0 && !t_moved && !topology_changed && !density_changed && !borders_moved) {
       if (converged_round) {
         reason = StopReason::Converged;
         std::ostringstream os;
-        os << "converged: gradient " << status.grad_norm << " <= " << problem_.tolerance
-           << ", no flips";
+        if (problem_.tolerance > 0.0)
+          os << "converged: gradient " << status.grad_norm << " <= " << problem_.tolerance
+             << ", no flips";
+        else
+          os << "converged: centroid distance " << status.centroid_residual << " h <= "
+             << problem_.centroid_tolerance << " h, no flips";
         message = os.str();
         break;
       }
@@ -1353,6 +1452,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.t = t_;
     status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
     status.grad_norm = final_obj.scaled_gradient(g);
+    status.centroid_residual = final_obj.centroid_residual(g);
     status.seconds = elapsed();
     status.vertices = model_.mesh.num_vertices();
     status.faces = model_.mesh.num_faces();

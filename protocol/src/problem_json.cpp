@@ -603,8 +603,8 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   if (!doc.is_object()) fail("", "expected a JSON object");
   check_fields(doc, "",
                {"boundaries", "initial", "vertices", "edge_length", "control", "boundary_mode",
-                "energy", "sampling", "max_iterations", "time_limit", "tolerance", "seed",
-                "polish", "bodies", "support", "process"});
+                "energy", "sampling", "max_iterations", "time_limit", "tolerance",
+                "centroid_tolerance", "seed", "polish", "bodies", "support", "process"});
   engine::Problem p;
   Boundaries b;
   if (doc.contains("boundaries")) b = read_boundary_items(doc["boundaries"], "/boundaries", true);
@@ -647,6 +647,9 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
     p.time_limit_seconds = read_positive(doc["time_limit"], "/time_limit");
   }
   if (doc.contains("tolerance")) p.tolerance = read_positive(doc["tolerance"], "/tolerance");
+  if (doc.contains("centroid_tolerance")) {
+    p.centroid_tolerance = read_positive(doc["centroid_tolerance"], "/centroid_tolerance");
+  }
   if (doc.contains("seed")) p.seed = read_seed(doc["seed"], "/seed");
   if (doc.contains("polish")) p.polish = read_bool(doc["polish"], "/polish");
   if (doc.contains("process")) {
@@ -853,7 +856,8 @@ json problem_to_json(const engine::Problem& problem) {
   doc["sampling"] = problem.sampling == engine::Sampling::Poisson ? "poisson" : "random";
   doc["max_iterations"] = problem.max_iterations;
   if (problem.time_limit_seconds > 0.0) doc["time_limit"] = problem.time_limit_seconds;
-  doc["tolerance"] = problem.tolerance;
+  if (problem.tolerance > 0.0) doc["tolerance"] = problem.tolerance;
+  doc["centroid_tolerance"] = problem.centroid_tolerance;
   doc["seed"] = problem.seed;
   doc["polish"] = problem.polish;
   return doc;

@@ -14,7 +14,12 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
     y_.resize(n, mem);
     rho_.resize(mem);
     alpha_.resize(mem);
+    stored_ = 0;
   }
+  if (!options_.keep_history) stored_ = 0;
+  int& stored = stored_;
+  int& head = head_;
+  if (stored == 0) head = 0;
   g_.resize(n);
   g_new_.resize(n);
   d_.resize(n);
@@ -33,7 +38,6 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
     return result;
   }
 
-  int stored = 0, head = 0;  // circular history of (s, y) pairs
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (callbacks.converged && callbacks.converged(x, f, g_)) {
       result.status = LbfgsStatus::Converged;
@@ -46,9 +50,16 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
       alpha_[j] = rho_[j] * s_.col(j).dot(q_);
       q_.noalias() -= alpha_[j] * y_.col(j);
     }
+    // The initial inverse Hessian: gamma P^-1 with the problem's metric P, scaled so that it
+    // matches the newest pair's curvature (gamma = s'Ps / s'y); gamma I without a metric.
+    const bool preconditioned = problem.precondition(x, q_);
     if (stored > 0) {
-      const int j = (head - 1 + mem) % mem;
-      q_ *= s_.col(j).dot(y_.col(j)) / y_.col(j).squaredNorm();
+      if (preconditioned) {
+        q_ *= gamma_;
+      } else {
+        const int j = (head - 1 + mem) % mem;
+        q_ *= s_.col(j).dot(y_.col(j)) / y_.col(j).squaredNorm();
+      }
     }
     for (int i = stored - 1; i >= 0; --i) {
       const int j = (head - 1 - i + mem) % mem;
@@ -102,6 +113,8 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
     const double sy = s_.col(j).dot(y_.col(j));
     if (sy > 1e-12 * s_.col(j).norm() * y_.col(j).norm() && sy > 0.0) {
       rho_[j] = 1.0 / sy;
+      const double sps = problem.metric_norm2(s_.col(j));
+      if (sps > 0.0 && std::isfinite(sps)) gamma_ = sps / sy;
       head = (head + 1) % mem;
       stored = std::min(stored + 1, mem);
     }

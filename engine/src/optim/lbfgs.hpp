@@ -24,6 +24,16 @@ class ProjectedProblem {
   }
   /// Moves x back onto the constraint set; false if that failed.
   virtual bool retract(Eigen::VectorXd& x) = 0;
+  /// Preconditioning (the shape of L-BFGS's initial inverse Hessian): v <- H0 v up to a scale,
+  /// for v in the tangent space at x; the result must be in the tangent space too. Returns false
+  /// when the problem has none (then H0 is a multiple of the identity).
+  virtual bool precondition(const Eigen::VectorXd& x, Eigen::VectorXd& v) {
+    (void)x;
+    (void)v;
+    return false;
+  }
+  /// s' H0^-1 s up to the same scale (the metric the preconditioner inverts); s' s without one.
+  virtual double metric_norm2(const Eigen::Ref<const Eigen::VectorXd>& s) { return s.squaredNorm(); }
   /// Largest step length allowed for a displacement direction d (keeps steps below a fraction
   /// of the edge length so one step cannot fold the mesh).
   virtual double max_step(const Eigen::VectorXd& d) = 0;
@@ -34,6 +44,9 @@ struct LbfgsOptions {
   int max_iterations = 1000;
   double armijo = 1e-4;
   int max_backtracks = 40;
+  /// Keep the curvature pairs of the previous minimize() call when the dimension is unchanged
+  /// (a flip pass that keeps the vertex count leaves the coordinates' meaning intact).
+  bool keep_history = false;
 };
 
 enum class LbfgsStatus { Converged, IterationLimit, LineSearchFailed, Stopped };
@@ -58,11 +71,17 @@ class Lbfgs {
   explicit Lbfgs(LbfgsOptions options = {}) : options_(options) {}
   LbfgsResult minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
                        const LbfgsCallbacks& callbacks);
+  /// Changes the per-call options (iteration budget, history) and keeps the history.
+  void set_options(const LbfgsOptions& options) { options_ = options; }
+  /// Forgets the curvature pairs.
+  void reset() { stored_ = 0; }
 
  private:
   LbfgsOptions options_;
   Eigen::MatrixXd s_, y_;
   Eigen::VectorXd rho_, alpha_;
+  int stored_ = 0, head_ = 0;  // circular history of (s, y) pairs
+  double gamma_ = 1.0;         // scale of H0 from the newest pair
   Eigen::VectorXd g_, g_new_, d_, x_new_, q_;
 };
 

@@ -95,7 +95,15 @@ struct Problem {
   Sampling sampling = Sampling::Poisson;
   int max_iterations = 20000;        ///< total L-BFGS iterations over all rounds
   double time_limit_seconds = 0.0;   ///< wall-clock limit; 0 = none
-  double tolerance = 1e-7;           ///< on the scaled projected gradient (solver.hpp)
+  /// > 0: the stopping test on the scaled projected gradient max_i |g_i| sqrt(A) / F
+  /// (dimensionless; the meaning this field always had). 0 (the default): the test in the
+  /// problem's own units, centroid_tolerance.
+  double tolerance = 0.0;
+  /// The default stopping test: every vertex within this fraction of its local edge length of
+  /// the centroid of its Voronoi cell (|x_i - c_i| / h_i, estimated from the projected gradient
+  /// as |g_i| / (2 N m_i h_i)). Shapes and angles are unchanged below about 1e-2; the polish
+  /// then sets the accuracy.
+  double centroid_tolerance = 5e-3;
   std::uint64_t seed = 1;
 };
 

@@ -26,6 +26,9 @@ struct IterationStatus {
                            ///< sqrt form 3 t A / sqrt(F_ECVT); under volume control t is the
                            ///< multiplier, so this is the multiplier as a pressure
   double grad_norm = 0.0;  ///< max per-vertex projected gradient, scaled by sqrt(A)/F (dimensionless)
+  /// max_i |x_i - c_i| / h_i, the distance of a vertex from its cell's centroid in local edge
+  /// lengths, from the projected gradient (the default stopping test, Problem::centroid_tolerance)
+  double centroid_residual = 0.0;
   int flips = 0;           ///< edge flips so far
   double seconds = 0.0;    ///< wall time since the run started
   int vertices = 0;
@@ -118,6 +121,12 @@ using Observer = std::function<void(const Model&, const IterationStatus&)>;
 
 struct SolverOptions {
   int lbfgs_memory = 8;
+  /// L-BFGS's initial inverse Hessian: the cotangent-Laplacian metric (true) or gamma I.
+  bool preconditioner = true;
+  /// Rounds whose flip pass still flips stop at loose_round_factor times the tolerance (their
+  /// connectivity is about to change anyway); only a round after a pass with no flips is run to
+  /// the tolerance itself.
+  double loose_round_factor = 4.0;
   int max_round_iterations = 2000;  ///< L-BFGS iterations before a flip pass is forced
   int max_rounds = 200;
   /// Density control between rounds: when the count is off its target (the starting count, or
