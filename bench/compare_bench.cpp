@@ -417,6 +417,7 @@ std::pair<Run, Run> run_plateau(const Case& c, int vertices, double time_limit) 
   SolveResult r;
   try {
     SolverOptions so;
+    so.initial_from_problem = true;
     if (g_density_off) set_density(so, false);
     Solver solver(build_initial_model(p), p, so);
     r = solver.run([&](const Model&, const IterationStatus& s) {

@@ -62,7 +62,9 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
     Problem p = problem;
     // Intermediate steps are followed, not polished: only the last state is the answer.
     if (step < steps) p.polish = false;
-    Solver solver(std::move(model), p, options);
+    SolverOptions so = options;
+    if (step > 0) so.initial_from_problem = false;  // a warm start: no coarse level
+    Solver solver(std::move(model), p, so);
     Observer obs;
     if (observer) obs = [&](const Model& m, const IterationStatus& st) { observer(step, m, st); };
     SolveResult r = solver.run(obs, cancel);

@@ -5,6 +5,7 @@
 #include "optim/lbfgs.hpp"
 #include "optim/preconditioner.hpp"
 #include "plateau/engine/errors.hpp"
+#include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 #include "remesh/bridge.hpp"
 #include "remesh/density.hpp"
@@ -1031,6 +1032,63 @@ Solver::Solver(Model model, const Problem& problem, SolverOptions options)
   if (problem_.control.kind == Control::Kind::T) t_ = problem_.control.value;
 }
 
+bool Solver::coarse_level_applies() const {
+  const Control::Kind kind = problem_.control.kind;
+  return options_.coarse_to_fine && options_.initial_from_problem && !model_.is_cluster() &&
+         model_.mesh.num_vertices() >= options_.coarse_min_vertices &&
+         kind != Control::Kind::TAuto && problem_.edge_length == 0.0 &&
+         problem_.initial.kind != InitialSpec::Kind::Mesh;
+}
+
+void Solver::coarse_level(const Observer& observer, const std::atomic<bool>* cancel,
+                          IterationStatus& status) {
+  const int fine = model_.mesh.num_vertices();
+  Problem coarse = problem_;
+  coarse.vertices = std::max(fine / 4, 100);
+  coarse.polish = false;
+  coarse.process.reset();
+  if (coarse.tolerance > 0.0)
+    coarse.tolerance *= 2.0;
+  else
+    coarse.centroid_tolerance *= 2.0;
+  SolverOptions co = options_;
+  co.coarse_to_fine = false;
+  co.topology_changes = false;  // taken at the full resolution only
+  co.polish_progress = {};
+  Solver solver(build_initial_model(coarse), coarse, co);
+  const SolveResult cr = solver.run(observer, cancel);
+  if (!cr.model.mesh.x.allFinite() || cr.model.mesh.num_vertices() < 4) return;  // keep model_
+  Model refined = cr.model;
+  // Split the longest edges until the count is reached: each split edge becomes two of about
+  // the target length, so one call with room for every split does it; a second call catches the
+  // few the first one refused.
+  for (int pass = 0; pass < 3 && refined.mesh.num_vertices() < fine; ++pass) {
+    remesh::DensityOptions step;
+    step.target_vertex_count = fine;
+    step.split_ratio = 1.0;
+    step.collapses = false;
+    step.max_change_fraction =
+        static_cast<double>(fine - refined.mesh.num_vertices()) / refined.mesh.num_vertices();
+    try {
+      if (remesh::adjust_density(refined, step).splits == 0) break;
+    } catch (const InvalidInput&) {
+      return;  // an unusable coarse result: solve the fine model from its own start
+    }
+  }
+  remesh::FlipOptions flips;
+  flips.surgery = false;
+  remesh::delaunay_flip_pass(refined, flips);
+  reorder_spatially(refined);
+  status.iteration += cr.status.iteration;
+  status.flips += cr.status.flips;
+  std::ostringstream os;
+  os << "coarse to fine: solved at " << cr.model.mesh.num_vertices() << " vertices in "
+     << cr.status.iteration << " iterations, refined to " << refined.mesh.num_vertices();
+  events_.push_back({status.iteration, os.str(), SolverEvent::Kind::VertexCount,
+                     cr.model.mesh.num_vertices(), refined.mesh.num_vertices()});
+  model_ = std::move(refined);
+}
+
 SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cancel) {
   const auto start = Clock::now();
   const auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
@@ -1041,11 +1099,12 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
 
   SolveResult result;
   IterationStatus status;
+  events_.clear();
+  if (coarse_level_applies()) coarse_level(observer, cancel, status);
   status.vertices = model_.mesh.num_vertices();
   status.faces = model_.mesh.num_faces();
   status.components = build_topology(model_.mesh).components;
   status.orientable = is_orientable(model_.mesh);
-  events_.clear();
 
   {  // Initial t: the control's own, the t0 estimate, or the one matching the pressure.
     CmcObjective probe(model_, form, Holds{}, 0.0);
@@ -1337,7 +1396,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
 
     const int before_flips = model_.mesh.num_vertices();
     remesh::FlipOptions flip_options;
-    flip_options.surgery = !cluster;  // surgery does not carry face sides
+    flip_options.surgery = !cluster && options_.topology_changes;  // surgery does not carry face sides
     const remesh::FlipReport fr = remesh::delaunay_flip_pass(model_, flip_options);
     status.flips += fr.flips;
     if (fr.topology_changed()) {
@@ -1349,7 +1408,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     // Bridges: where the film has thinned to one row of triangles between two stretches of its
     // own boundary, cut across it (a one-sided film becoming two-sided, paper Figure 12).
     bool bridged = false;
-    if (!model_.is_cluster()) {
+    if (!model_.is_cluster() && options_.topology_changes) {
       const double h_now = std::sqrt(2.0 * status.area /
                                      (std::sqrt(3.0) * std::max(1, model_.mesh.num_vertices())));
       const int before_cut = model_.mesh.num_vertices();

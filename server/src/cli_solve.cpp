@@ -376,6 +376,7 @@ int solve(const SolveArgs& args, std::ostream& err) {
     SignalGuard signals;
     engine::SolverOptions options;
     options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
+    options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
     if (problem.process) {
       // A boundary process: solve, then move the boundaries step by step (engine/process.hpp).
       // The last good state the CLI holds is the start of the step being solved, kept when the

@@ -358,6 +358,7 @@ void JobManager::run_job(const std::string& id, Running& running) {
     // A small edge_length must not grow the mesh past this server's vertex limit.
     engine::SolverOptions solver_options;
     solver_options.max_vertices = limits_.max_vertices;
+    solver_options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
     try {
       engine::Model initial = engine::build_initial_model(problem);
       if (problem.process) {

@@ -127,6 +127,18 @@ struct SolverOptions {
   /// connectivity is about to change anyway); only a round after a pass with no flips is run to
   /// the tolerance itself.
   double loose_round_factor = 4.0;
+  /// Coarse to fine: a model that build_initial_model(problem) made (the caller says so with
+  /// initial_from_problem) with at least coarse_min_vertices vertices is first solved at a
+  /// quarter of the count with the problem's own control, to twice the tolerance and without
+  /// topology changes; its edges are then split (longest first, boundary midpoints on their
+  /// curves, so the CVT stays irregular) up to the full count, and the run goes on from there.
+  /// Topology decisions are taken at the full resolution only. Not for t "auto" (its t0 is the
+  /// initial surface's), meshes given by the user, clusters, or a target edge length.
+  bool coarse_to_fine = true;
+  bool initial_from_problem = false;
+  int coarse_min_vertices = 16000;
+  /// Mesh surgery and bridge cuts between rounds (false: unflippable edges stay as they are).
+  bool topology_changes = true;
   int max_round_iterations = 2000;  ///< L-BFGS iterations before a flip pass is forced
   int max_rounds = 200;
   /// Density control between rounds: when the count is off its target (the starting count, or
@@ -160,6 +172,8 @@ class Solver {
   SolveResult run(const Observer& observer = {}, const std::atomic<bool>* cancel = nullptr);
 
   const Model& model() const { return model_; }
+  /// True when run() starts with a coarse level (SolverOptions::coarse_to_fine).
+  bool coarse_level_applies() const;
   /// Current t (for "auto": the t0 estimate of METHOD.md section 5, fixed at the start).
   double t() const { return t_; }
 
@@ -169,6 +183,10 @@ class Solver {
   SolverOptions options_;
   double t_ = 0.0;
   std::vector<SolverEvent> events_;
+
+  // Solves a quarter-count initial model and refines it into model_; status counts its work.
+  void coarse_level(const Observer& observer, const std::atomic<bool>* cancel,
+                    IterationStatus& status);
 };
 
 }  // namespace plateau::engine
