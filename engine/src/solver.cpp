@@ -59,6 +59,8 @@ constexpr double kDivergenceFactor = 1000.0;
 // fraction. Border and CVT rounds keep trading about 1e-7 of the area (each moves the other's
 // first row of triangles), so a tighter bound is never met; the polish settles the rest.
 constexpr double kBorderSettled = 1e-6;
+// The border phase's scaled gradient tolerance when the problem sets none.
+constexpr double kBorderTolerance = 1e-7;
 // The border phase lets the sheets follow along their normals until it lowers the area by less
 // than this fraction (above the ECVT's own area bias, 1e-4 to 7.5e-4, METHOD.md 6).
 constexpr double kSheetsFollowUntil = 1e-3;
@@ -589,6 +591,24 @@ class CmcObjective final : public ConstrainedProblem {
     for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(cell_scale_.size()); ++v)
       r = std::max(r, g.segment<3>(3 * v).norm() * cell_scale_[v]);
     return r * to_ecvt;
+  }
+
+  // max over free vertices of |dH_i| sqrt(A): with F_ECVT ~ sigma A^2, dF_ECVT = (2F/A) dA, and
+  // dA/dx_i . n_i = 2 H_i m_i, so the normal part of g_i is (4F/A) dH_i m_i; m_i n_i is
+  // dVol/dx_i (METHOD.md 3), so dH_i = A (g_i . v_i) / (4 F |v_i|^2) with v_i = dVol/dx_i.
+  double normal_residual(const Eigen::VectorXd& g) const {
+    const double to_ecvt = form_ == EnergyForm::Ecvt ? 1.0 : 2.0 * std::sqrt(std::max(fe_total_, 0.0));
+    const double a = values_.area, f = values_.ecvt;
+    if (!(a > 0.0 && f > 0.0)) return 0.0;
+    const std::vector<Move>& moves = projector_.moves();
+    double r = 0.0;
+    for (std::size_t v = 0; v < moves.size(); ++v) {
+      if (moves[v] != Move::Free) continue;
+      const Vec3 vi = g_vol_.segment<3>(3 * v);
+      const double vv = vi.squaredNorm();
+      if (vv > 0.0) r = std::max(r, std::abs(g.segment<3>(3 * v).dot(vi)) / vv);
+    }
+    return r * to_ecvt * a * std::sqrt(a) / (4.0 * f);
   }
 
   // t for which the current state is stationary in the least-squares sense (METHOD.md 5, with
@@ -1159,6 +1179,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   bool density_on = options_.density_control && !cluster;
   int density_rounds = 0;
 
+  const double normal_tolerance = problem_.normal_tolerance;
   const double volume_step_edges =
       options_.preconditioner ? kMetricVolumeStepEdges : kVolumeStepEdges;
   const int continuation_iterations =
@@ -1219,7 +1240,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     ro.keep_history = options_.preconditioner && kept_count == model_.mesh.num_vertices();
     kept_count = model_.mesh.num_vertices();
     lbfgs.set_options(ro);
-    double last_gnorm = 0.0, last_centroid = 0.0;
+    double last_gnorm = 0.0, last_centroid = 0.0, last_normal = 0.0;
     const double round_factor = loose_round ? options_.loose_round_factor : 1.0;
     const auto fill_status = [&](double f) {
       const auto& v = objective.values();
@@ -1231,6 +1252,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
       status.grad_norm = last_gnorm;
       status.centroid_residual = last_centroid;
+      status.normal_residual = last_normal;
       status.round = round;
       status.seconds = elapsed();
     };
@@ -1238,8 +1260,10 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     callbacks.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
       last_gnorm = objective.scaled_gradient(g);
       last_centroid = objective.centroid_residual(g);
-      return problem_.tolerance > 0.0 ? last_gnorm <= round_factor * problem_.tolerance
-                                       : last_centroid <= round_factor * problem_.centroid_tolerance;
+      last_normal = objective.normal_residual(g);
+      if (problem_.tolerance > 0.0) return last_gnorm <= round_factor * problem_.tolerance;
+      return last_centroid <= round_factor * problem_.centroid_tolerance &&
+             last_normal <= round_factor * normal_tolerance;
     };
     callbacks.after_step = [&](const Eigen::VectorXd& xs, double f, const Eigen::VectorXd& g) {
       ++status.iteration;
@@ -1256,6 +1280,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       }
       last_gnorm = objective.scaled_gradient(g);
       last_centroid = objective.centroid_residual(g);
+      last_normal = objective.normal_residual(g);
       if (!xs.allFinite() || !std::isfinite(f)) return true;  // never stream a NaN (cannot happen:
                                                               // L-BFGS accepts finite values only)
       if (volume_mode) t_ = objective.stationary_t_last(xs);
@@ -1290,6 +1315,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       objective.project_gradient(x, g);
       last_gnorm = objective.scaled_gradient(g);
       last_centroid = objective.centroid_residual(g);
+      last_normal = objective.normal_residual(g);
       if (volume_mode) t_ = objective.stationary_t(x);
       fill_status(f);
     }
@@ -1298,7 +1324,11 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     // Clusters: the border phase moves the Plateau borders the CVT round held fixed (METHOD.md 7).
     bool borders_moved = false;
     if (cluster) {
-      const StripReport sr = relax_borders(model_, holds, std::max(problem_.tolerance, 1e-9),
+      // The border phase's own gradient test: the problem's tolerance when given, else the
+      // default that tolerance had (the centroid test does not apply to area minimisation).
+      const double border_tolerance =
+          problem_.tolerance > 0.0 ? std::max(problem_.tolerance, 1e-9) : kBorderTolerance;
+      const StripReport sr = relax_borders(model_, holds, border_tolerance,
                                            options_.max_round_iterations, sheets_follow);
       strip_iterations += sr.iterations;
       // Settled when the borders alone gain next to nothing: the cluster may drift as a rigid
@@ -1466,7 +1496,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
              << ", no flips";
         else
           os << "converged: centroid distance " << status.centroid_residual << " h <= "
-             << problem_.centroid_tolerance << " h, no flips";
+             << problem_.centroid_tolerance << " h, curvature residual "
+             << status.normal_residual << " <= " << normal_tolerance << ", no flips";
         message = os.str();
         break;
       }
@@ -1512,6 +1543,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.pressure = implied_pressure(form, t_, v.area, v.ecvt);
     status.grad_norm = final_obj.scaled_gradient(g);
     status.centroid_residual = final_obj.centroid_residual(g);
+    status.normal_residual = final_obj.normal_residual(g);
     status.seconds = elapsed();
     status.vertices = model_.mesh.num_vertices();
     status.faces = model_.mesh.num_faces();

@@ -33,7 +33,7 @@ const state = {
   vertices: 1000,
   boundaryMode: 'slide',
   maxIterations: 20000,
-  tolerance: 1e-7,
+  tolerance: null,       // null: the server's default stopping test (centroid_tolerance)
   frameFormat: 'draco',
   session: 'idle',        // idle | starting | running | paused | converged | stopped
   started: false,         // the server holds a model for this page's session

@@ -83,8 +83,8 @@ export function problemJson(state) {
     control: controlJson(state.control),
     boundary_mode: state.boundaryMode,
     max_iterations: state.maxIterations,
-    tolerance: state.tolerance,
   };
+  if (state.tolerance) p.tolerance = state.tolerance;
   if (state.bodies && state.bodies.length) {
     // A cluster: each body has its own volume or pressure; a control would be refused (/control).
     delete p.control;

@@ -104,6 +104,13 @@ struct Problem {
   /// as |g_i| / (2 N m_i h_i)). Shapes and angles are unchanged below about 1e-2; the polish
   /// then sets the accuracy.
   double centroid_tolerance = 5e-3;
+  /// With it, in the normal direction: every free vertex's mean-curvature residual (the normal
+  /// part of the gradient as a curvature error, |dH_i|) times sqrt(A) below this. The centroid
+  /// test alone would let the normal forces of a changed t or a slowly pinching neck through
+  /// (a centroid distance of 5e-3 h matches dH sqrt(A) of about 0.5 at 1000 vertices).
+  /// Measured (catenoid 2k / 8k, V = 4 cap 2k: L-BFGS iterations): no normal test 103 / 229 /
+  /// 338; 2e-2: 191 / 418 / 496; 5e-3: 318 / 808 / 595.
+  double normal_tolerance = 3e-2;
   std::uint64_t seed = 1;
 };
 

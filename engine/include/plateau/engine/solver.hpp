@@ -29,6 +29,9 @@ struct IterationStatus {
   /// max_i |x_i - c_i| / h_i, the distance of a vertex from its cell's centroid in local edge
   /// lengths, from the projected gradient (the default stopping test, Problem::centroid_tolerance)
   double centroid_residual = 0.0;
+  /// max over free vertices of |dH_i| sqrt(A), the normal part of the projected gradient as a
+  /// mean-curvature error (Problem::normal_tolerance)
+  double normal_residual = 0.0;
   int flips = 0;           ///< edge flips so far
   double seconds = 0.0;    ///< wall time since the run started
   int vertices = 0;
