@@ -26,6 +26,12 @@ struct IterationStatus {
                            ///< sqrt form 3 t A / sqrt(F_ECVT); under volume control t is the
                            ///< multiplier, so this is the multiplier as a pressure
   double grad_norm = 0.0;  ///< max per-vertex projected gradient, scaled by sqrt(A)/F (dimensionless)
+  /// max_i |x_i - c_i| / h_i, the distance of a vertex from its cell's centroid in local edge
+  /// lengths, from the projected gradient (the default stopping test, Problem::centroid_tolerance)
+  double centroid_residual = 0.0;
+  /// max over free vertices of |dH_i| sqrt(A), the normal part of the projected gradient as a
+  /// mean-curvature error (Problem::normal_tolerance)
+  double normal_residual = 0.0;
   int flips = 0;           ///< edge flips so far
   double seconds = 0.0;    ///< wall time since the run started
   int vertices = 0;
@@ -133,6 +139,24 @@ using Observer = std::function<void(const Model&, const IterationStatus&)>;
 
 struct SolverOptions {
   int lbfgs_memory = 8;
+  /// L-BFGS's initial inverse Hessian: the cotangent-Laplacian metric (true) or gamma I.
+  bool preconditioner = true;
+  /// Rounds whose flip pass still flips stop at loose_round_factor times the tolerance (their
+  /// connectivity is about to change anyway); only a round after a pass with no flips is run to
+  /// the tolerance itself.
+  double loose_round_factor = 4.0;
+  /// Coarse to fine: a model that build_initial_model(problem) made (the caller says so with
+  /// initial_from_problem) with at least coarse_min_vertices vertices is first solved at a
+  /// quarter of the count with the problem's own control, to twice the tolerance and without
+  /// topology changes; its edges are then split (longest first, boundary midpoints on their
+  /// curves, so the CVT stays irregular) up to the full count, and the run goes on from there.
+  /// Topology decisions are taken at the full resolution only. Not for t "auto" (its t0 is the
+  /// initial surface's), meshes given by the user, clusters, or a target edge length.
+  bool coarse_to_fine = true;
+  bool initial_from_problem = false;
+  int coarse_min_vertices = 16000;
+  /// Mesh surgery and bridge cuts between rounds (false: unflippable edges stay as they are).
+  bool topology_changes = true;
   int max_round_iterations = 2000;  ///< L-BFGS iterations before a flip pass is forced
   int max_rounds = 200;
   /// Density control between rounds: when the count is off its target (the starting count, or
@@ -166,6 +190,8 @@ class Solver {
   SolveResult run(const Observer& observer = {}, const std::atomic<bool>* cancel = nullptr);
 
   const Model& model() const { return model_; }
+  /// True when run() starts with a coarse level (SolverOptions::coarse_to_fine).
+  bool coarse_level_applies() const;
   /// Current t (for "auto": the t0 estimate of METHOD.md section 5, fixed at the start).
   double t() const { return t_; }
 
@@ -175,6 +201,10 @@ class Solver {
   SolverOptions options_;
   double t_ = 0.0;
   std::vector<SolverEvent> events_;
+
+  // Solves a quarter-count initial model and refines it into model_; status counts its work.
+  void coarse_level(const Observer& observer, const std::atomic<bool>* cancel,
+                    IterationStatus& status);
 };
 
 }  // namespace plateau::engine
