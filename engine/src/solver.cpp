@@ -545,10 +545,17 @@ class CmcObjective final : public ConstrainedProblem {
                                    .norm();
         for (int k = 0; k < 3; ++k) mass[f[k]] += a / 3.0;
       }
+      // A cell far below the mean (a sliver next to a pinned corner or a cut) is measured as
+      // a quarter of the mean cell: its gradient is tiny, but divided by its own mass it would
+      // hold the whole run to a vertex that the triangles around it cannot move.
+      double mean = 0.0;
+      for (double m : mass) mean += m;
+      mean /= std::max(1, n);
       cell_scale_.resize(n);
       for (int v = 0; v < n; ++v) {
-        const double h = std::sqrt(2.0 * mass[v] / std::sqrt(3.0));
-        cell_scale_[v] = mass[v] > 0.0 ? 1.0 / (2.0 * n * mass[v] * h) : 0.0;
+        const double m = std::max(mass[v], 0.25 * mean);
+        const double h = std::sqrt(2.0 * m / std::sqrt(3.0));
+        cell_scale_[v] = m > 0.0 ? 1.0 / (2.0 * n * m * h) : 0.0;
       }
     }
     g_ecvt_.resize(n3);
@@ -1538,7 +1545,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         reason = StopReason::Stalled;
         std::ostringstream os;
         os << "stalled: the line search made no progress at gradient " << status.grad_norm
-           << " (tolerance " << problem_.tolerance << ")";
+           << ", centroid distance " << status.centroid_residual << " h, curvature residual "
+           << status.normal_residual;
         message = os.str();
         break;
       }

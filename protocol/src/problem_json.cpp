@@ -606,7 +606,7 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   check_fields(doc, "",
                {"boundaries", "initial", "vertices", "edge_length", "control", "boundary_mode",
                 "energy", "sampling", "max_iterations", "time_limit", "tolerance",
-                "centroid_tolerance", "seed", "polish", "bodies", "support", "process"});
+                "centroid_tolerance", "normal_tolerance", "seed", "polish", "bodies", "support", "process"});
   engine::Problem p;
   Boundaries b;
   if (doc.contains("boundaries")) b = read_boundary_items(doc["boundaries"], "/boundaries", true);
@@ -651,6 +651,9 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   if (doc.contains("tolerance")) p.tolerance = read_positive(doc["tolerance"], "/tolerance");
   if (doc.contains("centroid_tolerance")) {
     p.centroid_tolerance = read_positive(doc["centroid_tolerance"], "/centroid_tolerance");
+  }
+  if (doc.contains("normal_tolerance")) {
+    p.normal_tolerance = read_positive(doc["normal_tolerance"], "/normal_tolerance");
   }
   if (doc.contains("seed")) p.seed = read_seed(doc["seed"], "/seed");
   if (doc.contains("polish")) p.polish = read_bool(doc["polish"], "/polish");
@@ -860,6 +863,7 @@ json problem_to_json(const engine::Problem& problem) {
   if (problem.time_limit_seconds > 0.0) doc["time_limit"] = problem.time_limit_seconds;
   if (problem.tolerance > 0.0) doc["tolerance"] = problem.tolerance;
   doc["centroid_tolerance"] = problem.centroid_tolerance;
+  doc["normal_tolerance"] = problem.normal_tolerance;
   doc["seed"] = problem.seed;
   doc["polish"] = problem.polish;
   return doc;

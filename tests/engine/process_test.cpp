@@ -78,6 +78,7 @@ Run moebius_process(int columns, int rows, int steps, double pinch, std::uint64_
 // Returns the step of the cut.
 int check_figure_12(const Run& run, int steps) {
   const ProcessResult& r = run.result;
+  CAPTURE(r.result.message);
   REQUIRE(r.per_step.size() == static_cast<std::size_t>(steps + 1));
   CHECK(r.steps_done == steps);
   CHECK(r.result.converged());
@@ -138,6 +139,7 @@ TEST_CASE("process: the Moebius film pinched at one place becomes two-sided (pap
   const int steps = 10;
   const Run run = moebius_process(48, 6, steps, 0.95, 1);
   const ProcessResult& r = run.result;
+  CAPTURE(r.result.message);
   MESSAGE("Moebius process: areas " << r.per_step.front().area << " -> "
                                     << r.per_step.back().area << ", vertices "
                                     << r.per_step.front().vertices << " -> "

@@ -95,6 +95,7 @@ TEST_CASE("boundary overlap: close but separate curves, the examples and cable l
   int examples = 0;
   for (const auto& entry :
        std::filesystem::directory_iterator(std::filesystem::path(PLATEAU_SOURCE_DIR) / "examples")) {
+    if (entry.path().extension() != ".json") continue;  // scripts live there too
     CAPTURE(entry.path().string());
     CHECK_NOTHROW(protocol::parse_problem_text(read_file(entry.path())));
     ++examples;

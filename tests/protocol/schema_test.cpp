@@ -86,6 +86,7 @@ plateau::engine::Problem sample_problem() {
   p.time_limit_seconds = 30.0;
   p.seed = 18446744073709551615ULL;
   p.edge_length = 0.05;  // written only when set
+  p.tolerance = 1e-6;     // written only when set (the old scaled-gradient test)
   p.polish = false;
   return p;
 }

@@ -38,6 +38,7 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
     return result;
   }
 
+  bool plain = false;  // this step without the preconditioner (after a preconditioned failure)
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (callbacks.converged && callbacks.converged(x, f, g_)) {
       result.status = LbfgsStatus::Converged;
@@ -52,7 +53,7 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
     }
     // The initial inverse Hessian: gamma P^-1 with the problem's metric P, scaled so that it
     // matches the newest pair's curvature (gamma = s'Ps / s'y); gamma I without a metric.
-    const bool preconditioned = problem.precondition(x, q_);
+    const bool preconditioned = !plain && problem.precondition(x, q_);
     if (stored > 0) {
       if (preconditioned) {
         q_ *= gamma_;
@@ -101,6 +102,11 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
         --it;
         continue;
       }
+      if (!plain) {  // the metric may be poor here (near-degenerate triangles): retry with -g
+        plain = true;
+        --it;
+        continue;
+      }
       result.status = LbfgsStatus::LineSearchFailed;
       return result;
     }
@@ -118,6 +124,7 @@ LbfgsResult Lbfgs::minimize(ProjectedProblem& problem, Eigen::VectorXd& x,
       head = (head + 1) % mem;
       stored = std::min(stored + 1, mem);
     }
+    plain = false;
     x.swap(x_new_);
     g_.swap(g_new_);
     f = f_new;
