@@ -26,6 +26,7 @@ add_executable(plateau_tests
   engine/polish_newton_test.cpp
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
+  engine/optim_preconditioner_test.cpp
   engine/solver_test.cpp
   engine/solver_stages_test.cpp
   engine/solver_free_test.cpp
