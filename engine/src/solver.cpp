@@ -80,9 +80,7 @@ std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area,
        << mesh.num_faces() << " faces (nothing spans the boundaries under this control)";
     return os.str();
   }
-  double area = 0.0;
-  for (const Face& t : mesh.faces)
-    area += 0.5 * (mesh.point(t[1]) - mesh.point(t[0])).cross(mesh.point(t[2]) - mesh.point(t[0])).norm();
+  const double area = surface_area(mesh);
   if (!(area >= kNoFilmAreaFraction * initial_area)) {
     os << "no film: the area shrank from " << initial_area << " to " << area << " (below "
        << kNoFilmAreaFraction << " of the initial area; nothing spans the boundaries under this "
@@ -435,10 +433,7 @@ class ConstrainedProblem : public optim::ProjectedProblem {
       // Newton steps in the Laplacian metric: a volume change moves the surface along
       // P^-1 grad Vol, a smooth bump that vanishes at held boundaries (a cap's shape), instead
       // of shoving every vertex along its own normal.
-      const auto metric_projection = [this](Eigen::VectorXd& v) {
-        metric_->solve(v);
-        projector_.project(v, VertexProjector::Mode::Linear);
-      };
+      const auto metric_projection = [this](Eigen::VectorXd& v) { solve_in_metric(v); };
       return constraints_.restore(x, metric_projection, to_constraints, refresh);
     }
     return constraints_.restore(x, linear(), to_constraints, refresh);
@@ -446,9 +441,8 @@ class ConstrainedProblem : public optim::ProjectedProblem {
 
   bool precondition(const Eigen::VectorXd& x, Eigen::VectorXd& v) override {
     if (!metric_ || !metric_->ok()) return false;
-    metric_->solve(v);
     projector_.refresh(x);
-    projector_.project(v, VertexProjector::Mode::Linear);
+    solve_in_metric(v);
     constraints_.remove_span(x, v, linear());
     return true;
   }
@@ -482,6 +476,13 @@ class ConstrainedProblem : public optim::ProjectedProblem {
         direction_mode_(cones ? VertexProjector::Mode::DirectionCone : VertexProjector::Mode::Linear) {}
 
   LinearProjection linear() { return {&projector_}; }
+
+  // v <- P^-1 v restricted to the vertices' allowed motions (the projector's frames at the
+  // current x must be fresh).
+  void solve_in_metric(Eigen::VectorXd& v) {
+    metric_->solve(v);
+    projector_.project(v, VertexProjector::Mode::Linear);
+  }
 
   VertexProjector projector_;
   ConstraintSet constraints_;
@@ -617,10 +618,15 @@ class CmcObjective final : public ConstrainedProblem {
     return scale_ > 0.0 ? gmax * std::sqrt(values_.area) / scale_ : gmax;
   }
 
+  // The factor from the optimised objective's gradient to F_ECVT's: g is d(sqrt F)/dx =
+  // dF/dx / (2 sqrt F) in the sqrt form.
+  double to_ecvt_units() const {
+    return form_ == EnergyForm::Ecvt ? 1.0 : 2.0 * std::sqrt(std::max(fe_total_, 0.0));
+  }
+
   // max_i |x_i - c_i| / h_i estimated from the projected gradient g of the last evaluate().
   double centroid_residual(const Eigen::VectorXd& g) const {
-    // g is d(sqrt F)/dx = dF/dx / (2 sqrt F) in the sqrt form: undo that factor.
-    const double to_ecvt = form_ == EnergyForm::Ecvt ? 1.0 : 2.0 * std::sqrt(std::max(fe_total_, 0.0));
+    const double to_ecvt = to_ecvt_units();
     double r = 0.0;
     for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(cell_scale_.size()); ++v)
       r = std::max(r, g.segment<3>(3 * v).norm() * cell_scale_[v]);
@@ -631,7 +637,7 @@ class CmcObjective final : public ConstrainedProblem {
   // dA/dx_i . n_i = 2 H_i m_i, so the normal part of g_i is (4F/A) dH_i m_i; m_i n_i is
   // dVol/dx_i (METHOD.md 3), so dH_i = A (g_i . v_i) / (4 F |v_i|^2) with v_i = dVol/dx_i.
   double normal_residual(const Eigen::VectorXd& g) const {
-    const double to_ecvt = form_ == EnergyForm::Ecvt ? 1.0 : 2.0 * std::sqrt(std::max(fe_total_, 0.0));
+    const double to_ecvt = to_ecvt_units();
     const double a = values_.area, f = values_.ecvt;
     if (!(a > 0.0 && f > 0.0)) return 0.0;
     const std::vector<Move>& moves = projector_.moves();
@@ -1213,7 +1219,6 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   bool density_on = options_.density_control && !cluster;
   int density_rounds = 0;
 
-  const double normal_tolerance = problem_.normal_tolerance;
   const double volume_step_edges =
       options_.preconditioner ? kMetricVolumeStepEdges : kVolumeStepEdges;
   const int continuation_iterations =
@@ -1297,7 +1302,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       last_normal = objective.normal_residual(g);
       if (problem_.tolerance > 0.0) return last_gnorm <= round_factor * problem_.tolerance;
       return last_centroid <= round_factor * problem_.centroid_tolerance &&
-             last_normal <= round_factor * normal_tolerance;
+             last_normal <= round_factor * problem_.normal_tolerance;
     };
     callbacks.after_step = [&](const Eigen::VectorXd& xs, double f, const Eigen::VectorXd& g) {
       ++status.iteration;
@@ -1537,7 +1542,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         else
           os << "converged: centroid distance " << status.centroid_residual << " h <= "
              << problem_.centroid_tolerance << " h, curvature residual "
-             << status.normal_residual << " <= " << normal_tolerance << ", no flips";
+             << status.normal_residual << " <= " << problem_.normal_tolerance << ", no flips";
         message = os.str();
         break;
       }

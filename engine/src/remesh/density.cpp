@@ -1,6 +1,7 @@
 #include "remesh/density.hpp"
 
 #include "plateau/engine/errors.hpp"
+#include "plateau/engine/quality.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -28,15 +29,6 @@ double face_quality(const Vec3& a, const Vec3& b, const Vec3& c) {
   const double s = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
   if (!(s > 0.0)) return 0.0;
   return 2.0 * std::sqrt(3.0) * (b - a).cross(c - a).norm() / s;
-}
-
-double mesh_area(const Mesh& mesh) {
-  double area = 0.0;
-  for (const Face& t : mesh.faces) {
-    const Vec3 a = mesh.point(t[0]);
-    area += 0.5 * (mesh.point(t[1]) - a).cross(mesh.point(t[2]) - a).norm();
-  }
-  return area;
 }
 
 // Faces of one undirected edge. Per-face orientation is never consulted, so a one-sided sheet
@@ -483,7 +475,7 @@ void check_options(const DensityOptions& o) {
 
 double target_edge_length_for_count(const Mesh& mesh, int vertices) {
   if (vertices <= 0) throw InvalidInput("vertices", "expected > 0");
-  const double area = mesh_area(mesh);
+  const double area = surface_area(mesh);
   if (!(area > 0.0) || !std::isfinite(area))
     throw InvalidInput("mesh", "area must be positive to derive an edge length");
   // N vertices make about 2N faces; an equilateral face of edge h has area sqrt(3) h^2 / 4.
