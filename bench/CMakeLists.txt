@@ -4,13 +4,13 @@ add_executable(plateau_bench_engine engine_bench.cpp ../tests/support/solver_cas
 target_include_directories(plateau_bench_engine PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_engine PRIVATE plateau::engine OpenMP::OpenMP_CXX plateau_warnings)
 
-# Frame encoding: bytes and encode time per frame, Draco against plain .glb (issue 4).
+# Frame encoding: bytes and encode time per frame, Draco against plain .glb.
 add_executable(plateau_bench_frame frame_bench.cpp ../tests/support/solver_cases.cpp)
 target_include_directories(plateau_bench_frame PRIVATE ../tests)
 target_link_libraries(plateau_bench_frame PRIVATE plateau::protocol plateau::engine plateau_warnings)
 
 # Live sessions (frames/s, frame latency) and batch jobs per minute against an in-process server
-# on ephemeral ports (issue 5).
+# on ephemeral ports.
 add_executable(plateau_bench_server server_bench.cpp)
 target_link_libraries(plateau_bench_server PRIVATE plateau::server spdlog::spdlog plateau_warnings)
 
@@ -20,7 +20,7 @@ add_executable(plateau_bench_session session_bench.cpp)
 target_compile_definitions(plateau_bench_session PRIVATE PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(plateau_bench_session PRIVATE plateau::server spdlog::spdlog plateau_warnings)
 
-# Plateau against Surface Evolver side by side (issue 8): markdown table, CSV and PNG plots.
+# Plateau against Surface Evolver side by side: markdown table, CSV and PNG plots.
 # The PNG writer needs zlib (zlib1g-dev, which libcpp-httplib-dev already pulls in).
 find_package(ZLIB REQUIRED)
 add_executable(plateau_bench_compare compare_bench.cpp ../tests/support/solver_cases.cpp
@@ -29,7 +29,7 @@ target_include_directories(plateau_bench_compare PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_compare PRIVATE plateau::engine OpenMP::OpenMP_CXX ZLIB::ZLIB
                                                     plateau_warnings)
 
-# Microbenchmarks at 1k, 10k, 100k vertices with scaling exponents (issue 8).
+# Microbenchmarks at 1k, 10k, 100k vertices with scaling exponents.
 add_executable(plateau_bench_micro micro_bench.cpp ../tests/support/solver_cases.cpp)
 target_include_directories(plateau_bench_micro PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_micro PRIVATE plateau::protocol plateau::engine

@@ -1,10 +1,10 @@
-// Plateau against Surface Evolver, side by side in one run (issue 8).
+// Plateau against Surface Evolver, side by side in one run.
 //
 // Per case (catenoid, three caps, cube -> sphere, saddle, rings beyond the critical separation) and
 // size class (about 500, 2k, 8k vertices, Evolver's refinement levels), runs:
 //   evolver-gd      plain gradient descent after refining (stall or 4000 iterations);
 //   evolver-best    Evolver's good practice: g 10; u; V; u; Newton, then per level r; g 5; u; V;
-//                   u; Newton (../shared/evolver/README.md, "best");
+//                   u; Newton (bench/evolver/README.md, "best");
 //   plateau-nopolish the CVT-CMC solve with the polish off;
 //   plateau+polish  the same solve followed by the polish (what solve() does by default once
 //                   Problem::polish exists and the run converged).
@@ -765,8 +765,8 @@ int main(int argc, char** argv) {
            << runs[{c.id, z, side}].size() << " | " << r.status << " |\n";
       }
 
-  // The aims of issue 8, from the same run.
-  md << "\n## Aims (issue 8), ratios from this run\n\n";
+  // The speed, angle and distance aims, from the same run.
+  md << "\n## Aims, ratios from this run\n\n";
   md << "Time: Plateau+polish wall (and CPU) over evolver-best's, at 2k and 8k (aim: <= 1). Angle: "
         "Plateau's smallest angle (aim: >= 35°). Distance: Plateau+polish maxd over evolver-best's "
         "on the caps and the sphere (aim: <= 2; V columns show how equal the vertex counts are).\n\n";

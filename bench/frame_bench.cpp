@@ -1,4 +1,4 @@
-// Frame benchmark (issue 4): bytes and encode time per frame at 1k, 10k and 100k vertices,
+// Frame benchmark: bytes and encode time per frame at 1k, 10k and 100k vertices,
 // Draco-compressed .glb against the uncompressed .glb, on catenoid meshes as a session streams
 // them (the initial Poisson-disk mesh, and after a few hundred solver iterations).
 // Prints markdown tables.

@@ -1,4 +1,4 @@
-// Microbenchmarks (issue 8): energy+gradient, one Delaunay flip pass, one polish iteration and one
+// Microbenchmarks: energy+gradient, one Delaunay flip pass, one polish iteration and one
 // frame encode at about 1k, 10k and 100k vertices, on 1 thread and on all threads, with the
 // scaling exponent k of time ~ N^k (least squares on log-log). Prints markdown tables.
 //

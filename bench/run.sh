@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the benchmarks in Release and runs them: Plateau against Surface Evolver side by side
-# (issue 8), the microbenchmarks with scaling exponents, the engine table (issue 3), the frame
-# table (issue 4) and the session table (a warm-started ring move to done over a real WebSocket).
+#, the microbenchmarks with scaling exponents, the engine table, the frame
+# table and the session table (a warm-started ring move to done over a real WebSocket).
 # Writes bench/results/ (markdown, CSV, PNG plots) and prints every table.
 # Not part of the tests or CI. On a shared, loaded 2-core machine the full run takes about an hour
 # (the 8k class dominates: Evolver plain gradient and Plateau each 1-5 min per case); cut it with
@@ -33,7 +33,7 @@ while (($#)); do
   shift
 done
 command -v evolver >/dev/null || { echo "run.sh: evolver not found (Debian evolver-nox)" >&2; exit 1; }
-evdir="$here/bench/evolver"  # copied from ../shared/evolver
+evdir="$here/bench/evolver"  # Evolver datafiles and their recorded results
 [[ -d "$evdir/fe" ]] || { echo "run.sh: no Evolver datafiles in $evdir" >&2; exit 1; }
 
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DPLATEAU_BUILD_TESTS=OFF >/dev/null

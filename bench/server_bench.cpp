@@ -1,4 +1,4 @@
-// Server benchmark (issue 5): frames per second and frame latency per live session with 1, 4 and
+// Server benchmark: frames per second and frame latency per live session with 1, 4 and
 // 16 concurrent sessions at 2k vertices, and batch jobs per minute for 50 small problems, all
 // against a real in-process `plateau serve` on ephemeral ports. Prints a table; no asserts.
 //

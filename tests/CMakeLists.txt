@@ -43,7 +43,7 @@ add_executable(plateau_tests
   protocol/messages_test.cpp
   protocol/frame_test.cpp
   protocol/schema_test.cpp
-  protocol/issue7_json_test.cpp
+  protocol/free_boundary_json_test.cpp
   protocol/boundary_overlap_test.cpp
   protocol/fuzz_regression_test.cpp
   server/cli_solve_test.cpp
@@ -52,7 +52,7 @@ add_executable(plateau_tests
   server/http_test.cpp
   server/session_test.cpp
   server/process_test.cpp
-  server/issue7_e2e_test.cpp
+  server/free_boundary_e2e_test.cpp
   abuse/abuse_test.cpp
   abuse/origin_policy_test.cpp
   abuse/http_front_test.cpp
@@ -75,7 +75,7 @@ add_dependencies(plateau_tests plateau)
 # spinning 2-thread teams per core made a 1.5 s solve take 70 s.
 doctest_discover_tests(plateau_tests PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 
-# Real-browser test of the web client (issue 6): Debian chromium driven by npm playwright-core
+# Real-browser test of the web client: Debian chromium driven by npm playwright-core
 # (web/node_modules, installed by docker/install-deps.sh) against `plateau serve` on free ports.
 find_program(PLATEAU_NODE node REQUIRED)
 add_test(NAME web_client

@@ -83,7 +83,7 @@ Movable movable_vertices(const Model& model, const Topology& topo) {
 // A - p Vol (or A under Vol = V) as a function of the normal offsets s_k of the movable vertices
 // v_k: x(s) = x0 + sum_k s_k n_k e_{v_k}. Its gradient is the chain rule
 // df/ds_k = n_k . (grad A - p grad Vol)_{v_k}; the volume condition is a projection of that
-// gradient onto q_k = n_k . (grad Vol)_{v_k} and a Newton retraction along q (METHOD.md 6).
+// gradient onto q_k = n_k . (grad Vol)_{v_k} and a Newton retraction along q (docs/METHOD.md section 6).
 class NormalOffsetProblem final : public optim::ProjectedProblem {
  public:
   NormalOffsetProblem(const Model& model, const Topology& topo, Movable movable,
@@ -387,7 +387,7 @@ void run_lbfgs(NormalOffsetProblem& problem, Mesh& mesh, const PolishOptions& op
 // p' = (V0 - V + q.y1) / q.y2, ds = p' y2 - y1. The step must be a descent step of a minimum:
 // pressure: K positive definite (no negative pivot of D); volume: K positive definite on
 // q-orthogonal offsets, which by the inertia of the KKT matrix (Haynsworth) means exactly one of
-// "a negative pivot" and "q.y2 > 0" (METHOD.md 10: a cap past the hemisphere has index 1 under
+// "a negative pivot" and "q.y2 > 0" (docs/METHOD.md section 10: a cap past the hemisphere has index 1 under
 // fixed pressure and 0 under fixed volume). Otherwise K + mu M (M the vertex area shares) with
 // mu raised by decades. The line search backtracks on the polish's own merit (A - p Vol, or A
 // after the volume retraction) under the angle guard and the displacement bound.

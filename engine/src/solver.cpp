@@ -64,7 +64,7 @@ constexpr double kBorderSettled = 1e-6;
 // The border phase's scaled gradient tolerance when the problem sets none.
 constexpr double kBorderTolerance = 1e-7;
 // The border phase lets the sheets follow along their normals until it lowers the area by less
-// than this fraction (above the ECVT's own area bias, 1e-4 to 7.5e-4, METHOD.md 6).
+// than this fraction (above the ECVT's own area bias, 1e-4 to 7.5e-4, docs/METHOD.md section 6).
 constexpr double kSheetsFollowUntil = 1e-3;
 
 // A film that shrinks away (a closed surface under t = 0) has no answer: the run must say so
@@ -115,7 +115,7 @@ struct Holds {
   std::vector<double> body_t;        // clusters: t of pressure-controlled bodies (0 otherwise)
 };
 
-// Scalar equality constraints c_k(x) = target_k held by projection (METHOD.md 3 for one volume;
+// Scalar equality constraints c_k(x) = target_k held by projection (docs/METHOD.md section 3 for one volume;
 // cluster bodies and cable lengths alike): gradients and directions lose their component in the
 // span of the projected constraint gradients, and positions are restored by Newton steps along
 // them. K is small (bodies + cables), so the K x K systems cost nothing next to the assembly.
@@ -398,7 +398,7 @@ std::vector<std::vector<int>> border_neighbours(const Mesh& mesh) {
 }
 
 // How each vertex moves while the CVT-CMC energy relaxes: by its constraint, with a cluster's
-// Plateau borders held (METHOD.md 7: the sheets relax with the borders fixed).
+// Plateau borders held (docs/METHOD.md section 7: the sheets relax with the borders fixed).
 std::vector<Move> cvt_moves(const Model& model) {
   std::vector<Move> moves = constraint_moves(model);
   if (model.is_cluster()) {
@@ -535,7 +535,7 @@ class CmcObjective final : public ConstrainedProblem {
       if (tb != 0.0) pressure_bodies_ = true;
     // 1 / (2 N m_i h_i) per vertex, m_i the barycentric cell area and h_i = sqrt(2 m_i / sqrt 3)
     // the edge length of an equilateral mesh with that cell: an interior vertex's ECVT gradient
-    // is 2 N m_i (x_i - c_i) (the edge terms of METHOD.md 2 cancel), so |g_i| times this is its
+    // is 2 N m_i (x_i - c_i) (the edge terms of docs/METHOD.md section 2 cancel), so |g_i| times this is its
     // distance from the centroid in local edge lengths.
     {
       const int n = model.mesh.num_vertices();
@@ -635,7 +635,7 @@ class CmcObjective final : public ConstrainedProblem {
 
   // max over free vertices of |dH_i| sqrt(A): with F_ECVT ~ sigma A^2, dF_ECVT = (2F/A) dA, and
   // dA/dx_i . n_i = 2 H_i m_i, so the normal part of g_i is (4F/A) dH_i m_i; m_i n_i is
-  // dVol/dx_i (METHOD.md 3), so dH_i = A (g_i . v_i) / (4 F |v_i|^2) with v_i = dVol/dx_i.
+  // dVol/dx_i (docs/METHOD.md section 3), so dH_i = A (g_i . v_i) / (4 F |v_i|^2) with v_i = dVol/dx_i.
   double normal_residual(const Eigen::VectorXd& g) const {
     const double to_ecvt = to_ecvt_units();
     const double a = values_.area, f = values_.ecvt;
@@ -651,7 +651,7 @@ class CmcObjective final : public ConstrainedProblem {
     return r * to_ecvt * a * std::sqrt(a) / (4.0 * f);
   }
 
-  // t for which the current state is stationary in the least-squares sense (METHOD.md 5, with
+  // t for which the current state is stationary in the least-squares sense (docs/METHOD.md section 5, with
   // our sign): <P dF, P dF_Vol> / |P dF_Vol|^2, P the boundary projection.
   double stationary_t(const Eigen::VectorXd& x) {
     Eigen::VectorXd g(x.size());
@@ -748,7 +748,7 @@ Multipliers measure_multipliers(const Model& model) {
   return m;
 }
 
-// The border phase of a cluster (METHOD.md 7): area minimisation with the bodies' volumes held, in
+// The border phase of a cluster (docs/METHOD.md section 7): area minimisation with the bodies' volumes held, in
 // which the Plateau borders move and the sheets follow only along their normals. A border vertex
 // moves in the plane normal to its border (moving along the border only redistributes the
 // vertices), and where the border meets the support, along the support in that plane; junctions
@@ -843,11 +843,11 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
     return report;
   }
   // sheets_follow: the sheets' free vertices follow along their fixed normals (the polish's
-  // motion, METHOD.md 6), so the tangential CVT distribution stays. With the interior fixed, as
-  // METHOD.md 7 has it, each strip can only tilt its first row of triangles, and a border that
+  // motion, docs/METHOD.md section 6), so the tangential CVT distribution stays. With the interior fixed, as
+  // docs/METHOD.md section 7 has it, each strip can only tilt its first row of triangles, and a border that
   // must travel far (a double bubble started from barely touching spheres) crawls a fraction of
   // an edge per round (measured: the wall's radius stuck at 0.47 of 0.57 after 200 rounds).
-  // But the area minimum of the sheets is not the ECVT optimum (METHOD.md 6), so following
+  // But the area minimum of the sheets is not the ECVT optimum (docs/METHOD.md section 6), so following
   // sheets and CVT rounds pull the sheets back and forth by that bias (4.7e-5 of the area per
   // round on a 1500-vertex double bubble) and never settle: the solver lets the sheets follow
   // only while the border is far off, then moves the borders alone.
@@ -1211,7 +1211,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   }
   int strip_iterations = 0;
   bool sheets_follow = true;
-  // Density control (issue 9 item 3): the count that a fixed edge length needs on the current
+  // Density control: the count that a fixed edge length needs on the current
   // area, or the count the run starts with (a generated mesh has about problem.vertices; the
   // model may also be a mesh file's or a warm start's, which problem.vertices does not describe).
   const int held_count = model_.mesh.num_vertices();
@@ -1360,7 +1360,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     if (stop) break;
 
-    // Clusters: the border phase moves the Plateau borders the CVT round held fixed (METHOD.md 7).
+    // Clusters: the border phase moves the Plateau borders the CVT round held fixed (docs/METHOD.md section 7).
     bool borders_moved = false;
     if (cluster) {
       // The border phase's own gradient test: the problem's tolerance when given, else the
@@ -1596,7 +1596,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     status.components = build_topology(model_.mesh).components;
   }
 
-  // The polish (METHOD.md section 6): only from a converged CVT-CMC state, whose tangential
+  // The polish (docs/METHOD.md section 6): only from a converged CVT-CMC state, whose tangential
   // distribution it keeps. It works on a copy and only a finite result replaces the model, so a
   // failure leaves the converged state as the result.
   if (problem_.polish && reason == StopReason::Converged && cluster) {

@@ -1,4 +1,4 @@
-// Frames as binary glTF (issue 4): Draco-compressed (KHR_draco_mesh_compression) or plain.
+// Frames as binary glTF: Draco-compressed (KHR_draco_mesh_compression) or plain.
 #include "plateau/protocol/frame.hpp"
 
 #include "plateau/engine/errors.hpp"

@@ -1,4 +1,4 @@
-// Reading frames back (issue 4): the GLB container by hand (independent of the writer's
+// Reading frames back: the GLB container by hand (independent of the writer's
 // library, so tests check the bytes, not tinygltf against itself) and the Draco buffer with
 // draco::Decoder.
 #include "plateau/engine/errors.hpp"

@@ -1,4 +1,4 @@
-// Batch job records (issue 4): the JSON of GET /api/v1/jobs/{id} and its strict inverse.
+// Batch job records: the JSON of GET /api/v1/jobs/{id} and its strict inverse.
 #include "plateau/protocol/job_json.hpp"
 
 #include "json_read.hpp"

@@ -1,4 +1,4 @@
-// Session messages (issue 4): strict parsing into typed structs, and their JSON.
+// Session messages: strict parsing into typed structs, and their JSON.
 #include "plateau/protocol/messages.hpp"
 
 #include "json_read.hpp"

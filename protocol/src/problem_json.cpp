@@ -1,4 +1,4 @@
-// The problem file format (issue 3): strict parsing with JSON-pointer errors, and its inverse.
+// The problem file format: strict parsing with JSON-pointer errors, and its inverse.
 #include "plateau/protocol/problem_json.hpp"
 
 #include "boundary_overlap.hpp"

@@ -1,4 +1,4 @@
-// The solve report (issue 3, item 7).
+// The solve report.
 #include "plateau/protocol/report_json.hpp"
 
 #include "plateau/engine/quality.hpp"

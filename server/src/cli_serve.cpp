@@ -1,4 +1,4 @@
-// `plateau serve`: the HTTP and WebSocket server until SIGINT or SIGTERM (issue 5).
+// `plateau serve`: the HTTP and WebSocket server until SIGINT or SIGTERM.
 #include "plateau/server/cli.hpp"
 #include "plateau/server/origin.hpp"
 #include "plateau/server/server.hpp"

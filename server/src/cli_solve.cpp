@@ -1,4 +1,4 @@
-// `plateau solve`: problem file in, mesh and report out, live progress on stderr (issue 3).
+// `plateau solve`: problem file in, mesh and report out, live progress on stderr.
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"

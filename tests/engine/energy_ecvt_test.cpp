@@ -1,4 +1,4 @@
-// Per-triangle stencils (METHOD.md sections 1-3) against central finite differences and closed forms.
+// Per-triangle stencils (docs/METHOD.md sections 1-3) against central finite differences and closed forms.
 #include "energy/ecvt_stencil.hpp"
 
 #include <doctest/doctest.h>
@@ -109,7 +109,7 @@ TEST_CASE("energy: printed Eq. 10 (K = L^3/24 everywhere) is wrong on obtuse tri
   CHECK(e.energy > 0.0);
 }
 
-TEST_CASE("energy: obtuse edge weight ratios on isosceles triangles (METHOD.md section 2)") {
+TEST_CASE("energy: obtuse edge weight ratios on isosceles triangles (docs/METHOD.md section 2)") {
   // Isosceles with apex angle theta at y: K/(L^3/24) = 0.934 at 100, 0.667 at 120, 0.354 at 150.
   const double expected[3][2] = {{100.0, 0.934}, {120.0, 0.667}, {150.0, 0.354}};
   for (const auto& row : expected) {

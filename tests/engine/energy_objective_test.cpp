@@ -1,4 +1,4 @@
-// The assembled functionals (METHOD.md sections 1-5) on whole meshes.
+// The assembled functionals (docs/METHOD.md sections 1-5) on whole meshes.
 #include "energy/ecvt_stencil.hpp"
 #include "energy/objective.hpp"
 #include "support/test_meshes.hpp"
@@ -14,7 +14,7 @@ using plateau::test::free_model;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kSigma = 5.0 * 1.7320508075688772 / 54.0;  // tau / tau'^2, METHOD.md section 4
+constexpr double kSigma = 5.0 * 1.7320508075688772 / 54.0;  // tau / tau'^2, docs/METHOD.md section 4
 
 struct Fd {
   double worst_interior = 0.0;
@@ -133,7 +133,7 @@ TEST_CASE("objective: interior cells of a regular hexagonal patch have E = sigma
 TEST_CASE("objective: stationary t of a sphere is (4/3) F_ECVT / F_Vol -> (16/3) pi sigma R") {
   // Under scaling x -> s x, F_ECVT ~ s^4 and F_Vol ~ s^3, so stationarity in s gives
   // t = (4/3) F_ECVT / F_Vol; with F_ECVT = rho sigma A^2 this is (16/3) pi sigma rho R (our sign:
-  // positive t inflates). The least-squares t0 of METHOD.md section 5 must agree with it.
+  // positive t inflates). The least-squares t0 of docs/METHOD.md section 5 must agree with it.
   const double R = 1.7;
   double previous_rho = 10.0;
   for (int level : {2, 3, 4}) {

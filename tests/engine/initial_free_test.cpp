@@ -1,4 +1,4 @@
-// Initial films for free boundaries (issue 7): a cap on a support surface with the requested
+// Initial films for free boundaries: a cap on a support surface with the requested
 // volume, and a disk spanning a frame closed by a cable.
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"

@@ -345,7 +345,7 @@ TEST_CASE("initial: disk on a circle") {
     CHECK(off_circle == 0);
     CHECK(wrong_side == 0);
     CHECK(min_angle_deg(model.mesh) >= 15.0);
-    CHECK(non_six_share(model, topo) > 0.2);  // METHOD.md section 6: keep 5/7 defects
+    CHECK(non_six_share(model, topo) > 0.2);  // docs/METHOD.md section 6: keep 5/7 defects
     // Boundary spacing close to the interior edge length h of the vertex budget.
     const double h = std::sqrt(2.0 * kPi * radius * radius / (std::sqrt(3.0) * vertices));
     const double spacing = 2.0 * kPi * radius / topo.boundary_loops[0].size();

@@ -1,4 +1,4 @@
-// The accuracy polish against analytic answers (METHOD.md sections 6 and 8).
+// The accuracy polish against analytic answers (docs/METHOD.md sections 6 and 8).
 #include "plateau/engine/polish.hpp"
 
 #include "plateau/engine/errors.hpp"
@@ -52,7 +52,7 @@ double max_distance_to_sphere_through_unit_circle(const Mesh& mesh, double R) {
 }  // namespace
 
 TEST_CASE("polish: catenoid at z = +-0.6, about 650 vertices, within 1e-3 of the analytic one") {
-  // METHOD.md section 6: the ECVT optimum sits about 7e-3 off; normal-only area minimisation on
+  // docs/METHOD.md section 6: the ECVT optimum sits about 7e-3 off; normal-only area minimisation on
   // a prototype reached 6.8e-4 at N = 648 with the smallest angle unchanged (43.4 -> 43.2).
   // Analytic area pi (1.2 + sinh 1.2) = 8.512024; t = 0, so the polish minimises the area.
   const Problem problem = catenoid_problem(0.6, 650);
@@ -81,8 +81,9 @@ TEST_CASE("polish: catenoid at z = +-0.6, about 650 vertices, within 1e-3 of the
 }
 
 TEST_CASE("polish: cap V = 0.5 on the unit circle is within 2x of Surface Evolver") {
-  // Surface Evolver's max distance to the sphere: 1.3e-3 at 470 vertices, 3.3e-4 at 1800 (issue
-  // 9). Volume control: A stationary subject to Vol = V exactly, multiplier p = 2 / R.
+  // Surface Evolver's max distance to the sphere: 1.3e-3 at 470 vertices, 3.3e-4 at 1800
+  // (bench/evolver/results.md). Volume control: A stationary subject to Vol = V exactly,
+  // multiplier p = 2 / R.
   struct Case {
     int vertices;
     double evolver;
@@ -118,7 +119,7 @@ TEST_CASE("polish: cap V = 0.5 on the unit circle is within 2x of Surface Evolve
 }
 
 TEST_CASE("polish: a pressure-controlled cap (p = 1) has mean curvature 0.5") {
-  // p = 2H = 1 on the unit circle: a sphere of radius 2 (METHOD.md section 8), below the
+  // p = 2H = 1 on the unit circle: a sphere of radius 2 (docs/METHOD.md section 8), below the
   // hemisphere so A - p Vol has a minimum. The cotangent H (Meyer et al.) uses mixed Voronoi
   // areas where the polish's condition grad A = p grad Vol uses barycentric ones, so H spreads
   // by a few per cent per vertex; its mean is the test.

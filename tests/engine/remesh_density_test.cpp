@@ -1,4 +1,4 @@
-// Vertex density control: progressive splits and collapses (METHOD.md section 7, issue 9 item 3).
+// Vertex density control: progressive splits and collapses (docs/METHOD.md section 7).
 #include "remesh/density.hpp"
 
 #include "plateau/engine/errors.hpp"
@@ -386,7 +386,7 @@ TEST_CASE("density: an icosphere keeps Euler characteristic 2 through splits and
       collapses += r.collapses;
       mixed_calls += r.splits > 0 && r.collapses > 0;
       check_valid(model, shape);
-      // The flip pass may do surgery on a curved mesh (METHOD.md section 7); the shape it
+      // The flip pass may do surgery on a curved mesh (docs/METHOD.md section 7); the shape it
       // leaves is the baseline for the next call.
       relax(model, 3, 1.0);
       shape = shape_of(model.mesh);

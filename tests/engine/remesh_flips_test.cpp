@@ -1,4 +1,4 @@
-// Delaunay flip passes (METHOD.md section 7).
+// Delaunay flip passes (docs/METHOD.md section 7).
 #include "remesh/flips.hpp"
 
 #include "support/test_meshes.hpp"

@@ -1,4 +1,4 @@
-// Mesh surgery for unflippable edges (METHOD.md section 7) on the shared topology fixtures.
+// Mesh surgery for unflippable edges (docs/METHOD.md section 7) on the shared topology fixtures.
 #include "remesh/flips.hpp"
 
 #include "plateau/engine/io.hpp"
@@ -14,7 +14,7 @@ using namespace plateau::engine;
 
 namespace {
 
-// Reads tests/fixtures/topology/NAME (copied from ../shared/fixtures) with its "# fixed i j k" line as pinned vertices.
+// Reads tests/fixtures/topology/NAME with its "# fixed i j k" line as pinned vertices.
 Model load_fixture(const std::string& name) {
   const std::string path = std::string(PLATEAU_FIXTURE_DIR) + "/topology/" + name;
   Model model;

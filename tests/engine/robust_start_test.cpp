@@ -1,4 +1,4 @@
-// Robust start (issue 9 item 4): poor initial meshes converge, unusable ones are rejected.
+// Robust start: poor initial meshes converge, unusable ones are rejected.
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
@@ -57,7 +57,7 @@ TEST_CASE("robust: the saddle from a creased disk reaches the area of the flat s
   CHECK(a.converged());
   CHECK(b.converged());
   CHECK(std::abs(a.status.area - b.status.area) / a.status.area <= 1e-3);
-  // Both near the reference area of ../shared/evolver/results.md (Lagrange order 6).
+  // Both near the reference area of bench/evolver/results.md (Lagrange order 6).
   CHECK(std::abs(a.status.area - 3.826973666276) / 3.826973666276 <= 3e-3);
 }
 

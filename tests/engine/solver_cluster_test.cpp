@@ -1,5 +1,5 @@
-// Bubble clusters (issue 7): sheets meeting along Plateau borders, each body holding its volume,
-// against the standard double bubble (METHOD.md section 8).
+// Bubble clusters: sheets meeting along Plateau borders, each body holding its volume,
+// against the standard double bubble (docs/METHOD.md section 8).
 #include "plateau/engine/solver.hpp"
 
 #include "plateau/engine/initial.hpp"
@@ -19,7 +19,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The standard double bubble of outer radii r1 >= r2 (METHOD.md section 8): the outer caps meet
+// The standard double bubble of outer radii r1 >= r2 (docs/METHOD.md section 8): the outer caps meet
 // at 120 deg through the outside, so their outward normals at the junction make 60 deg and the
 // centres are d = sqrt(r1^2 + r2^2 - r1 r2) apart; the junction circle lies in the radical plane
 // x0 = (d^2 + r1^2 - r2^2) / (2d) from centre 1, radius a = sqrt(r1^2 - x0^2); the wall is the

@@ -1,4 +1,4 @@
-// Free boundaries (issue 7): contact lines sliding on a support surface and cables of fixed
+// Free boundaries: contact lines sliding on a support surface and cables of fixed
 // length, solved end to end from the problem and checked against analytic answers.
 #include "plateau/engine/solver.hpp"
 

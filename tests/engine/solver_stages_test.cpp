@@ -1,5 +1,5 @@
-// The solver's stages beyond L-BFGS and flips (issue 9): density control between rounds and the
-// polish after convergence, run through Solver::run, against analytic answers (METHOD.md 8).
+// The solver's stages beyond L-BFGS and flips: density control between rounds and the
+// polish after convergence, run through Solver::run, against analytic answers (docs/METHOD.md section 8).
 #include "plateau/engine/solver.hpp"
 
 #include "plateau/engine/errors.hpp"
@@ -55,7 +55,7 @@ double sphere_distance(const Mesh& mesh, double volume) {
 }  // namespace
 
 TEST_CASE("solver stages: a t sweep inflates a flat disk past the hemisphere at a kept edge length") {
-  // Issue 9: the cap on the unit circle from flat (area pi) past the hemisphere (2 pi) to three
+  // The cap on the unit circle from flat (area pi) past the hemisphere (2 pi) to three
   // times the flat area, pi (1 + h^2) = 3 pi at h = sqrt 2, by raising t with a warm start each
   // step. With edge_length set, vertices are added as the area grows, and every triangle's
   // smallest angle stays at or above 30 degrees (Surface Evolver's remeshing falls to 13).
@@ -134,7 +134,7 @@ TEST_CASE("solver stages: holding the count keeps N while the cap's area doubles
 }
 
 TEST_CASE("solver stages: with the polish, the catenoid at about 650 vertices is within 1e-3") {
-  // METHOD.md section 6: ECVT alone leaves vertices about 7e-3 off the catenoid r = cosh z
+  // docs/METHOD.md section 6: ECVT alone leaves vertices about 7e-3 off the catenoid r = cosh z
   // between rings at z = +-0.6; the polish (normal-only area minimisation, t = 0) reaches 6.8e-4
   // on a prototype. Analytic area pi (1.2 + sinh 1.2) = 8.512024.
   const Problem problem = catenoid_problem(0.6, 650);
@@ -165,7 +165,7 @@ TEST_CASE("solver stages: with the polish, the catenoid at about 650 vertices is
 }
 
 TEST_CASE("solver stages: with the polish, caps V = 0.5 are within 2x of Surface Evolver") {
-  // Surface Evolver's max distance to the sphere on the unit circle with V = 0.5 (issue 9):
+  // Surface Evolver's max distance to the sphere on the unit circle with V = 0.5:
   // 1.3e-3 at 470 vertices and 3.3e-4 at 1800, smallest angles 42 and 40 degrees.
   struct Case {
     int vertices;

@@ -1,4 +1,4 @@
-// The CVT-CMC solver against analytic answers (METHOD.md section 8).
+// The CVT-CMC solver against analytic answers (docs/METHOD.md section 8).
 #include "plateau/engine/solver.hpp"
 
 #include "plateau/engine/initial.hpp"
@@ -22,7 +22,7 @@ constexpr double kSigma = 5.0 * 1.7320508075688772 / 54.0;
 }  // namespace
 
 TEST_CASE("solver: a sphere under fixed t settles at R = 3t / (16 pi sigma rho)") {
-  // METHOD.md section 4: at the optimum F_ECVT = rho sigma A^2 and stationarity under scaling
+  // docs/METHOD.md section 4: at the optimum F_ECVT = rho sigma A^2 and stationarity under scaling
   // gives t = (4/3) F_ECVT / F_Vol = (16/3) pi sigma rho R. N = 642, t = 2: R about 0.738.
   Problem problem;
   problem.control = {Control::Kind::T, 2.0};
@@ -49,7 +49,7 @@ TEST_CASE("solver: a sphere under fixed t settles at R = 3t / (16 pi sigma rho)"
 }
 
 TEST_CASE("solver: catenoid between rings at z = +-0.6 (about 1000 vertices)") {
-  // Analytic area pi (1.2 + sinh 1.2) = 8.512024 (METHOD.md section 8).
+  // Analytic area pi (1.2 + sinh 1.2) = 8.512024 (docs/METHOD.md section 8).
   const Problem problem = catenoid_problem(0.6, 1000);
   Solver solver(build_initial_model(problem), problem);
   const SolveResult r = solver.run();
@@ -64,7 +64,7 @@ TEST_CASE("solver: catenoid between rings at z = +-0.6 (about 1000 vertices)") {
   CHECK(r.converged());
   CHECK(std::abs(r.status.area - ref) / ref <= 5e-4);
   CHECK(angles.min_angle_deg >= 35.0);
-  CHECK(dist < 0.02);  // METHOD.md section 6: the ECVT optimum sits about 6e-3 off
+  CHECK(dist < 0.02);  // docs/METHOD.md section 6: the ECVT optimum sits about 6e-3 off
   CHECK(build_topology(r.model.mesh).components == 1);
 }
 
@@ -116,7 +116,7 @@ TEST_CASE("solver: raising t from 0 follows the cap branch past the hemisphere")
 }
 
 TEST_CASE("solver: a cube of volume 1 becomes a sphere of area 4.835976") {
-  // Sphere of volume 1: area (36 pi)^(1/3) = 4.835976 (METHOD.md section 8).
+  // Sphere of volume 1: area (36 pi)^(1/3) = 4.835976 (docs/METHOD.md section 8).
   Problem problem;
   problem.control = {Control::Kind::Volume, 1.0};
   problem.initial.kind = InitialSpec::Kind::Mesh;
@@ -186,7 +186,7 @@ TEST_CASE("solver: iteration and time limits stop the run with the last good sta
 }
 
 TEST_CASE("solver: t = auto takes the t0 estimate, which keeps a sphere where it is") {
-  // METHOD.md section 5: t0 = <dF_ECVT, dF_Vol> / |dF_Vol|^2 (our sign). Started from a
+  // docs/METHOD.md section 5: t0 = <dF_ECVT, dF_Vol> / |dF_Vol|^2 (our sign). Started from a
   // CVT-optimised sphere, t0 is its own stationary t and the radius barely moves.
   Problem fixed;
   fixed.control = {Control::Kind::T, 2.0};
@@ -233,7 +233,7 @@ TEST_CASE("solver: rings beyond the critical separation split into two flat disk
 }
 
 TEST_CASE("solver: rings pulled apart with warm starts stay a catenoid, then pinch off") {
-  // METHOD.md section 7: the smooth critical separation / radius is 1.3255; the ECVT energy
+  // docs/METHOD.md section 7: the smooth critical separation / radius is 1.3255; the ECVT energy
   // holds the catenoid a little longer (neck radius about 0.6 at 1.30-1.35) and pinches by 1.45.
   const auto rings = [](double d) {
     return std::vector<Curve>{Curve::circle(Vec3(0, 0, d / 2), Vec3::UnitZ(), 1.0),
@@ -275,7 +275,7 @@ TEST_CASE("solver: rings pulled apart with warm starts stay a catenoid, then pin
 }
 
 TEST_CASE("solver: the sqrt(F_ECVT) variant makes t proportional to H") {
-  // METHOD.md section 4: stationarity of sqrt(F_ECVT) - t F_Vol with F_ECVT ~ rho sigma A^2 gives
+  // docs/METHOD.md section 4: stationarity of sqrt(F_ECVT) - t F_Vol with F_ECVT ~ rho sigma A^2 gives
   // t = (2/3) sqrt(rho sigma) H: at a fixed t the mean curvature is the same whatever the size
   // of the boundary (with F_ECVT - t F_Vol it would scale as 1 / size^2). Like pressure control
   // it has no stable closed sphere, so test caps on circles of radius 1 and 1.5.

@@ -1,4 +1,4 @@
-// Frames (issue 4): Draco .glb frames decode in Draco's own decoder (C++ and the draco_decoder
+// Frames: Draco .glb frames decode in Draco's own decoder (C++ and the draco_decoder
 // CLI) with positions within half a quantisation step, plain .glb frames keep the floats, and
 // both kinds pass the Khronos glTF validator with 0 errors.
 #include "plateau/protocol/frame.hpp"
@@ -369,7 +369,7 @@ TEST_CASE("frame: coarser quantisation gives smaller frames, and Draco beats pla
   CAPTURE(compressed);
   CAPTURE(raw);
   // Measured at 10k vertices (bench/results/frame.md): 49-55 KB Draco against 397 KB plain, about
-  // 7x. Issue 4 aimed at under 25 KB and 10x; that aim is not met (see the bench), so this checks
+  // 7x. The first aim was under 25 KB and 10x; that aim is not met (see the bench), so this checks
   // what the encoder does give, with margin: at least 5x, and under 64 KB.
   CHECK(compressed < 64 * 1024);
   CHECK(raw > 5 * compressed);

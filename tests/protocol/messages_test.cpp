@@ -1,4 +1,4 @@
-// Session messages (issue 4): round trips of every message type, an error naming the JSON
+// Session messages: round trips of every message type, an error naming the JSON
 // pointer for every kind of malformed message, and the helpers the server builds messages with.
 #include "plateau/protocol/messages.hpp"
 

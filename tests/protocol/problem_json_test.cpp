@@ -1,5 +1,5 @@
 // The problem file format: round trips, defaults, and an error naming the field for every
-// malformed value (issue 3).
+// malformed value.
 #include "plateau/protocol/problem_json.hpp"
 
 #include "plateau/engine/errors.hpp"
@@ -482,7 +482,7 @@ TEST_CASE("protocol: every example problem parses") {
   }
   CHECK(count >= 4);
 
-  // The catenoid example is the one METHOD.md section 6 measures: rings of radius cosh(0.6).
+  // The catenoid example is the one docs/METHOD.md section 6 measures: rings of radius cosh(0.6).
   std::ifstream in(dir / "catenoid.json");
   std::stringstream text;
   text << in.rdbuf();

@@ -1,4 +1,4 @@
-// JSON Schemas (issue 4): the documents the C++ code writes validate against protocol/schema/
+// JSON Schemas: the documents the C++ code writes validate against protocol/schema/
 // (ajv, draft 2020-12, through tests/tools/validate_schema.mjs), the documents it rejects are
 // rejected by the schemas too, and the problem schema names exactly the parser's fields.
 #include "plateau/protocol/job_json.hpp"
@@ -91,9 +91,9 @@ plateau::engine::Problem sample_problem() {
   return p;
 }
 
-// Issue 7: problems with every new field. A cluster takes no control, so the fields of the
+// Problems with every free-boundary, cable, cluster and process field. A cluster takes no control, so the fields of the
 // sample problems together name every field the parser accepts.
-std::vector<plateau::engine::Problem> issue7_problems() {
+std::vector<plateau::engine::Problem> free_boundary_problems() {
   using plateau::engine::Surface;
   std::vector<plateau::engine::Problem> out;
   plateau::engine::Problem bubble;
@@ -140,11 +140,11 @@ std::vector<pp::ClientMessage> sample_client_messages() {
   pp::SetBoundariesMessage boundaries;
   boundaries.boundaries = sample_problem().boundaries;
   pp::StartMessage cluster;
-  cluster.problem = issue7_problems()[4];
+  cluster.problem = free_boundary_problems()[4];
   pp::StartMessage frame;
-  frame.problem = issue7_problems()[3];
+  frame.problem = free_boundary_problems()[3];
   pp::StartMessage process;
-  process.problem = issue7_problems()[5];
+  process.problem = free_boundary_problems()[5];
   return {start,
           sphere,
           cluster,
@@ -229,8 +229,8 @@ TEST_CASE("schema: the problem schema names exactly the fields the parser accept
   const json written = pp::problem_to_json(p);  // every field, time_limit included
   std::set<std::string> parser_fields;
   for (const auto& item : written.items()) parser_fields.insert(item.key());
-  // bodies, support and process (issue 7) are written only by problems that have them.
-  for (const plateau::engine::Problem& q : issue7_problems()) {
+  // bodies, support and process are written only by problems that have them.
+  for (const plateau::engine::Problem& q : free_boundary_problems()) {
     const json doc = pp::problem_to_json(q);
     for (const auto& item : doc.items()) parser_fields.insert(item.key());
   }
@@ -257,7 +257,7 @@ TEST_CASE("schema: example problems and written problems are valid") {
   mesh_problem.initial.mesh = plateau::test::hex_patch(2, 1.0);
   docs.push_back(pp::problem_to_json(mesh_problem));
   docs.push_back(json::object());
-  for (const plateau::engine::Problem& q : issue7_problems()) docs.push_back(pp::problem_to_json(q));
+  for (const plateau::engine::Problem& q : free_boundary_problems()) docs.push_back(pp::problem_to_json(q));
   // Every document here must also parse in C++: the schema may not be stricter than the parser.
   for (const json& d : docs) CHECK_NOTHROW(pp::parse_problem(d));
   check_schema("problem.schema.json", docs, true);
@@ -331,7 +331,7 @@ TEST_CASE("schema: problems the parser rejects are rejected by the schema") {
       json{{"polish", 1}},
       json{{"polish", "true"}},
       json{{"polish", nullptr}},
-      // Issue 7: what the schema can express of the new fields.
+      // What the schema can express of the free-boundary, cable, cluster and process fields.
       with_boundary(json{{"type", "on_surface"}, {"center", {0, 0, 0}}, {"radius", 1}}),
       with_boundary(json{{"type", "on_surface"}, {"surface", {{"type", "torus"}}}, {"center", {0, 0, 0}}, {"radius", 1}}),
       with_boundary(json{{"type", "on_surface"}, {"surface", plane}, {"center", {0, 0, 0}}, {"radius", 0}}),
@@ -431,7 +431,7 @@ TEST_CASE("schema: messages the parser rejects are rejected by the schema") {
       msg("set_control", {{"control", {{"t", 1}, {"pressure", 1}}}}),
       msg("set_boundaries", json::object()),
       msg("set_boundaries", {{"boundaries", json::array()}, {"warm_start", "yes"}}),
-      // set_boundaries carries fixed closed curves only (issue 7).
+      // set_boundaries carries fixed closed curves only.
       msg("set_boundaries", {{"boundaries", {{{"type", "cable"}, {"from", {0, 0, 0}}, {"to", {1, 0, 0}}, {"length", 2}}}}}),
       msg("set_boundaries", {{"boundaries", {{{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {1, 0, 0}}}}}}}),
       msg("set_vertices", {{"vertices", 10}}),

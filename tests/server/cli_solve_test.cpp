@@ -1,5 +1,5 @@
 // The real `plateau` binary: usage, exit codes, one-line field errors, a small solve with its
-// outputs, and a clean stop on SIGINT (issue 3, item 8).
+// outputs, and a clean stop on SIGINT.
 #include "plateau/engine/io.hpp"
 #include "support/temp_dir.hpp"
 #include "plateau/protocol/frame.hpp"

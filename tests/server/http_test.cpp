@@ -1,4 +1,4 @@
-// The HTTP side of `plateau serve` (issue 5) on a real server on ephemeral ports: /healthz,
+// The HTTP side of `plateau serve` on a real server on ephemeral ports: /healthz,
 // /api/v1/config, /api/v1/openapi.json, /metrics in Prometheus text format, protocol error
 // bodies for bad requests, and one log line per request with its id.
 #include "server/server_harness.hpp"

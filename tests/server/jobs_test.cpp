@@ -1,4 +1,4 @@
-// REST batch jobs (issue 5) on a real server on ephemeral ports: a job's whole life (submit, poll
+// REST batch jobs on a real server on ephemeral ports: a job's whole life (submit, poll
 // to done, fetch the result in every format and decode it), cancel, a full queue answering 429
 // with Retry-After, and a restart on the same data directory that keeps finished jobs and runs
 // unfinished ones again.

@@ -1,4 +1,4 @@
-// Boundary processes (issue 7, paper Figure 12) through everything that runs a problem: the
+// Boundary processes (paper Figure 12) through everything that runs a problem: the
 // CLI, a REST job and a live session. The process is examples/catenoid_process.json: rings of
 // radius R = cosh(0.6) = 1.1854652182 at z = +-0.4 pulled apart to +-0.6 in 3 steps, each step
 // warm-started from the last; every solve must land on the catenoid spanning its rings.
@@ -40,7 +40,7 @@ double half_height(int step) { return 0.4 + 0.2 * step / 3.0; }
 
 // Area of the stable catenoid r = c cosh(z / c) through rings of radius R at z = +-h: c is the
 // larger root of c cosh(h / c) = R (bisection between the fold and R, where the function
-// increases), and the area is pi c (2h + c sinh(2h / c)) (METHOD.md section 8; c = 1, h = 0.6
+// increases), and the area is pi c (2h + c sinh(2h / c)) (docs/METHOD.md section 8; c = 1, h = 0.6
 // gives pi (1.2 + sinh 1.2) = 8.512024).
 double catenoid_area(double h, double R) {
   // f(c) = c cosh(h / c) - R has its minimum at c = h / 1.19967864 (x tanh x = 1).

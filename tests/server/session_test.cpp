@@ -1,4 +1,4 @@
-// Live WebSocket sessions (issue 5) against a real server on ephemeral ports: frames that decode,
+// Live WebSocket sessions against a real server on ephemeral ports: frames that decode,
 // set_control and set_boundaries mid-run, pause/step/stop/export, disconnects that free the
 // session, eight concurrent sessions, the Origin check, the session cap, the idle timeout,
 // oversized and malformed messages, and no thread left behind.

@@ -1,4 +1,4 @@
-// Shared set-ups and analytic answers for solver tests (METHOD.md section 8).
+// Shared set-ups and analytic answers for solver tests (docs/METHOD.md section 8).
 #pragma once
 #include "plateau/engine/problem.hpp"
 #include "plateau/engine/mesh.hpp"

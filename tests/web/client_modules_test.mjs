@@ -1,12 +1,11 @@
 // Node test of the web client's pure modules (no browser): the interlaced-rings band is
 // embedded and its boundary loops are the curves the engine will see, in the order and
 // direction the client assumes for warm starts; the cube is a closed, outward, unit-volume
-// mesh; the analytic areas match METHOD.md section 8; every message the client builds is valid
+// mesh; the analytic areas match docs/METHOD.md section 8; every message the client builds is valid
 // under protocol/schema/client_message.schema.json; error pointers map to the right fields.
-// Issue 7: every new preset (bubble on a table, square frame with a cable, double, unequal
+// Every free-boundary and cluster preset (bubble on a table, square frame with a cable, double, unequal
 // double and triple bubbles, three bubbles on a table, the Moebius process) is a problem valid
-// under protocol/schema/problem.schema.json as the repository has it (so these checks fail
-// until the protocol branch's schema for issue 7 is in); the Moebius curve closes and its
+// under protocol/schema/problem.schema.json as the repository has it ; the Moebius curve closes and its
 // process target has the same point count; the cable loop closes end to end; the client's
 // problem checks name the right pointers; cable lengths measured on a mesh; the standard double
 // bubble; the results panel's view of a report; pointers of the new fields.
@@ -24,8 +23,8 @@ const { PRESETS, bandMesh, cubeObj, analyticArea, moebiusCurve, standardDoubleBu
 const { engineBoundaryLoops, contactCirclePoints, cableLengthsFromMesh, bodyStartRadius } = await load('geometry.js');
 const { checkProblem } = await load('checks.js');
 const { resultsView } = await load('results.js');
-// The presets of issue 7; the others are issue 6's.
-const ISSUE7_PRESETS = ['bubble_table', 'square_cable', 'double_bubble', 'double_bubble_unequal', 'triple_bubble',
+// The free-boundary, cable and cluster presets; the others are fixed-boundary ones.
+const FREE_PRESETS = ['bubble_table', 'square_cable', 'double_bubble', 'double_bubble_unequal', 'triple_bubble',
   'cluster_table', 'moebius'];
 const P = await load('protocol.js');
 const { problemJson, boundaryJson } = P;
@@ -129,7 +128,7 @@ function selfIntersections(positions, indices) {
   check('the cube mesh encloses volume +1 (outward faces)', Math.abs(volume - 1) < 1e-9, `volume ${volume}`);
 }
 
-// Analytic areas (METHOD.md section 8).
+// Analytic areas (docs/METHOD.md section 8).
 {
   const cat = analyticArea(PRESETS.catenoid.make());
   const expected = Math.PI * (1.2 + Math.sinh(1.2));
@@ -177,12 +176,12 @@ function selfIntersections(positions, indices) {
   const expectIn = (list) => (what, msg) => { if (!validate(msg)) list.push(`${what}: ${why(validate)}`); };
   const problems = {};
   for (const [id, preset] of Object.entries(PRESETS)) {
-    const expect = expectIn(ISSUE7_PRESETS.includes(id) ? bad7 : bad);
+    const expect = expectIn(FREE_PRESETS.includes(id) ? bad7 : bad);
     const state = { ...preset.make(), boundaryMode: 'slide', maxIterations: 20000, tolerance: 1e-7 };
     const problem = problemJson(state);
     problems[id] = problem;
     expect(`${id} start`, P.startMessage(problem, { frame_format: 'draco', max_frame_rate: 20 }));
-    if (ISSUE7_PRESETS.includes(id) && !validateProblem(problem)) bad7.push(`${id} problem: ${why(validateProblem)}`);
+    if (FREE_PRESETS.includes(id) && !validateProblem(problem)) bad7.push(`${id} problem: ${why(validateProblem)}`);
     // set_boundaries goes out only for problems a live session can warm-start with new curves.
     if (P.liveEditable(state)) expect(`${id} set_boundaries`, P.setBoundariesMessage(state.boundaries.map(boundaryJson)));
     for (const mode of ['t', 't_auto', 'pressure', 'volume']) {
@@ -193,9 +192,7 @@ function selfIntersections(positions, indices) {
   for (const m of [P.setVerticesMessage(1000), P.pauseMessage(), P.resumeMessage(), P.stepMessage(10),
     P.stopMessage(), P.exportMessage('glb'), P.exportMessage('obj'), P.exportMessage('stl')]) expect(m.type, m);
   check('every message the client builds is valid under client_message.schema.json', bad.length === 0, bad.slice(0, 3).join(' | '));
-  // Needs the protocol branch's problem.schema.json for issue 7 (on_surface, cable, closed,
-  // bodies, support, process).
-  check(`every issue-7 preset (${ISSUE7_PRESETS.length}) is a valid problem and start message under the repository's schema`,
+  check(`every free-boundary preset (${FREE_PRESETS.length}) is a valid problem and start message under the repository's schema`,
     bad7.length === 0, bad7.join(' | '));
   // A broken message must fail, or the check above proves nothing.
   check('the schema rejects a ring with a negative radius', !validate(P.setBoundariesMessage([{ type: 'circle', center: [0, 0, 0], normal: [0, 0, 1], radius: -1 }])));
@@ -282,8 +279,8 @@ function selfIntersections(positions, indices) {
   cylinder.support = { type: 'cylinder', point: [0, 0, 0], axis: [1, 0, 0], radius: 1 };
   const f5 = checkProblem(cylinder);
   check('a cluster resting on a cylinder is found at /support/type', f5.length === 1 && f5[0].pointer === '/support/type', JSON.stringify(f5));
-  const ok = ISSUE7_PRESETS.filter((id) => checkProblem(PRESETS[id].make()).length !== 0);
-  check('the client finds nothing to fix in any issue-7 preset', ok.length === 0, ok.join(', '));
+  const ok = FREE_PRESETS.filter((id) => checkProblem(PRESETS[id].make()).length !== 0);
+  check('the client finds nothing to fix in any free-boundary preset', ok.length === 0, ok.join(', '));
 }
 
 // A cable's length measured on a mesh: the square frame's film with its fourth side the
@@ -334,7 +331,7 @@ function selfIntersections(positions, indices) {
   check('a body on the table starts as the hemisphere of its volume', Math.abs(r - Math.cbrt(3 / (2 * Math.PI))) < 1e-12, `${r}`);
 }
 
-// Analytic areas of issue 7 (METHOD.md section 8).
+// Analytic areas of the free-boundary and cluster presets (docs/METHOD.md section 8).
 {
   // Equal volumes: R = (8 / 9 pi)^(1/3) (each body is the ball less a cap of height R / 2,
   // 9 pi R³ / 8 = 1), two outer surfaces of 3 pi R² each and a flat wall of radius R sqrt(3) / 2.
@@ -411,7 +408,7 @@ function selfIntersections(positions, indices) {
   ];
   const wrong = cases.filter(([ptr, id]) => P.errorSlotsForPointer(ptr)[0] !== id).map(([ptr]) => `${ptr} -> ${P.errorSlotsForPointer(ptr)[0]}`);
   check('error pointers map to the slot beside their field', wrong.length === 0, wrong.join(', '));
-  // Issue 7's fields (json.md): the cable's ends and length, an open polyline's closed flag, a
+  // The free-boundary fields: the cable's ends and length, an open polyline's closed flag, a
   // support surface's fields, the bodies' volume or pressure (one field), the table, a process.
   const cases7 = [
     ['/problem/boundaries/2/length', 'b2-length-err'], ['/boundaries/1/from/0', 'b1-from-err'], ['/boundaries/1/to', 'b1-to-err'],
@@ -425,7 +422,7 @@ function selfIntersections(positions, indices) {
     ['/process/to', 'process-to-err'], ['/process', 'process-err'],
   ];
   const wrong7 = cases7.filter(([ptr, id]) => P.errorSlotsForPointer(ptr)[0] !== id).map(([ptr]) => `${ptr} -> ${P.errorSlotsForPointer(ptr)[0]}`);
-  check('issue-7 error pointers map to the slot beside their field', wrong7.length === 0, wrong7.join(', '));
+  check('free-boundary error pointers map to the slot beside their field', wrong7.length === 0, wrong7.join(', '));
   // Fallbacks when a field has no slot of its own: the boundary's, then the list's.
   const chain = P.errorSlotsForPointer('/boundaries/0/surface/normal').join(' ');
   const bodyChain = P.errorSlotsForPointer('/bodies/1/volume').join(' ');

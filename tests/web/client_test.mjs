@@ -1,4 +1,4 @@
-// Real-browser test of the web client (issue 6): Debian chromium driven by npm playwright-core
+// Real-browser test of the web client: Debian chromium driven by npm playwright-core
 // against a real `plateau serve` on free ports.
 //
 // Usage: node tests/web/client_test.mjs PLATEAU_BINARY [--out DIR] [--page-screenshot PNG]
@@ -8,7 +8,7 @@
 // Checks, each printed as "ok" or "not ok", closing with "N passed, N failed":
 //  - the page loads with no script errors and connects to the WebSocket;
 //  - the catenoid preset runs to convergence and the area shown is within 0.1 % of
-//    pi (1.2 + sinh 1.2) = 8.512024 (METHOD.md section 8: rings of radius cosh 0.6 at z = +-0.6,
+//    pi (1.2 + sinh 1.2) = 8.512024 (docs/METHOD.md section 8: rings of radius cosh 0.6 at z = +-0.6,
 //    neck radius 1; the engine lands about +4e-5 relative at 1000 vertices);
 //  - a saved screenshot of the canvas is not blank: luminance variance above 50 (a uniform
 //    background has 0; the shaded, curvature-coloured catenoid measures in the hundreds);
@@ -19,12 +19,11 @@
 //  - dragging a ring's centre handle edits the ring and warm-starts the live session;
 //  - export over the session gives a file; a batch job finishes and lists download links;
 //  - a dropped connection reconnects and says so;
-//  - issue 7: a cable shorter than its chord is refused beside its length field (the client's
+//  - a cable shorter than its chord is refused beside its length field (the client's
 //    check, with the server's pointer /boundaries/1/length); bodies are added and removed; the
 //    cluster's table is drawn; the bubble on a table (volume 2 pi / 3) ends with the contact angle
 //    shown and the area within 0.3 % of the hemisphere's 2 pi; the square frame's cable ends with
 //    its reported length and the length measured on the last frame both within 1e-3 of 1.2
-//    (these two runs need the engine and protocol of issue 7).
 import { spawn } from 'node:child_process';
 import { mkdtempSync, mkdirSync, rmSync, readFileSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -215,7 +214,7 @@ async function main() {
     const backText = await page.textContent('#conn');
     check('a lost connection reconnects and says so', /lost/.test(lostText) && /reconnected/.test(backText), `"${lostText}" then "${backText}"`);
 
-    // Issue 7, in the page alone: the client's checks, bodies, the table.
+    // Free boundaries, in the page alone: the client's checks, bodies, the table.
     await page.selectOption('#preset', 'square_cable');
     await page.fill('#b1-length', '0.9');
     await page.press('#b1-length', 'Enter');
@@ -237,7 +236,7 @@ async function main() {
     const supports = await page.evaluate(() => window.plateau.viewer.supports.children.length);
     check('the cluster\'s table is drawn as a ground plane', supports > 0, `${supports} objects`);
 
-    // Issue 7 runs (need the engine's free boundaries and cables). Each waits for its result or
+    // Free-boundary and cable runs. Each waits for its result or
     // for an error in the event list (the newest entry comes first).
     const resultOrError = (sel) => page.waitForFunction((s) => {
       const el = document.querySelector(s);

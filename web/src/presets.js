@@ -248,7 +248,7 @@ export function bandMesh(a, b, vertices) {
   for (let j = 0; j <= nw; ++j) {
     const w0 = j / nw;
     for (let i = 0; i < ns; ++i) {
-      // Interior rows are staggered and jittered: a regular lattice biases CVT (METHOD.md 6).
+      // Interior rows are staggered and jittered: a regular lattice biases CVT (docs/METHOD.md section 6).
       const interior = j > 0 && j < nw;
       const s = (2 * Math.PI * (i + (interior ? 0.5 * (j % 2) + 0.3 * (random() - 0.5) : 0))) / ns;
       const w = interior ? w0 + (0.3 * (random() - 0.5)) / nw : w0;
@@ -338,7 +338,7 @@ function catenoidNeck(h, R) {
 /**
  * The analytic area of the current problem when one is known (coaxial equal rings at t = 0,
  * a ring's cap under a volume or a pressure, a closed surface under a volume), else null
- * (METHOD.md section 8).
+ * (docs/METHOD.md section 8).
  */
 export function analyticArea(problem) {
   const bs = problem.boundaries;
@@ -396,7 +396,7 @@ export function analyticArea(problem) {
 const capVolume = (r, h) => (Math.PI * h * h * (3 * r - h)) / 3;
 
 /**
- * The standard double bubble enclosing volumes v1 and v2 (METHOD.md section 8): outer spheres
+ * The standard double bubble enclosing volumes v1 and v2 (docs/METHOD.md section 8): outer spheres
  * of radii r1 >= r2 whose centres are d apart with d² = r1² + r2² - r1 r2 (the caps meet at
  * 120°), and the wall, a cap of radius r3 with 1/r3 = 1/r2 - 1/r1 bulging into the larger
  * bubble. The shape depends on q = r2 / r1 only; q is found by bisection on v2 / v1 (increasing

@@ -10,7 +10,7 @@ import pytest
 from plateau_client import ApiError, Client, JobFailed, decode_glb
 
 # The catenoid of examples/catenoid.json: rings of radius cosh 0.6 at z = +-0.6, neck radius 1,
-# area pi (1.2 + sinh 1.2) = 8.512024 (METHOD.md section 8). 500 vertices keep the test short;
+# area pi (1.2 + sinh 1.2) = 8.512024 (docs/METHOD.md section 8). 500 vertices keep the test short;
 # the engine lands well inside 0.1 % there (about +1e-4).
 CATENOID_AREA = math.pi * (1.2 + math.sinh(1.2))
 R = math.cosh(0.6)

@@ -5,7 +5,7 @@
 namespace plateau::engine::energy {
 namespace {
 
-// Accumulates the moments of the triangle (a, p, q) about a (METHOD.md section 1, "fanning").
+// Accumulates the moments of the triangle (a, p, q) about a (docs/METHOD.md section 1, "fanning").
 // Every fan triangle lies in the plane of T and runs counter-clockwise about its unit normal n,
 // so its area is n.(u x v)/2 without a square root.
 inline void add_fan(const Vec3& a, const Vec3& p, const Vec3& q, const Vec3& n, double& mass,

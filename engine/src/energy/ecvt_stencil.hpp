@@ -1,4 +1,4 @@
-// Per-triangle stencils of the CVT-CMC energies (METHOD.md sections 1-3): pure functions of the
+// Per-triangle stencils of the CVT-CMC energies (docs/METHOD.md sections 1-3): pure functions of the
 // three corner positions, no mesh and no state, each testable alone by finite differences.
 #pragma once
 #include "plateau/engine/mesh.hpp"
@@ -18,7 +18,7 @@ struct CornerMoments {
 CornerMoments corner_moments(const Vec3& a, const Vec3& b, const Vec3& c);
 
 /// E_T = sum_k int_{R_k} |y - p_k|^2 dA and its exact gradient with respect to a, b, c
-/// (METHOD.md section 2: 2 m (p - c) + K nu on both incident edges, with the obtuse-edge K).
+/// (docs/METHOD.md section 2: 2 m (p - c) + K nu on both incident edges, with the obtuse-edge K).
 struct TriangleEnergy {
   double energy = 0.0;
   std::array<Vec3, 3> grad{};
@@ -30,7 +30,7 @@ TriangleEnergy ecvt_triangle_general(const Vec3& a, const Vec3& b, const Vec3& c
 /// Energy only (cheaper: no gradient terms); equal to ecvt_triangle(...).energy.
 double ecvt_triangle_energy(const Vec3& a, const Vec3& b, const Vec3& c);
 
-/// The edge weight K_a(aX) of METHOD.md section 2 for the edge from `a` to `x` whose opposite
+/// The edge weight K_a(aX) of docs/METHOD.md section 2 for the edge from `a` to `x` whose opposite
 /// vertex is `y`: L^3/24, minus the obtuse correction when the angle at y exceeds 90 degrees.
 double edge_weight(const Vec3& a, const Vec3& x, const Vec3& y);
 

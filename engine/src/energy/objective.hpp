@@ -1,4 +1,4 @@
-// Assembly of the CVT-CMC energies over a mesh's flat arrays (METHOD.md sections 1-3).
+// Assembly of the CVT-CMC energies over a mesh's flat arrays (docs/METHOD.md sections 1-3).
 #pragma once
 #include "plateau/engine/model.hpp"
 

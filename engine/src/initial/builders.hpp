@@ -1,4 +1,4 @@
-// Initial models for the free-boundary problems and bubble clusters (issue 7), dispatched from
+// Initial models for the free-boundary problems and bubble clusters, dispatched from
 // build_initial_model.
 #pragma once
 #include "plateau/engine/model.hpp"

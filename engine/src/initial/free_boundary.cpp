@@ -1,4 +1,4 @@
-// Initial films for free boundaries (issue 7): a cap resting on a support surface, and a disk
+// Initial films for free boundaries: a cap resting on a support surface, and a disk
 // spanning a loop of open polylines and cables. Both reuse the disk builder's sampling,
 // Delaunay and harmonic heights (initial/initial.cpp), so their meshes are as good as its disks.
 #include "initial/builders.hpp"

@@ -2,7 +2,7 @@
 //
 // Every generated surface starts from Poisson-disk (or rejection-thinned random) samples in a
 // parameter domain, triangulated by delaunay_2d and mapped into space. Random distributions
-// matter: METHOD.md section 6 measured that a regular ring lattice never flips and converges to
+// matter: docs/METHOD.md section 6 measured that a regular ring lattice never flips and converges to
 // a biased state, while blue-noise starts keep 5/7 defects and halve the error.
 #include "plateau/engine/initial.hpp"
 
@@ -655,7 +655,7 @@ Model build_sphere(const Problem& problem, std::mt19937_64& rng) {
 // The ruled band of chords c(s) -> c(s + 1/2): column k joins A_k = c(k / 2m) to B_k = c(k / 2m +
 // 1/2); column m is column 0 with its ends swapped (A_m = B_0, B_m = A_0), the half twist. Its
 // boundary runs A_0 ... A_{m-1} B_0 ... B_{m-1}: the whole curve once. Interior points sit on
-// the chords, jittered along them so the lattice is not regular (METHOD.md section 6).
+// the chords, jittered along them so the lattice is not regular (docs/METHOD.md section 6).
 Model build_band(const Problem& problem, std::mt19937_64& rng) {
   const Curve& curve = problem.boundaries[0];
   // Columns and rows from the vertex count: m columns of spacing L / 2m along, rows of about

@@ -1,7 +1,7 @@
 // Poisson-disk and random samplers for the initial vertex distributions.
 //
 // Poisson-disk samples give Delaunay triangles with bounded angles and the 5/7 valence defects
-// METHOD.md section 6 asks for (a regular lattice never flips and biases the result).
+// docs/METHOD.md section 6 asks for (a regular lattice never flips and biases the result).
 #include "initial/sampling.hpp"
 
 #include "plateau/engine/errors.hpp"

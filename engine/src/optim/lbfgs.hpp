@@ -1,6 +1,6 @@
 // Projected L-BFGS with a backtracking Armijo line search that never accepts a rise.
 //
-// Constraints act by projection (STYLE.md): the problem projects gradients onto the tangent space
+// Constraints act by projection: the problem projects gradients onto the tangent space
 // of its constraints and retracts positions onto them, so no energy knows about constraints.
 #pragma once
 #include <Eigen/Core>

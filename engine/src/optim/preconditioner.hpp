@@ -5,7 +5,7 @@
 // x, y and z alike. Held vertices are Dirichlet rows (identity), so P^-1 never moves them. The
 // CVT energy's Hessian is, away from its drift modes, close to a multiple of this operator
 // (both scale with the cell sizes), so L-BFGS on P-preconditioned gradients needs a number of
-// iterations that does not grow with N (METHOD.md section 9).
+// iterations that does not grow with N (docs/METHOD.md section 9).
 #pragma once
 #include "plateau/engine/mesh.hpp"
 

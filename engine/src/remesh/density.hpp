@@ -1,5 +1,4 @@
-// Vertex density control between L-BFGS rounds (METHOD.md section 7, "Vertex count"; issue 9
-// item 3): progressive edge splits and half-edge collapses that keep a target edge length h as
+// Vertex density control between L-BFGS rounds (docs/METHOD.md section 7, "Vertex count"): progressive edge splits and half-edge collapses that keep a target edge length h as
 // the area grows or shrinks. The caller runs a Delaunay flip pass afterwards.
 #pragma once
 #include "plateau/engine/model.hpp"

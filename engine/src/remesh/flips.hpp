@@ -1,5 +1,5 @@
 // Delaunay edge flips between L-BFGS rounds, with the mesh surgery that unflippable edges need
-// (METHOD.md section 7, "Mesh update" and "Unflippable edges").
+// (docs/METHOD.md section 7, "Mesh update" and "Unflippable edges").
 #pragma once
 #include "plateau/engine/model.hpp"
 

@@ -18,7 +18,7 @@ namespace plateau::engine {
 ///    s in [0, 1/2), closing with a half twist (a Moebius band when the loop is its boundary).
 /// Boundary vertices get OnCurve (Slide) or Pinned (Pin) with their curve. Vertex counts follow
 /// problem.vertices with boundary spacing equal to the interior spacing. Never a regular ring
-/// lattice (METHOD.md section 6). Throws InvalidInput naming the field at fault.
+/// lattice (docs/METHOD.md section 6). Throws InvalidInput naming the field at fault.
 Model build_initial_model(const Problem& problem);
 
 /// Planar 2D Delaunay triangulation of points (x, y interleaved); faces counter-clockwise.

@@ -63,7 +63,7 @@ void reorder_spatially(Model& model);
 /// how many were pinned.
 int pin_feature_corners(Model& model);
 
-/// Enclosed volume as the solver measures it (METHOD.md section 3): closed surfaces by the
+/// Enclosed volume as the solver measures it (docs/METHOD.md section 3): closed surfaces by the
 /// divergence theorem, open ones closed off by the cone from each boundary loop's anchor.
 double enclosed_volume(const Model& model);
 

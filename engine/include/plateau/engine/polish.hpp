@@ -1,4 +1,4 @@
-// Accuracy polish: turns a converged CVT-CMC result into a discrete CMC surface (METHOD.md 6).
+// Accuracy polish: turns a converged CVT-CMC result into a discrete CMC surface (docs/METHOD.md section 6).
 //
 // The ECVT optimum is not a discrete area minimiser: its vertices sit 5-30x farther from the true
 // surface than those of plain area minimisation. The polish moves every free vertex only along a
@@ -6,13 +6,13 @@
 // minimises the true area A under the shape condition in the N_free scalar unknowns s_i:
 //   volume:   A subject to Vol = V     (residual n_i . (grad A - p grad Vol)_i, p the multiplier)
 //   pressure: A - p Vol, p fixed
-// Tangential positions, and so the CVT triangles, stay as the solver left them; METHOD.md 6
+// Tangential positions, and so the CVT triangles, stay as the solver left them; docs/METHOD.md section 6
 // measured 6.8e-4 max distance on the catenoid at N = 648 (ECVT alone 6.8e-3) with the smallest
 // angle unchanged.
 //
 // Two methods solve it. Newton (the default): each iteration takes the normals of its start
 // state and solves the sparse symmetric system of the exact Hessian of area - p Vol restricted to
-// the normal offsets, n_i^T H_ij n_j (METHOD.md 10: the discrete Jacobi operator), with the one
+// the normal offsets, n_i^T H_ij n_j (docs/METHOD.md section 10: the discrete Jacobi operator), with the one
 // volume multiplier by a Schur complement (energy terms, engine/src/energy/terms), then a line
 // search on A - p Vol (or on A after the volume retraction) under the angle guard; it converges
 // quadratically to the state whose residual, in its own normals, is below the tolerance.
@@ -59,7 +59,7 @@ struct PolishResult {
   int passes = 0;      ///< normal frames used: one per Newton step, or the L-BFGS outer passes
   double area_before = 0.0;
   double area_after = 0.0;
-  double volume_before = 0.0;  ///< Vol (open surfaces closed by cones, METHOD.md 3)
+  double volume_before = 0.0;  ///< Vol (open surfaces closed by cones, docs/METHOD.md section 3)
   double volume_after = 0.0;
   /// max over free vertices of |n_i . (grad A - p grad Vol)_i| / a_i, with n_i the area-weighted
   /// unit normal and a_i a third of the incident face areas at the final state: |2H_i - p| in
@@ -85,7 +85,7 @@ struct PolishResult {
 ///  - T with t = 0: plain area minimisation (p = 0, a minimal surface).
 ///  - T with t != 0, and TAuto: A stationary at the current volume. t sets the shape only through
 ///    the ECVT pressure relation p = 3tA / (2 F_ECVT), which is biased at finite N (F_ECVT -> sigma
-///    A^2 only as N grows, METHOD.md 4), and fixed-pressure area minimisation has no minimum past
+///    A^2 only as N grows, docs/METHOD.md section 4), and fixed-pressure area minimisation has no minimum past
 ///    a cap's hemisphere or for a closed bubble, where a t-run is stable; holding the volume is
 ///    stable on the whole branch and keeps the state's volume. The multiplier is reported.
 /// Pinned and curve-sliding vertices stay where they are: normal motion would leave the curve, and

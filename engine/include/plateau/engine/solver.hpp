@@ -20,9 +20,9 @@ struct IterationStatus {
   double energy = 0.0;     ///< the objective the optimiser sees
   double ecvt = 0.0;       ///< F_ECVT with its factor N
   double area = 0.0;
-  double volume = 0.0;     ///< enclosed volume (open surfaces: closed by cones, METHOD.md 3)
+  double volume = 0.0;     ///< enclosed volume (open surfaces: closed by cones, docs/METHOD.md section 3)
   double t = 0.0;          ///< CVT-CMC parameter (positive inflates)
-  double pressure = 0.0;   ///< p = 2H implied by t (METHOD.md 4): 3 t A / (2 F_ECVT); for the
+  double pressure = 0.0;   ///< p = 2H implied by t (docs/METHOD.md section 4): 3 t A / (2 F_ECVT); for the
                            ///< sqrt form 3 t A / sqrt(F_ECVT); under volume control t is the
                            ///< multiplier, so this is the multiplier as a pressure
   double grad_norm = 0.0;  ///< max per-vertex projected gradient, scaled by sqrt(A)/F (dimensionless)
@@ -37,7 +37,7 @@ struct IterationStatus {
   int vertices = 0;
   int faces = 0;
   int components = 0;        ///< connected components (updated after each flip pass)
-  int topology_events = 0;   ///< mesh surgeries so far (METHOD.md section 7)
+  int topology_events = 0;   ///< mesh surgeries so far (docs/METHOD.md section 7)
   bool orientable = true;    ///< false while the film is one-sided (a Moebius band)
   int splits = 0;            ///< density control: edge splits so far (remesh/density.hpp)
   int collapses = 0;         ///< density control: edge collapses so far
@@ -192,7 +192,7 @@ class Solver {
   const Model& model() const { return model_; }
   /// True when run() starts with a coarse level (SolverOptions::coarse_to_fine).
   bool coarse_level_applies() const;
-  /// Current t (for "auto": the t0 estimate of METHOD.md section 5, fixed at the start).
+  /// Current t (for "auto": the t0 estimate of docs/METHOD.md section 5, fixed at the start).
   double t() const { return t_; }
 
  private:

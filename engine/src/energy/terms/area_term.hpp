@@ -1,4 +1,4 @@
-// True area A = sum_T |(b - a) x (c - a)| / 2 (the surface tension energy; METHOD.md sections 6
+// True area A = sum_T |(b - a) x (c - a)| / 2 (the surface tension energy; docs/METHOD.md sections 6
 // and 10: the polish minimises it, and its Hessian along the normals is the Jacobi operator).
 //
 // Gradient (per face, w = (b - a) x (c - a), n = w / |w|): dA/da = (1/2) n x (c - b), and

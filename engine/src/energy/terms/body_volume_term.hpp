@@ -1,4 +1,4 @@
-// The volume of one body of a bubble cluster (METHOD.md section 3, per body): Vol_b = sum over
+// The volume of one body of a bubble cluster (docs/METHOD.md section 3, per body): Vol_b = sum over
 // the body's faces of sign (1/6) a . (b x c) (sign +1 where the body is the face's inside, -1
 // where it is its outside), plus count (1/6) o . (b x a) for each open edge a -> b of the body's
 // face chain, closed by a cone to the body's fixed anchor o (energy::BodyVolumes, whose value and

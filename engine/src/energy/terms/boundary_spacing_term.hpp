@@ -1,4 +1,4 @@
-// Even spacing of sliding boundary vertices (the solver's boundary term; METHOD.md section 7,
+// Even spacing of sliding boundary vertices (the solver's boundary term; docs/METHOD.md section 7,
 // fixed boundaries: boundary vertices slide along the curve). F_ECVT alone lets vertices that
 // slide along a curve bunch up (a less even inscribed polygon spans less area), leaving slivers.
 // The 1D centroidal energy of the boundary polygon,

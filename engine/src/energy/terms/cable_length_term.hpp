@@ -1,4 +1,4 @@
-// The length of one cable (METHOD.md section 7, free boundaries (a)): L_c = sum over the cable's
+// The length of one cable (docs/METHOD.md section 7, free boundaries (a)): L_c = sum over the cable's
 // boundary edges (a, b) of |a - b| (energy::CableLengths, whose value and gradient this
 // reproduces). Gradient d|a - b|/da = u = (a - b) / |a - b|. Exact Hessian per edge:
 //   d2/da2 = d2/db2 = (I - u u^T) / |a - b|,  d2/da db = -(I - u u^T) / |a - b|,

@@ -1,4 +1,4 @@
-// The ECVT energy F_ECVT = N sum_T E_T (METHOD.md sections 1-2), as one term around the fused
+// The ECVT energy F_ECVT = N sum_T E_T (docs/METHOD.md sections 1-2), as one term around the fused
 // kernel (energy::Assembler over ecvt_stencil): the same value and exact gradient.
 //
 // Hessian: the exact second derivative is not available (has_exact_hessian() is false). The
@@ -9,11 +9,11 @@
 // a weighted graph Laplacian with non-negative weights, so PSD for any face (zero for w <= 0).
 // Its scale: on an equilateral face each corner's diagonal is N S_T / 3 = N m_a, half the Lloyd
 // Hessian 2 N m_a of that corner's Voronoi part (the stiffness against moving a vertex off a
-// fixed cell's centroid; METHOD.md 2: the gradient is 2 m (x - c) plus edge terms). The half is
+// fixed cell's centroid; docs/METHOD.md section 2: the gradient is 2 m (x - c) plus edge terms). The half is
 // measured: the true curvature v.H v of random displacements on a jittered flat patch is
 // 0.78-0.88 of this surrogate's in the plane and 1.1 out of it (tests/engine/
 // energy_term_ecvt_test.cpp), where the full Lloyd scale overestimates both about twice (the
-// cells move with the vertices). The cotangent Laplacian is METHOD.md 9's preconditioner.
+// cells move with the vertices). The cotangent Laplacian is docs/METHOD.md section 9's preconditioner.
 #pragma once
 #include "energy/objective.hpp"
 #include "energy/terms/term.hpp"

@@ -1,4 +1,4 @@
-// The common interface of the energy terms (METHOD.md sections 1-3): a scalar function of the 3N
+// The common interface of the energy terms (docs/METHOD.md sections 1-3): a scalar function of the 3N
 // vertex coordinates on a fixed connectivity, with its gradient and a sparse Hessian built from
 // per-element blocks.
 //

@@ -1,4 +1,4 @@
-// Enclosed volume Vol = (1/6) sum_T a . (b x c) (METHOD.md section 3; F_Vol = 3 Vol), with each
+// Enclosed volume Vol = (1/6) sum_T a . (b x c) (docs/METHOD.md section 3; F_Vol = 3 Vol), with each
 // open boundary loop closed by cone faces (anchor g, to, from) to its fixed anchor
 // (Model::loop_anchor), as energy::Assembler does: the same value and gradient.
 //

@@ -1,8 +1,8 @@
-// Frames (issue 4): a mesh as binary glTF 2.0 (.glb), Draco-compressed for live streaming or
+// Frames: a mesh as binary glTF 2.0 (.glb), Draco-compressed for live streaming or
 // plain for clients without a Draco decoder, and the inverse for tests and C++ clients.
 //
 // A frame holds one triangle primitive with POSITION, NORMAL (area-weighted vertex normals) and
-// _CURVATURE (per-vertex mean curvature H, METHOD.md sign: a sphere with outward normals has
+// _CURVATURE (per-vertex mean curvature H, docs/METHOD.md sign: a sphere with outward normals has
 // H = 1/R; boundary vertices get the mean of their finite neighbours, never NaN). The iteration
 // and metrics go into the scene's "extras". Draco's Edgebreaker reorders vertices: never rely on
 // vertex order across frames or against the engine's mesh.

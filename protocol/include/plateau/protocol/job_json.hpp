@@ -1,4 +1,4 @@
-// Batch job records (issue 4 for the format, issue 5 for the jobs): what GET /api/v1/jobs/{id}
+// Batch job records: what GET /api/v1/jobs/{id}
 // returns, described by protocol/schema/job.schema.json.
 #pragma once
 #include "plateau/protocol/messages.hpp"

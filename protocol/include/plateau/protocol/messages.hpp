@@ -1,4 +1,4 @@
-// Session messages (issue 4): the JSON a client and the server exchange over a WebSocket.
+// Session messages: the JSON a client and the server exchange over a WebSocket.
 //
 // Every message is one JSON object {"protocol": 1, "type": "...", ...}; frames (the mesh) travel
 // separately as binary .glb messages (frame.hpp). Parsing is strict like the problem file's:

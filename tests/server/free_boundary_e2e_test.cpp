@@ -1,6 +1,6 @@
-// Issue 7 end to end, through the real `plateau` binary, a REST job and live sessions: a bubble
-// on a table, a square frame with a cable, double and triple bubbles, a cluster on a table and
-// the Moebius process, from the problem files in examples/.
+// Free boundaries, cables, clusters and processes end to end, through the real `plateau` binary, a
+// REST job and live sessions: a bubble on a table, a square frame with a cable, double and triple
+// bubbles, a cluster on a table and the Moebius process, from the problem files in examples/.
 //
 #include "server/server_harness.hpp"
 
@@ -128,7 +128,7 @@ double mean_border_angle_error_deg(const Obj& m, int* borders) {
   return count > 0 ? sum / count : 1e9;
 }
 
-// The standard double bubble (METHOD.md section 8) for volumes v1 >= v2: spheres of radii r1,
+// The standard double bubble (docs/METHOD.md section 8) for volumes v1 >= v2: spheres of radii r1,
 // r2 whose centres are d apart with d^2 = r1^2 + r2^2 - r1 r2 (their normals meet at 60 degrees,
 // so the three sheets meet at 120), and the wall, a cap of radius r3 = r1 r2 / (r1 - r2) bulging
 // into the larger bubble through the junction circle. The shape for a radius ratio q = r2 / r1
@@ -208,9 +208,9 @@ json msg(const std::string& type, json fields = json::object()) {
 
 }  // namespace
 
-TEST_SUITE("issue7") {
+TEST_SUITE("free_boundary_e2e") {
 
-TEST_CASE("issue7: the reference numbers these tests compare with") {
+TEST_CASE("free boundaries e2e: the reference numbers these tests compare with") {
   // Equal volumes 1 and 1: r1 = r2 = r, d = r, the flat wall has radius r sqrt(3) / 2; each body
   // is a cap of height 1.5 r: 1.125 pi r^3 = 1, r = 0.682784; area 6 pi r^2 + 0.75 pi r^2.
   const double r = std::cbrt(1.0 / (1.125 * kPi));
@@ -224,8 +224,8 @@ TEST_CASE("issue7: the reference numbers these tests compare with") {
   CHECK(arc_radius(kPi / 2, 1.0) == doctest::Approx(0.5).epsilon(1e-9));
 }
 
-TEST_CASE("issue7: a bubble of volume 2 pi / 3 on a table becomes the unit hemisphere") {
-  TempDir dir("plateau-issue7");
+TEST_CASE("free boundaries e2e: a bubble of volume 2 pi / 3 on a table becomes the unit hemisphere") {
+  TempDir dir("plateau-free");
   const Run run = solve(dir, example("bubble_on_table.json"));
   INFO("stderr: " << run.err);
   REQUIRE(run.code == 0);
@@ -233,7 +233,7 @@ TEST_CASE("issue7: a bubble of volume 2 pi / 3 on a table becomes the unit hemis
   // The hemisphere of radius 1: area 2 pi within 0.3 %, contact angle 90 within 1 degree.
   CHECK(std::abs(r["area"].get<double>() - 2 * kPi) <= 0.003 * 2 * kPi);
   // Held by the volume control (the cone from the contact line's centre closes it exactly on a
-  // plane); the issue asks nothing finer of this one, so 1e-4.
+  // plane); nothing finer is asked of this one, so 1e-4.
   CHECK(r["volume"].get<double>() == doctest::Approx(2 * kPi / 3).epsilon(1e-4));
   REQUIRE(r["contacts"].size() == 1);
   CHECK(r["contacts"][0]["surface"] == 0);
@@ -243,8 +243,8 @@ TEST_CASE("issue7: a bubble of volume 2 pi / 3 on a table becomes the unit hemis
   CHECK(r["bodies"] == json::array());
 }
 
-TEST_CASE("issue7: a square frame with a cable of length 1.2 holds it on a circular arc") {
-  TempDir dir("plateau-issue7");
+TEST_CASE("free boundaries e2e: a square frame with a cable of length 1.2 holds it on a circular arc") {
+  TempDir dir("plateau-free");
   const Run run = solve(dir, example("cable_frame.json"));
   INFO("stderr: " << run.err);
   REQUIRE(run.code == 0);
@@ -275,7 +275,7 @@ TEST_CASE("issue7: a square frame with a cable of length 1.2 holds it on a circu
   for (const Vec3& p : arc) CHECK(p.y() < 1.0);
 }
 
-TEST_CASE("issue7: double bubbles with volumes 1 and 1, and 1 and 0.5 (a REST job and the CLI)") {
+TEST_CASE("free boundaries e2e: double bubbles with volumes 1 and 1, and 1 and 0.5 (a REST job and the CLI)") {
   // Equal volumes through a REST job; the result mesh fetched as OBJ.
   {
     LogCapture log;
@@ -311,7 +311,7 @@ TEST_CASE("issue7: double bubbles with volumes 1 and 1, and 1 and 0.5 (a REST jo
     CHECK(borders >= 20);
   }
   // Volumes 1 and 0.5 through the CLI.
-  TempDir dir("plateau-issue7");
+  TempDir dir("plateau-free");
   const Run run = solve(dir, example("double_bubble_unequal.json"));
   INFO("stderr: " << run.err);
   REQUIRE(run.code == 0);
@@ -326,8 +326,8 @@ TEST_CASE("issue7: double bubbles with volumes 1 and 1, and 1 and 0.5 (a REST jo
   CHECK(borders >= 20);
 }
 
-TEST_CASE("issue7: a triple bubble chain and a cluster of three on a table hold their volumes") {
-  TempDir dir("plateau-issue7");
+TEST_CASE("free boundaries e2e: a triple bubble chain and a cluster of three on a table hold their volumes") {
+  TempDir dir("plateau-free");
   const Run chain = solve(dir, example("triple_bubble.json"));
   INFO("stderr: " << chain.err);
   REQUIRE(chain.code == 0);
@@ -336,7 +336,7 @@ TEST_CASE("issue7: a triple bubble chain and a cluster of three on a table hold 
   CHECK(mean_border_angle_error_deg(read_obj(dir / "out.obj"), &borders) <= 3.0);
   CHECK(borders >= 20);
 
-  TempDir table("plateau-issue7");
+  TempDir table("plateau-free");
   const Run cluster = solve(table, example("cluster_on_table.json"));
   INFO("stderr: " << cluster.err);
   REQUIRE(cluster.code == 0);
@@ -348,8 +348,8 @@ TEST_CASE("issue7: a triple bubble chain and a cluster of three on a table hold 
   for (const Vec3& p : read_obj(table / "out.obj").v) CHECK(p.z() >= -1e-9);
 }
 
-TEST_CASE("issue7: the Moebius process ends two-sided and the report shows the change") {
-  TempDir dir("plateau-issue7");
+TEST_CASE("free boundaries e2e: the Moebius process ends two-sided and the report shows the change") {
+  TempDir dir("plateau-free");
   const Run run = solve(dir, example("moebius_process.json"));
   INFO("stderr: " << run.err);
   REQUIRE(run.code == 0);
@@ -372,7 +372,7 @@ TEST_CASE("issue7: the Moebius process ends two-sided and the report shows the c
   CHECK(changed);
 }
 
-TEST_CASE("issue7: sessions refuse what cannot work on cable and cluster problems") {
+TEST_CASE("free boundaries e2e: sessions refuse what cannot work on cable and cluster problems") {
   LogCapture log;
   TempDir dir;
   TestServer server(test_config(dir.path()));
@@ -410,4 +410,4 @@ TEST_CASE("issue7: sessions refuse what cannot work on cable and cluster problem
   }
 }
 
-}  // TEST_SUITE("issue7")
+}  // TEST_SUITE("free_boundary_e2e")

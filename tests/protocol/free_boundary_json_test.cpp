@@ -1,7 +1,7 @@
-// The issue 7 problem fields (on_surface boundaries, cables and open polylines, bodies, support,
-// process) and report fields (bodies, cables, contacts, orientable, events, process): what they
-// parse into, the JSON pointer of every error, round trips, and the translation of engine
-// fields to document pointers.
+// The free-boundary, cable, cluster and process problem fields (on_surface boundaries, cables and
+// open polylines, bodies, support, process) and report fields (bodies, cables, contacts,
+// orientable, events, process): what they parse into, the JSON pointer of every error, round trips,
+// and the translation of engine fields to document pointers.
 #include "plateau/protocol/job_json.hpp"
 #include "plateau/protocol/messages.hpp"
 #include "plateau/protocol/problem_json.hpp"
@@ -66,7 +66,7 @@ std::string error_message(const json& doc) {
 
 }  // namespace
 
-TEST_CASE("protocol issue 7: an on_surface boundary parses into a SurfaceBoundary") {
+TEST_CASE("protocol free boundaries: an on_surface boundary parses into a SurfaceBoundary") {
   pp::BoundarySources sources;
   const Problem p = pp::parse_problem(
       json{{"boundaries", {on_surface()}}, {"control", {{"volume", 2.0943951024}}}}, sources);
@@ -92,7 +92,7 @@ TEST_CASE("protocol issue 7: an on_surface boundary parses into a SurfaceBoundar
   CHECK(pc.surface_boundaries[0].surface.radius() == 0.5);
 }
 
-TEST_CASE("protocol issue 7: open polylines and cables parse into one loop") {
+TEST_CASE("protocol free boundaries: open polylines and cables parse into one loop") {
   pp::BoundarySources sources;
   // The cable first: the document order is free, the engine vectors are split by kind.
   const Problem p = pp::parse_problem(json{{"boundaries", {cable(), open_sides()}}}, sources);
@@ -121,7 +121,7 @@ TEST_CASE("protocol issue 7: open polylines and cables parse into one loop") {
   CHECK(pp::parse_problem(json{{"boundaries", {closed}}}).boundaries[0].closed());
 }
 
-TEST_CASE("protocol issue 7: bodies, support and process parse as the format says") {
+TEST_CASE("protocol free boundaries: bodies, support and process parse as the format says") {
   const Problem p = pp::parse_problem(json{
       {"bodies",
        {body(-0.4, 1.0), {{"center", {0.4, 0, 0}}, {"volume", 0.5}, {"radius", 0.6}},
@@ -152,7 +152,7 @@ TEST_CASE("protocol issue 7: bodies, support and process parse as the format say
   CHECK(r.process->steps == 3);
 }
 
-TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer") {
+TEST_CASE("protocol free boundaries: every bad new field is reported at its JSON pointer") {
   struct Case {
     json doc;
     std::string field;
@@ -257,7 +257,7 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
         std::string::npos);
 }
 
-TEST_CASE("protocol issue 7: a start message carries the new fields and their sources") {
+TEST_CASE("protocol free boundaries: a start message carries the new fields and their sources") {
   const json problem = {{"boundaries", {circle(1.0), on_surface()}}};  // refused: not alone
   const json start = {{"protocol", 1}, {"type", "start"}, {"problem", problem}};
   try {
@@ -282,7 +282,7 @@ TEST_CASE("protocol issue 7: a start message carries the new fields and their so
   CHECK(p.problem.process->steps == 3);
 }
 
-TEST_CASE("protocol issue 7: set_boundaries and process.to take fixed closed curves only") {
+TEST_CASE("protocol free boundaries: set_boundaries and process.to take fixed closed curves only") {
   CHECK_THROWS_WITH_AS(pp::parse_boundaries(json::array({on_surface()}), "/boundaries"),
                        doctest::Contains("/boundaries/0/type"), pp::ProblemError);
   CHECK_THROWS_WITH_AS(pp::parse_boundaries(json::array({cable()}), "/boundaries"),
@@ -298,7 +298,7 @@ TEST_CASE("protocol issue 7: set_boundaries and process.to take fixed closed cur
   }
 }
 
-TEST_CASE("protocol issue 7: new problems round-trip through problem_to_json") {
+TEST_CASE("protocol free boundaries: new problems round-trip through problem_to_json") {
   const std::vector<json> docs = {
       json{{"boundaries", {on_surface()}}, {"control", {{"volume", 2.0943951024}}}, {"vertices", 1500}},
       json{{"boundaries", {on_surface({{"type", "cylinder"}, {"point", {1, 2, 3}}, {"axis", {1, 1, 0}}, {"radius", 0.5}})}}},
@@ -358,7 +358,7 @@ TEST_CASE("protocol issue 7: new problems round-trip through problem_to_json") {
   CHECK(cluster["boundaries"] == json::array());
 }
 
-TEST_CASE("protocol issue 7: engine fields are translated to the document's pointers") {
+TEST_CASE("protocol free boundaries: engine fields are translated to the document's pointers") {
   // Document: 0 cable, 1 open polyline, 2 cable.
   const json left = {{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {0, 1, 0}}}};
   const json doc = {{"boundaries", {cable({1, 0, 0}, {0, 0, 0}, 1.5), left, cable({0, 1, 0}, {1, 0, 0}, 2.0)}}};
@@ -392,7 +392,7 @@ TEST_CASE("protocol issue 7: engine fields are translated to the document's poin
   CHECK(e.pointer == "/boundaries/2/length");
 }
 
-TEST_CASE("protocol issue 7: reports carry bodies, cables, contacts, orientable and events") {
+TEST_CASE("protocol free boundaries: reports carry bodies, cables, contacts, orientable and events") {
   plateau::engine::SolveResult result;
   result.model = plateau::test::free_model(plateau::test::icosphere(1, 1.0));
   result.status.orientable = false;
@@ -450,7 +450,7 @@ TEST_CASE("protocol issue 7: reports carry bodies, cables, contacts, orientable 
   CHECK(pr["events"][1]["step"] == 2);
 }
 
-TEST_CASE("protocol issue 7: status messages and job records carry orientable and the step") {
+TEST_CASE("protocol free boundaries: status messages and job records carry orientable and the step") {
   pp::StatusMessage s;
   s.orientable = false;
   s.step = 4;
