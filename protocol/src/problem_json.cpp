@@ -620,6 +620,8 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   if (doc.contains("initial")) p.initial = read_initial(doc["initial"], "/initial");
   if (doc.contains("vertices")) {
     p.vertices = read_int(doc["vertices"], "/vertices", kMinVertices, kMaxVertices);
+    // Beside a mesh, the count the mesh is refined or coarsened to before the solve.
+    if (p.initial.kind == engine::InitialSpec::Kind::Mesh) p.initial.mesh_vertices = p.vertices;
   }
   if (doc.contains("edge_length")) {
     // The target edge length held during the run (the count then follows the area).
@@ -851,7 +853,11 @@ json problem_to_json(const engine::Problem& problem) {
       break;
   }
 
-  doc["vertices"] = problem.vertices;
+  // Beside a mesh, `vertices` asks for a resampling, so it is written only when one was asked.
+  if (init.kind != IKind::Mesh)
+    doc["vertices"] = problem.vertices;
+  else if (init.mesh_vertices > 0)
+    doc["vertices"] = init.mesh_vertices;
   // 0 means "hold the count", which the format expresses by leaving edge_length out.
   if (problem.edge_length > 0.0) doc["edge_length"] = problem.edge_length;
   // A cluster's bodies hold their own volumes or pressures: it takes no control.

@@ -4,8 +4,14 @@ namespace plateau::server {
 
 void check_vertex_limit(const engine::Problem& problem, int max_vertices,
                         const std::string& prefix) {
-  // A user mesh is solved at its own size; "vertices" only sizes generated initial surfaces.
+  // A user mesh is solved at its own size, or resampled to "vertices" when that is given.
   if (problem.initial.kind == engine::InitialSpec::Kind::Mesh) {
+    if (problem.initial.mesh_vertices > max_vertices) {
+      throw ApiError(413, protocol::kErrorTooLarge,
+                     "at most " + std::to_string(max_vertices) + " vertices on this server, got " +
+                         std::to_string(problem.initial.mesh_vertices),
+                     prefix + "/vertices");
+    }
     const int n = problem.initial.mesh.num_vertices();
     if (n > max_vertices) {
       throw ApiError(413, protocol::kErrorTooLarge,

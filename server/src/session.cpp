@@ -635,13 +635,10 @@ class Session::Impl {
 
   void apply(protocol::SetVerticesMessage& m) {
     require_started("set_vertices");
-    if (problem_.initial.kind == engine::InitialSpec::Kind::Mesh) {
-      throw ApiError(400, protocol::kErrorInvalidInput,
-                     "the initial surface is the client's mesh; its vertex count is fixed",
-                     "/vertices");
-    }
     engine::Problem problem = problem_;
     problem.vertices = m.vertices;
+    // The client's mesh is resampled to the new count.
+    if (problem.initial.kind == engine::InitialSpec::Kind::Mesh) problem.initial.mesh_vertices = m.vertices;
     check_vertex_limit(problem, limits_.max_vertices, "");
     engine::Model model = engine::build_initial_model(problem);
     problem_ = std::move(problem);

@@ -318,3 +318,43 @@ TEST_CASE("solver: pressure control gives p = 2H independent of the vertex count
     CHECK(r.pressure_measured == doctest::Approx(1.0).epsilon(0.02));
   }
 }
+
+TEST_CASE("solver: a coarse irregular mesh with a vertex count is resampled to that count") {
+  // A closed Poisson-sampled mesh of about 66 vertices (irregular: no lattice) given as the
+  // initial surface beside vertices = 1000 and volume 2 is refined to 1000 +- 2 % before the
+  // solve, and the solve ends at the sphere of volume 2: area (36 pi V^2)^(1/3) = 7.676633
+  // (docs/METHOD.md section 8). Without the count the mesh keeps its own size.
+  Problem coarse;
+  coarse.initial.kind = InitialSpec::Kind::Sphere;
+  coarse.initial.radius = 0.9;
+  coarse.vertices = 66;
+  coarse.control = {Control::Kind::Volume, 2.0};
+  const Mesh given = build_initial_model(coarse).mesh;
+  REQUIRE(given.num_vertices() < 80);
+
+  Problem problem;
+  problem.control = {Control::Kind::Volume, 2.0};
+  problem.initial.kind = InitialSpec::Kind::Mesh;
+  problem.initial.mesh = given;
+  CHECK(build_initial_model(problem).mesh.num_vertices() == given.num_vertices());
+
+  problem.initial.mesh_vertices = 1000;
+  const Model start = build_initial_model(problem);
+  CHECK(std::abs(start.mesh.num_vertices() - 1000) <= 20);
+  Solver solver(start, problem);
+  const SolveResult r = solver.run();
+  const double ref = std::cbrt(36.0 * kPi * 4.0);
+  MESSAGE("66 -> " << start.mesh.num_vertices() << " -> " << r.status.vertices << " vertices, area "
+                   << r.status.area << " rel.err " << (r.status.area - ref) / ref << ", "
+                   << r.message);
+  CHECK(r.converged());
+  CHECK(std::abs(r.status.vertices - 1000) <= 50);
+  CHECK(std::abs(r.status.area - ref) / ref <= 3e-3);
+  CHECK(std::abs(r.status.volume - 2.0) <= 1e-9);
+
+  // Coarsening: the 1000-vertex result asked down to 300.
+  Problem down = problem;
+  down.initial.mesh = r.model.mesh;
+  down.initial.mesh_vertices = 300;
+  CHECK(std::abs(build_initial_model(down).mesh.num_vertices() - 300) <= 6);
+}

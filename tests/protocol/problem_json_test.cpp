@@ -423,6 +423,20 @@ TEST_CASE("protocol: a mesh initial surface is read, validated and written back 
   }
 }
 
+TEST_CASE("protocol: vertices beside a mesh asks for a resampling, and round-trips") {
+  const json mesh = {{"type", "mesh"}, {"format", "obj"}, {"data", kSquareObj}};
+  const Problem kept = parse_problem(json{{"initial", mesh}});
+  CHECK(kept.initial.mesh_vertices == 0);
+  CHECK_FALSE(problem_to_json(kept).contains("vertices"));
+  CHECK(parse_problem(problem_to_json(kept)).initial.mesh_vertices == 0);
+  const Problem resampled = parse_problem(json{{"initial", mesh}, {"vertices", 500}});
+  CHECK(resampled.initial.mesh_vertices == 500);
+  CHECK(problem_to_json(resampled)["vertices"] == 500);
+  CHECK(parse_problem(problem_to_json(resampled)).initial.mesh_vertices == 500);
+  // A generated surface's count is not a resampling.
+  CHECK(parse_problem(json{{"vertices", 500}}).initial.mesh_vertices == 0);
+}
+
 TEST_CASE("protocol: bad mesh data is reported under /initial/data") {
   const std::vector<std::pair<const char*, std::string>> cases = {
       {"obj", ""},

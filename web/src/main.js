@@ -247,8 +247,6 @@ function onSurface(stats, geometry) {
     state.fitPending = false;
     fitView();
   }
-  $('m-components').textContent = String(stats.components);
-  $('m-components').dataset.value = String(stats.components);
   $('m-min-angle').textContent = state.angles ? `${state.angles.min.toFixed(1)}°` : '–';
   drawLegendNow();
   schedulePlots();
@@ -363,6 +361,10 @@ function showMetrics() {
   setMetric('m-t', s.t, 5);
   setMetric('m-pressure', s.pressure, 5);
   $('m-vertices').textContent = `${s.vertices} / ${s.faces}`;
+  // The engine's count, as in the status line: a decoded frame's connectivity can part a
+  // cluster's sheets at their borders (Draco's connectivity coding splits non-manifold
+  // vertices), so counting on the frame said 3 where the engine has 1.
+  setMetric('m-components', s.components);
   const exact = analyticArea(state);
   const analytic = $('m-analytic');
   if (exact && Number.isFinite(s.area)) {

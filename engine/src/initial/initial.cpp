@@ -9,6 +9,8 @@
 #include "initial/builders.hpp"
 
 #include "initial/sampling.hpp"
+#include "remesh/density.hpp"
+#include "remesh/flips.hpp"
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/io.hpp"
 
@@ -712,6 +714,41 @@ Model build_band(const Problem& problem, std::mt19937_64& rng) {
   return model;
 }
 
+// Brings a user's mesh to about `target` vertices: density passes (remesh/density.hpp) with a
+// Delaunay flip pass after each, until the count is within 2 % of the target. Below the target a
+// pass only splits (the longest edges first), above it only collapses (the shortest first), and
+// never more operations than the gap, so the count approaches the target from one side. When a
+// pass changes nothing short of it, the thresholds move towards h: splits down to edges of
+// 1.05 h; collapses up to edges of 0.95 h, allowed to leave edges up to 2 h.
+void resample_to_count(Model& model, int target) {
+  remesh::FlipOptions flips;
+  flips.surgery = false;  // the user's topology stays as given
+  double split_ratio = 4.0 / 3.0, collapse_ratio = 0.8, collapse_bound = 4.0 / 3.0;
+  for (int pass = 0; pass < 80; ++pass) {
+    const int before = model.mesh.num_vertices();
+    const int gap = target - before;
+    if (std::abs(gap) <= 0.02 * target) return;
+    remesh::DensityOptions options;
+    options.target_vertex_count = target;
+    options.max_change_fraction = std::min(0.5, std::abs(gap) / double(before));
+    options.splits = gap > 0;
+    options.collapses = gap < 0;
+    options.split_ratio = gap > 0 ? split_ratio : collapse_bound;
+    options.collapse_ratio = collapse_ratio;
+    const remesh::DensityReport report = remesh::adjust_density(model, options);
+    remesh::delaunay_flip_pass(model, flips);
+    if (report.splits + report.collapses > 0) continue;
+    if (gap > 0) {
+      if (split_ratio <= 1.05) return;
+      split_ratio = std::max(1.05, split_ratio * 0.95);
+    } else {
+      if (collapse_ratio >= 0.95 && collapse_bound >= 2.0) return;
+      collapse_ratio = std::min(0.95, collapse_ratio / 0.95);
+      collapse_bound = std::min(2.0, collapse_bound * 1.1);
+    }
+  }
+}
+
 Model from_user_mesh(const Problem& problem) {
   if (!problem.boundaries.empty()) {
     throw InvalidInput("/boundaries",
@@ -733,6 +770,7 @@ Model from_user_mesh(const Problem& problem) {
     }
     model.curves.push_back(Curve::polyline(std::move(points)));
   }
+  if (problem.initial.mesh_vertices > 0) resample_to_count(model, problem.initial.mesh_vertices);
   return model;
 }
 

@@ -20,6 +20,9 @@ struct InitialSpec {
   Vec3 center = Vec3::Zero();  ///< Sphere
   double radius = 0.0;         ///< Sphere; 0 = choose from the control (volume) or 1
   Mesh mesh;                   ///< Mesh: already read and validated (io.hpp)
+  /// Mesh: > 0 refines or coarsens the given mesh to about this many vertices before the solve
+  /// (the problem file's `vertices` beside a mesh); 0 keeps the mesh's own count.
+  int mesh_vertices = 0;
 };
 
 /// Shape control. Sign convention (documented in the README): positive t, pressure or volume
