@@ -68,6 +68,12 @@ SessionOptions read_options(const json& value, const std::string& ptr) {
   return out;
 }
 
+std::string read_token(const json& value) {
+  std::string token = read_string(value, "/token");
+  if (token.size() > kMaxPingToken) fail("/token", "expected a string of at most 256 characters");
+  return token;
+}
+
 ClientMessage read_client(const json& doc, const std::string& type) {
   if (type == "start") {
     check_fields(doc, "", {"protocol", "type", "problem", "options"});
@@ -118,6 +124,12 @@ ClientMessage read_client(const json& doc, const std::string& type) {
     check_fields(doc, "", {"protocol", "type", "format"});
     return ExportMessage{
         parse_export_format(require_member(doc, "", "format", "a mesh format"), "/format")};
+  }
+  if (type == "ping") {
+    check_fields(doc, "", {"protocol", "type", "token"});
+    PingMessage m;
+    if (doc.contains("token")) m.token = read_token(doc["token"]);
+    return m;
   }
   fail("/type", "unknown message type " + json(type).dump());
 }
@@ -202,6 +214,10 @@ ServerMessage read_server(const json& doc, const std::string& type) {
     m.data = read_string(require_member(doc, "", "data", "a string"), "/data");
     return m;
   }
+  if (type == "pong") {
+    check_fields(doc, "", {"protocol", "type", "token"});
+    return PongMessage{read_token(require_member(doc, "", "token", "a string"))};
+  }
   fail("/type", "unknown message type " + json(type).dump());
 }
 
@@ -266,6 +282,11 @@ json message_json(const ExportMessage& m) {
   doc["format"] = to_string(m.format);
   return doc;
 }
+json message_json(const PingMessage& m) {
+  json doc = envelope("ping");
+  if (!m.token.empty()) doc["token"] = m.token;
+  return doc;
+}
 json message_json(const StatusMessage& m) { return status_json(m); }
 json message_json(const EventMessage& m) {
   json doc = envelope("event");
@@ -286,6 +307,11 @@ json message_json(const DoneMessage& m) {
   doc["reason"] = m.reason;
   doc["message"] = m.message;
   doc["report"] = m.report.is_object() ? m.report : json::object();
+  return doc;
+}
+json message_json(const PongMessage& m) {
+  json doc = envelope("pong");
+  doc["token"] = m.token;
   return doc;
 }
 json message_json(const ExportResultMessage& m) {
@@ -313,6 +339,8 @@ template <> struct TypeName<ResumeMessage> { static constexpr const char* value 
 template <> struct TypeName<StepMessage> { static constexpr const char* value = "step"; };
 template <> struct TypeName<StopMessage> { static constexpr const char* value = "stop"; };
 template <> struct TypeName<ExportMessage> { static constexpr const char* value = "export"; };
+template <> struct TypeName<PingMessage> { static constexpr const char* value = "ping"; };
+template <> struct TypeName<PongMessage> { static constexpr const char* value = "pong"; };
 template <> struct TypeName<StatusMessage> { static constexpr const char* value = "status"; };
 template <> struct TypeName<EventMessage> { static constexpr const char* value = "event"; };
 template <> struct TypeName<ErrorMessage> { static constexpr const char* value = "error"; };

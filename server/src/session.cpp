@@ -693,6 +693,8 @@ class Session::Impl {
     finish(result);
   }
 
+  void apply(protocol::PingMessage& m) { post_text(encode(protocol::PongMessage{m.token})); }
+
   void apply(protocol::ExportMessage& m) {
     require_started("export");
     spdlog::info("session {}: export {}", id_, protocol::to_string(m.format));

@@ -132,6 +132,8 @@ TEST_CASE("protocol: every client message type round-trips") {
   check_client_round_trip(pp::ResumeMessage{});
   check_client_round_trip(pp::StepMessage{17});
   check_client_round_trip(pp::StopMessage{});
+  check_client_round_trip(pp::PingMessage{});
+  check_client_round_trip(pp::PingMessage{"t-17"});
   for (pp::ExportFormat f : {pp::ExportFormat::Glb, pp::ExportFormat::Obj, pp::ExportFormat::Off,
                              pp::ExportFormat::Ply, pp::ExportFormat::Stl}) {
     check_client_round_trip(pp::ExportMessage{f});
@@ -207,6 +209,30 @@ TEST_CASE("protocol: every server message type round-trips") {
   check_server_round_trip(pp::ExportResultMessage{pp::ExportFormat::Obj, "utf8", "v 0 0 0\n"});
   check_server_round_trip(
       pp::ExportResultMessage{pp::ExportFormat::Glb, "base64", pp::base64_encode("glTF\x02")});
+  check_server_round_trip(pp::PongMessage{""});
+  check_server_round_trip(pp::PongMessage{"t-17"});
+}
+
+TEST_CASE("protocol: ping takes an optional short token, and nothing else") {
+  CHECK(std::get<pp::PingMessage>(pp::parse_client_message(R"({"protocol": 1, "type": "ping"})"))
+            .token.empty());
+  CHECK(std::get<pp::PingMessage>(
+            pp::parse_client_message(R"({"protocol": 1, "type": "ping", "token": "abc"})"))
+            .token == "abc");
+  const auto pointer_of = [](const std::string& text) {
+    try {
+      pp::parse_client_message(text);
+    } catch (const pp::ProblemError& e) {
+      return e.field();
+    }
+    return std::string("(accepted)");
+  };
+  CHECK(pointer_of(R"({"protocol": 1, "type": "ping", "token": 5})") == "/token");
+  const std::string long_token =
+      json{{"protocol", 1}, {"type", "ping"}, {"token", std::string(257, 'x')}}.dump();
+  CHECK(pointer_of(long_token) == "/token");
+  CHECK(pointer_of(R"({"protocol": 1, "type": "ping", "count": 1})") == "/count");
+  CHECK(pointer_of(R"({"protocol": 1, "type": "pong", "token": ""})") == "/type");
 }
 
 TEST_CASE("protocol: every malformed client message is reported at its JSON pointer") {

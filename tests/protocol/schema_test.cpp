@@ -159,7 +159,8 @@ std::vector<pp::ClientMessage> sample_client_messages() {
           pp::ResumeMessage{},
           pp::StepMessage{5},
           pp::StopMessage{},
-          pp::ExportMessage{pp::ExportFormat::Stl}};
+          pp::ExportMessage{pp::ExportFormat::Stl},
+          pp::PingMessage{"abc"}};
 }
 
 json sample_report() {
@@ -403,6 +404,7 @@ TEST_CASE("schema: every message the C++ code writes is valid") {
       pp::make_export_result(plateau::test::icosphere(1, 1.0), pp::ExportFormat::Obj),
       pp::make_export_result(plateau::test::icosphere(1, 1.0), pp::ExportFormat::Glb),
       pp::make_export_result(plateau::test::icosphere(1, 1.0), pp::ExportFormat::Stl),
+      pp::PongMessage{"abc"},
   };
   std::vector<json> docs;
   for (const pp::ServerMessage& m : server) docs.push_back(pp::to_json(m));

@@ -358,6 +358,31 @@ TEST_CASE("session: pause, step, resume, stop, export and set_vertices do what t
   CHECK(e["code"] == "bad_state");
 }
 
+TEST_CASE("session: ping gets pong with its token, before start, while running and after done") {
+  TempDir dir;
+  TestServer server(test_config(dir.path()));
+  SessionClient c(server.ws_url());
+  const auto pong_for = [&](const std::string& token) {
+    c.send(msg("ping", {{"token", token}}));
+    const std::optional<WsMessage> pong = c.wait_type("pong");
+    return pong ? pong->doc.value("token", std::string("(none)")) : std::string("(no pong)");
+  };
+  CHECK(pong_for("before") == "before");
+  json problem = catenoid_problem(300);
+  problem["tolerance"] = 1e-10;  // runs until stopped
+  c.start(problem);
+  REQUIRE(wait_frames(c, 1));
+  CHECK(pong_for("running") == "running");
+  CHECK(c.texts("done").empty());
+  c.send(msg("stop"));
+  REQUIRE(c.wait_type("done"));
+  CHECK(pong_for("after") == "after");
+  c.send(msg("ping"));
+  const std::optional<WsMessage> bare = c.wait_type("pong");
+  REQUIRE(bare);
+  CHECK(bare->doc["token"] == "");
+}
+
 TEST_CASE("session: a client that vanishes mid-stream frees its session (metrics show it gone)") {
   LogCapture log;
   TempDir dir;

@@ -96,9 +96,17 @@ struct ExportMessage {
   ExportFormat format = ExportFormat::Glb;
 };
 
+/// Asks for a pong, at any time (a liveness check). JSON: {"token": "..."} (optional, at most
+/// kMaxPingToken characters), echoed in the pong.
+struct PingMessage {
+  std::string token;
+};
+inline constexpr std::size_t kMaxPingToken = 256;
+
 using ClientMessage =
     std::variant<StartMessage, SetControlMessage, SetBoundariesMessage, SetVerticesMessage,
-                 PauseMessage, ResumeMessage, StepMessage, StopMessage, ExportMessage>;
+                 PauseMessage, ResumeMessage, StepMessage, StopMessage, ExportMessage,
+                 PingMessage>;
 
 // ---------------------------------------------------------------------------------------------
 // Server -> client.
@@ -179,8 +187,13 @@ struct ExportResultMessage {
   std::string data;      ///< the file's text, or its bytes in base64
 };
 
+/// The answer to ping, with its token.
+struct PongMessage {
+  std::string token;
+};
+
 using ServerMessage = std::variant<StatusMessage, EventMessage, ErrorMessage, DoneMessage,
-                                   ExportResultMessage>;
+                                   ExportResultMessage, PongMessage>;
 
 // ---------------------------------------------------------------------------------------------
 // Parsing and serialisation.
