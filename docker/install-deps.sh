@@ -19,13 +19,16 @@ BUILD_PACKAGES=(
   # pytest for its tests
   python3 python3-venv python3-pip python3-setuptools python3-wheel python3-websockets
   python3-numpy python3-pytest
+  libpq-dev  # the PostgreSQL job store (plateau serve --store postgresql://...): libpq
+  postgresql  # tests/deploy: a real PostgreSQL server (initdb, postgres) for two replicas
+  haproxy  # tests/deploy: the replicas behind docker/haproxy.cfg, as deployed
   iproute2  # ss: tests/abuse reads the HTTP listen backlog
   clang-14 libclang-rt-14-dev  # the libFuzzer harnesses of tests/fuzz (ASan, UBSan, libFuzzer runtimes)
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)
   libcpp-httplib0.11 libdraco7 libtinygltf2d libstb0 libspdlog1.10 libfmt9 libsqlite3-0
-  libgomp1 libssl3 libbrotli1 zlib1g ca-certificates
+  libgomp1 libpq5 libssl3 libbrotli1 zlib1g ca-certificates
 )
 
 if [[ "${1:-}" == "--runtime" ]]; then

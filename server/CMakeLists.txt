@@ -5,6 +5,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(websocketpp REQUIRED)
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)
 find_package(SQLite3 REQUIRED)
+# libpq (Debian libpq-dev) for the PostgreSQL job store that replicas share (--store).
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 find_package(Threads REQUIRED)
 include(GNUInstallDirs)
 
@@ -29,6 +31,7 @@ add_library(plateau_server
   src/metrics.cpp
   src/origin.cpp
   src/job_store.cpp
+  src/pg_job_store.cpp
   src/jobs.cpp
   src/session.cpp
   src/session_registry.cpp
@@ -45,7 +48,7 @@ target_include_directories(plateau_server PUBLIC include PRIVATE src)
 target_include_directories(plateau_server SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_link_libraries(plateau_server
   PUBLIC plateau::protocol PkgConfig::HTTPLIB Threads::Threads
-  PRIVATE plateau_warnings spdlog::spdlog websocketpp::websocketpp SQLite::SQLite3
+  PRIVATE plateau_warnings spdlog::spdlog websocketpp::websocketpp SQLite::SQLite3 PkgConfig::LIBPQ
           OpenMP::OpenMP_CXX)
 # websocketpp on standalone Asio (no Boost); C++11 STL replacements for its Boost shims.
 target_compile_definitions(plateau_server PRIVATE

@@ -106,6 +106,16 @@ add_test(NAME python_parametric_study
 set_tests_properties(python_client python_parametric_study PROPERTIES
   FIXTURES_REQUIRED plateau_python_venv TIMEOUT 240)
 
+# Deployment (tests/deploy): PostgreSQL (Debian postgresql, run as the postgres user when CI is
+# root), two `plateau serve` replicas sharing it, HAProxy with docker/haproxy.cfg; 40 jobs, a
+# SIGTERM drain with a session, a kill -9 with jobs running. Debian's python3 for its
+# python3-websockets; all installed by docker/install-deps.sh.
+find_program(PLATEAU_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME deploy_replicas
+  COMMAND ${PLATEAU_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/replicas_test.py
+          $<TARGET_FILE:plateau> ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_replicas PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+
 # Fuzzers (tests/fuzz): libFuzzer harnesses built with Debian's clang-14 and its runtime
 # (libclang-rt-14-dev), both installed by docker/install-deps.sh. REQUIRED: without them the
 # configure fails, so the test command can never pass with the fuzzers silently left out.

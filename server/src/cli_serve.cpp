@@ -1,5 +1,6 @@
 // `plateau serve`: the HTTP and WebSocket server until SIGINT or SIGTERM (issue 5).
 #include "plateau/server/cli.hpp"
+#include "plateau/server/job_store.hpp"
 #include "plateau/server/origin.hpp"
 #include "plateau/server/server.hpp"
 
@@ -24,14 +25,25 @@ const char* const kServeUsage =
     "Usage: plateau serve [options]\n"
     "\n"
     "Serves the web client, the REST batch-job API and live WebSocket sessions until SIGINT or\n"
-    "SIGTERM, then closes every session, interrupts running jobs (they run again at the next\n"
-    "start) and exits 0.\n"
+    "SIGTERM. SIGTERM drains first: /healthz answers 503, no new job is claimed, sessions are\n"
+    "told to reconnect, running jobs get --drain-timeout to finish. Then every session closes,\n"
+    "jobs still running are interrupted and queued again (for another replica or the next\n"
+    "start), and the process exits 0. SIGINT skips the drain.\n"
     "\n"
     "Options:\n"
     "  --host ADDR             address to bind (default 127.0.0.1; 0.0.0.0 for all)\n"
     "  --port N                HTTP port (default 8080; 0 picks a free one)\n"
     "  --ws-port N             WebSocket port (default 8081; 0 picks a free one)\n"
     "  --data DIR              job database and results (default ./plateau-data)\n"
+    "  --store STORE           job store: postgresql://USER[:PASS]@HOST:PORT/DB shared by\n"
+    "                          replicas (results in it, DATA a cache), or sqlite:PATH\n"
+    "                          (default DATA/jobs.sqlite)\n"
+    "  --job-lease S           a claimed job's lease; another replica claims it S after its\n"
+    "                          replica died (default 30)\n"
+    "  --drain-timeout S       on SIGTERM: stop claiming, tell sessions, give running jobs S\n"
+    "                          to finish, then release them (default 30)\n"
+    "  --store-connect-attempts N  tries to reach PostgreSQL at start, a second or more\n"
+    "                          apart (default 10)\n"
     "  --web DIR               static web client (default: the installed or source web/)\n"
     "  --max-sessions N        concurrent live sessions (default 16)\n"
     "  --max-queued-jobs N     jobs waiting for a worker before 429 (default 64)\n"
@@ -105,6 +117,19 @@ ServeArgs parse_args(const std::vector<std::string>& args) {
     } else if (arg == "--data") {
       c.data_dir = value();
       if (c.data_dir.empty()) throw UsageError("--data: expected a directory");
+    } else if (arg == "--store") {
+      c.store = value();
+      if (c.store.rfind("postgresql://", 0) != 0 && c.store.rfind("postgres://", 0) != 0 &&
+          !(c.store.rfind("sqlite:", 0) == 0 && c.store.size() > 7)) {
+        throw UsageError("--store: expected postgresql://USER@HOST:PORT/DB or sqlite:PATH, got '" +
+                         redact_dsn(c.store) + "'");
+      }
+    } else if (arg == "--job-lease") {
+      c.job_lease_seconds = parse_number<double>(arg, value(), 0.5, 86400.0);
+    } else if (arg == "--drain-timeout") {
+      c.drain_seconds = parse_number<double>(arg, value(), 0.0, 86400.0);
+    } else if (arg == "--store-connect-attempts") {
+      c.store_connect_attempts = parse_number<int>(arg, value(), 1, 1000);
     } else if (arg == "--web") {
       c.web_dir = value();
       out.web_given = true;
@@ -232,6 +257,7 @@ int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostr
   }
   const int signal = signals.wait();
   spdlog::info("plateau: {} received, shutting down", signal == SIGINT ? "SIGINT" : "SIGTERM");
+  if (signal == SIGTERM) server.drain(parsed.config.drain_seconds);
   server.stop();
   return kExitOk;
 }

@@ -270,7 +270,13 @@ HttpResponse Api::healthz() const {
                 {"unsaved_jobs", h.unsaved_jobs}};
   if (!h.orphans.empty()) store["orphans"] = h.orphans;
   if (!h.last_storage_error.empty()) store["last_error"] = h.last_storage_error;
+  store["backend"] = jobs_.store_description().rfind("PostgreSQL", 0) == 0 ? "postgresql" : "sqlite";
   const bool degraded = h.unsaved_jobs > 0 || h.orphan_results > 0;
+  // Draining (SIGTERM): 503 takes this replica out of a proxy's or Kubernetes' rotation while
+  // its running jobs finish.
+  if (jobs_.draining()) {
+    return json_response(503, {{"status", "draining"}, {"version", version()}, {"store", store}});
+  }
   return json_response(200, {{"status", degraded ? "degraded" : "ok"},
                              {"version", version()},
                              {"store", store}});

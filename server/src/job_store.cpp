@@ -3,6 +3,7 @@
 #include <sqlite3.h>
 
 #include <array>
+#include <chrono>
 #include <utility>
 
 namespace plateau::server {
@@ -10,7 +11,8 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kSchemaVersion = 1;
+// 1: the jobs table; 2: owner, lease_until and attempts (claims under a lease).
+constexpr int kSchemaVersion = 2;
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS jobs (
@@ -24,13 +26,23 @@ CREATE TABLE IF NOT EXISTS jobs (
   progress   REAL NOT NULL DEFAULT 0,
   report     TEXT,
   error      TEXT,
-  result     TEXT
+  result     TEXT,
+  owner      TEXT,
+  lease_until INTEGER,
+  attempts   INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq);
 )sql";
 
 constexpr const char* kColumns =
-    "id, state, format, created_ms, updated_ms, progress, report, error, result, seq";
+    "id, state, format, created_ms, updated_ms, progress, report, error, result, seq, owner, "
+    "attempts";
+
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
   throw StoreError("job database: " + what + ": " + (db ? sqlite3_errmsg(db) : "out of memory"));
@@ -113,7 +125,7 @@ protocol::JobState state_from_name(const std::string& name) {
   return protocol::parse_job_state(json(name), "/state");
 }
 
-// Reads the kColumns of the current row (and the problem as an 11th column when asked).
+// Reads the kColumns of the current row (and the problem as a 13th column when asked).
 StoredJob read_row(const Statement& s, bool with_problem) {
   StoredJob job;
   job.id = s.text(0);
@@ -127,13 +139,15 @@ StoredJob read_row(const Statement& s, bool with_problem) {
   job.error = parse_error_text(s.text(7));
   job.result = s.text(8);
   job.seq = s.integer(9);
-  if (with_problem) job.problem = s.text(10);
+  job.owner = s.text(10);
+  job.attempts = static_cast<int>(s.integer(11));
+  if (with_problem) job.problem = s.text(12);
   return job;
 }
 
 }  // namespace
 
-JobStore::JobStore(const std::filesystem::path& path) {
+SqliteJobStore::SqliteJobStore(const std::filesystem::path& path) : path_(path) {
   // FULLMUTEX keeps SQLite itself thread-safe too, though every call here holds mutex_.
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX;
   if (sqlite3_open_v2(path.string().c_str(), &db_, flags, nullptr) != SQLITE_OK) {
@@ -152,14 +166,24 @@ JobStore::JobStore(const std::filesystem::path& path) {
     // WAL: readers (GET) never wait for a worker's write; NORMAL sync is durable across a
     // process crash, which is what a restart needs.
     exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;");
-    exec(db_, kSchema);
-    Statement version(db_, "PRAGMA user_version");
-    const std::int64_t found = version.step() ? version.integer(0) : 0;
+    std::int64_t found = 0;
+    {
+      Statement version(db_, "PRAGMA user_version");
+      found = version.step() ? version.integer(0) : 0;
+    }
     if (found > kSchemaVersion) {
       throw StoreError("job database " + path.string() + ": schema version " +
                        std::to_string(found) + " is newer than this server (" +
                        std::to_string(kSchemaVersion) + ")");
     }
+    // Versioned migrations: a version-1 file gets the lease columns; a new file the whole table.
+    if (had_jobs_table_ && found < 2) {
+      exec(db_,
+           "BEGIN; ALTER TABLE jobs ADD COLUMN owner TEXT; "
+           "ALTER TABLE jobs ADD COLUMN lease_until INTEGER; "
+           "ALTER TABLE jobs ADD COLUMN attempts INTEGER NOT NULL DEFAULT 0; COMMIT;");
+    }
+    exec(db_, kSchema);
     exec(db_, ("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
   } catch (...) {
     sqlite3_close(db_);
@@ -168,9 +192,9 @@ JobStore::JobStore(const std::filesystem::path& path) {
   }
 }
 
-JobStore::~JobStore() { sqlite3_close(db_); }
+SqliteJobStore::~SqliteJobStore() { sqlite3_close(db_); }
 
-void JobStore::check_integrity(const std::filesystem::path& path) {
+void SqliteJobStore::check_integrity(const std::filesystem::path& path) {
   // quick_check reads every page (O(N), without integrity_check's index cross-checks): a torn or
   // overwritten page, a truncated file or a file that is not a database at all is found here,
   // before any new job is written into it.
@@ -199,7 +223,7 @@ void JobStore::check_integrity(const std::filesystem::path& path) {
                    "result files stay in the results directory");
 }
 
-std::set<std::string> JobStore::ids() const {
+std::set<std::string> SqliteJobStore::ids() const {
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_, "SELECT id FROM jobs");
   std::set<std::string> out;
@@ -207,7 +231,7 @@ std::set<std::string> JobStore::ids() const {
   return out;
 }
 
-std::int64_t JobStore::insert(const StoredJob& job) {
+std::int64_t SqliteJobStore::insert(const StoredJob& job) {
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_,
               "INSERT INTO jobs (id, state, problem, format, created_ms, updated_ms, progress, "
@@ -226,7 +250,7 @@ std::int64_t JobStore::insert(const StoredJob& job) {
   return sqlite3_last_insert_rowid(db_);
 }
 
-void JobStore::update(const StoredJob& job) {
+void SqliteJobStore::update(const StoredJob& job) {
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_,
               "UPDATE jobs SET state = ?, updated_ms = ?, progress = ?, report = ?, error = ?, "
@@ -241,7 +265,7 @@ void JobStore::update(const StoredJob& job) {
   s.step();
 }
 
-std::vector<StoredJob> JobStore::query(const char* sql, const std::vector<Arg>& args,
+std::vector<StoredJob> SqliteJobStore::query(const char* sql, const std::vector<Arg>& args,
                                        bool with_problem) const {
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_, sql);
@@ -253,14 +277,79 @@ std::vector<StoredJob> JobStore::query(const char* sql, const std::vector<Arg>& 
   return jobs;
 }
 
-std::optional<StoredJob> JobStore::find(const std::string& id) const {
+int SqliteJobStore::execute(const char* sql, const std::vector<Arg>& args) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Statement s(db_, sql);
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::visit([&](const auto& v) { s.bind(static_cast<int>(i + 1), v); }, args[i]);
+  }
+  s.step();
+  return sqlite3_changes(db_);
+}
+
+std::optional<StoredJob> SqliteJobStore::claim(const std::string& owner, std::int64_t lease_ms) {
+  const std::int64_t now = now_ms();
+  std::string id;
+  {
+    // One connection under mutex_: the select and the update cannot interleave with another
+    // claim of this process, and no other process opens the file.
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement pick(db_,
+                   "SELECT id FROM jobs WHERE state = 'queued' OR (state = 'running' AND "
+                   "lease_until < ?) ORDER BY seq LIMIT 1");
+    pick.bind(1, now);
+    if (!pick.step()) return std::nullopt;
+    id = pick.text(0);
+    Statement take(db_,
+                   "UPDATE jobs SET state = 'running', owner = ?, lease_until = ?, attempts = "
+                   "attempts + 1, progress = 0, updated_ms = ? WHERE id = ?");
+    take.bind(1, owner);
+    take.bind(2, now + lease_ms);
+    take.bind(3, now);
+    take.bind(4, id);
+    take.step();
+  }
+  return find(id);
+}
+
+bool SqliteJobStore::renew(const std::string& id, const std::string& owner,
+                           std::int64_t lease_ms, double progress) {
+  return execute("UPDATE jobs SET lease_until = ?, progress = ? WHERE id = ? AND owner = ? AND "
+                 "state = 'running'",
+                 {now_ms() + lease_ms, progress, id, owner}) > 0;
+}
+
+bool SqliteJobStore::finish(const StoredJob& job, const std::string& owner, const std::string&) {
+  return execute("UPDATE jobs SET state = ?, updated_ms = ?, progress = ?, report = ?, error = ?, "
+                 "result = ?, lease_until = NULL WHERE id = ? AND owner = ? AND state = 'running'",
+                 {std::string(protocol::to_string(job.state)), job.updated_ms, job.progress,
+                  job.report.is_null()
+                      ? std::string()
+                      : job.report.dump(-1, ' ', false, json::error_handler_t::replace),
+                  error_text(job.error), job.result, job.id, owner}) > 0;
+}
+
+bool SqliteJobStore::release(const std::string& id, const std::string& owner) {
+  return execute("UPDATE jobs SET state = 'queued', owner = NULL, lease_until = NULL, "
+                 "progress = 0 WHERE id = ? AND owner = ? AND state = 'running'",
+                 {id, owner}) > 0;
+}
+
+int SqliteJobStore::recover_unfinished() {
+  execute("UPDATE jobs SET state = 'queued', owner = NULL, lease_until = NULL, progress = 0 "
+          "WHERE state = 'running'",
+          {});
+  return count_by_state()["queued"];
+}
+
+std::optional<StoredJob> SqliteJobStore::find(const std::string& id) const {
   const std::string sql = std::string("SELECT ") + kColumns + ", problem FROM jobs WHERE id = ?";
   std::vector<StoredJob> rows = query(sql.c_str(), {id}, true);
   if (rows.empty()) return std::nullopt;
   return std::move(rows.front());
 }
 
-std::vector<StoredJob> JobStore::list(std::optional<protocol::JobState> state, int limit,
+std::vector<StoredJob> SqliteJobStore::list(std::optional<protocol::JobState> state, int limit,
                                       int offset) const {
   if (state) {
     const std::string sql = std::string("SELECT ") + kColumns +
@@ -275,13 +364,7 @@ std::vector<StoredJob> JobStore::list(std::optional<protocol::JobState> state, i
   return query(sql.c_str(), {std::int64_t{limit}, std::int64_t{offset}}, false);
 }
 
-std::vector<StoredJob> JobStore::unfinished() const {
-  const std::string sql = std::string("SELECT ") + kColumns +
-                          ", problem FROM jobs WHERE state IN ('queued', 'running') ORDER BY seq";
-  return query(sql.c_str(), {}, true);
-}
-
-std::map<std::string, int> JobStore::count_by_state() const {
+std::map<std::string, int> SqliteJobStore::count_by_state() const {
   std::map<std::string, int> counts;
   for (protocol::JobState s :
        {protocol::JobState::Queued, protocol::JobState::Running, protocol::JobState::Done,
@@ -294,7 +377,7 @@ std::map<std::string, int> JobStore::count_by_state() const {
   return counts;
 }
 
-bool JobStore::remove(const std::string& id) {
+bool SqliteJobStore::remove(const std::string& id) {
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_, "DELETE FROM jobs WHERE id = ?");
   s.bind(1, id);

@@ -124,10 +124,21 @@ double progress_of(const engine::IterationStatus& s, int max_iterations, int ste
   return std::clamp((step + current) / (steps + 1), 0.0, 1.0);
 }
 
-// Creates DATA/ and DATA/results/ (before the store opens its file there) and names the database.
-fs::path prepare_data_dir(const fs::path& data_dir) {
+// Creates DATA/ and DATA/results/ (before the store opens its file there), then the store.
+std::unique_ptr<JobStore> prepare_store(const fs::path& data_dir, const JobLimits& limits) {
   fs::create_directories(data_dir / "results");
-  return data_dir / "jobs.sqlite";
+  return open_job_store(limits.store, data_dir, limits.connect_attempts);
+}
+
+// host:pid:random, unique among replicas and across restarts of one.
+std::string replica_name() {
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) != 0) std::strcpy(host, "unknown");
+  std::mt19937_64 random(std::random_device{}());
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string tag;
+  for (int i = 0; i < 6; ++i) tag += kDigits[random() & 15];
+  return std::string(host) + ":" + std::to_string(::getpid()) + ":" + tag;
 }
 
 }  // namespace
@@ -137,19 +148,24 @@ JobManager::JobManager(const fs::path& data_dir, JobLimits limits, Metrics& metr
       results_dir_(data_dir / "results"),
       limits_(limits),
       metrics_(metrics),
-      store_(prepare_data_dir(data_dir)),
+      store_(prepare_store(data_dir, limits)),
+      owner_(replica_name()),
       write_file_(write_file_atomically),
       random_(std::random_device{}()) {
   limits_.workers = std::max(1, limits_.workers);
   limits_.max_queued = std::max(0, limits_.max_queued);
   limits_.omp_threads = std::max(1, limits_.omp_threads);
-  find_orphans();
+  limits_.lease_seconds = std::max(0.3, limits_.lease_seconds);
+  limits_.poll_seconds = std::clamp(limits_.poll_seconds, 0.01, 10.0);
+  // With a shared store results/ is this replica's cache of the database's files: another
+  // replica may have removed a job, so a cached file of no job is no sign of damage.
+  if (!store_->holds_results()) find_orphans();
 }
 
 void JobManager::find_orphans() {
   // Result files are named ID.FORMAT: one whose ID has no row lost its record (an emptied or
   // replaced database, or a removal interrupted between the row and its files).
-  const std::set<std::string> ids = store_.ids();
+  const std::set<std::string> ids = store_->ids();
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(results_dir_, ec)) {
     if (!entry.is_regular_file(ec)) continue;
@@ -160,7 +176,7 @@ void JobManager::find_orphans() {
     if (health_.orphans.size() < 20) health_.orphans.push_back(name);
   }
   std::sort(health_.orphans.begin(), health_.orphans.end());
-  health_.database_was_empty = !store_.had_jobs_table();
+  health_.database_was_empty = !store_->had_jobs_table();
   if (health_.orphan_results == 0) return;
   std::string names;
   for (std::size_t i = 0; i < health_.orphans.size() && i < 5; ++i)
@@ -186,10 +202,15 @@ void JobManager::set_file_writer(FileWriter writer) {
   write_file_ = writer ? std::move(writer) : FileWriter(write_file_atomically);
 }
 
-void JobManager::save_final_locked(const StoredJob& job) {
+void JobManager::save_final_locked(const StoredJob& job, const std::string& result_bytes) {
   try {
-    store_.update(job);
+    if (!store_->finish(job, owner_, result_bytes)) {
+      spdlog::warn("job {}: no longer held by this replica (cancelled, or claimed again after "
+                   "its lease expired): its end ({}) is not recorded here",
+                   job.id, protocol::to_string(job.state));
+    }
     unsaved_.erase(job.id);
+    unsaved_bytes_.erase(job.id);
   } catch (const StoreError& e) {
     // Shown from memory until the database takes it: a client polling the job sees it end.
     health_.last_storage_error = e.what();
@@ -199,15 +220,20 @@ void JobManager::save_final_locked(const StoredJob& job) {
                     job.id, protocol::to_string(job.state), e.what());
     }
     unsaved_[job.id] = job;
+    if (store_->holds_results()) unsaved_bytes_[job.id] = result_bytes;
   }
 }
 
 void JobManager::retry_unsaved_locked() {
   for (auto it = unsaved_.begin(); it != unsaved_.end();) {
     try {
-      store_.update(it->second);
-      spdlog::info("job {}: recorded as {} after the storage fault", it->first,
-                   protocol::to_string(it->second.state));
+      const auto bytes = unsaved_bytes_.find(it->first);
+      const bool ours = store_->finish(
+          it->second, owner_, bytes == unsaved_bytes_.end() ? std::string() : bytes->second);
+      spdlog::info("job {}: {} after the storage fault", it->first,
+                   ours ? "recorded as " + std::string(protocol::to_string(it->second.state))
+                        : std::string("no longer held by this replica, not recorded"));
+      unsaved_bytes_.erase(it->first);
       it = unsaved_.erase(it);
     } catch (const StoreError&) {
       return;  // still failing: next time
@@ -222,7 +248,7 @@ void JobManager::fail_for_storage(const std::string& id, const std::string& why)
   if (running != running_.end() && running->second->user_cancelled) return;
   StoredJob job;
   try {
-    std::optional<StoredJob> found = store_.find(id);
+    std::optional<StoredJob> found = store_->find(id);
     if (found) job = std::move(*found);
   } catch (const StoreError&) {
   }
@@ -233,7 +259,7 @@ void JobManager::fail_for_storage(const std::string& id, const std::string& why)
                                      "the job could not be recorded: " + why, ""};
   job.updated_ms = now_ms();
   spdlog::info("job {}: failed: {}", id, job.error->message);
-  save_final_locked(job);
+  save_final_locked(job, "");
 }
 
 JobManager::~JobManager() { stop(); }
@@ -242,18 +268,73 @@ void JobManager::start() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (started_) return;
   started_ = true;
-  // A job left running died with the previous process: it starts over from its problem.
-  for (StoredJob& job : store_.unfinished()) {
-    if (job.state == JobState::Running) {
-      job.state = JobState::Queued;
-      job.progress = 0.0;
-      job.updated_ms = now_ms();
-      store_.update(job);
-    }
-    queue_.push_back(job.id);
+  // A job left running died with the previous process: it starts over from its problem. In a
+  // shared store its lease decides instead (its replica may be alive).
+  const int queued = store_->recover_unfinished();
+  if (queued > 0) {
+    spdlog::info(store_->holds_results() ? "jobs: {} job(s) queued in the shared store"
+                                         : "jobs: {} unfinished job(s) queued again",
+                 queued);
   }
-  if (!queue_.empty()) spdlog::info("jobs: {} unfinished job(s) queued again", queue_.size());
+  spdlog::info("jobs: {} worker(s) claim jobs from {} as {} (lease {:.1f} s)", limits_.workers,
+               store_->describe(), owner_, limits_.lease_seconds);
   for (int i = 0; i < limits_.workers; ++i) workers_.emplace_back([this] { worker_main(); });
+  heartbeat_ = std::thread([this] { heartbeat_main(); });
+}
+
+void JobManager::stop_claiming() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!claiming_) return;
+    claiming_ = false;
+  }
+  spdlog::info("jobs: no new claims; {} job(s) running here", running_here());
+  wake_.notify_all();
+}
+
+bool JobManager::wait_idle(std::chrono::steady_clock::time_point deadline) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  return idle_.wait_until(lock, deadline, [&] { return running_.empty(); });
+}
+
+int JobManager::running_here() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<int>(running_.size());
+}
+
+void JobManager::heartbeat_main() {
+  const auto lease_ms = static_cast<std::int64_t>(limits_.lease_seconds * 1000.0);
+  const auto period = std::chrono::duration<double>(limits_.lease_seconds / 3.0);
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stopping_) {
+    wake_.wait_for(lock, period, [&] { return stopping_; });
+    if (stopping_) break;
+    std::vector<std::pair<std::string, std::shared_ptr<Running>>> held(running_.begin(),
+                                                                       running_.end());
+    lock.unlock();
+    for (auto& [id, running] : held) {
+      double progress = 0.0;
+      {
+        std::lock_guard<std::mutex> status_lock(running->mutex);
+        if (running->has_status) {
+          progress = progress_of(running->status, running->max_iterations, running->step,
+                                 running->steps);
+        }
+      }
+      try {
+        if (!store_->renew(id, owner_, lease_ms, progress) && !running->lost.exchange(true)) {
+          // Cancelled (here or on another replica), or claimed again after the lease ran out
+          // while the store was unreachable: stop; the row's holder records the end.
+          spdlog::info("job {}: the store no longer gives this replica its lease; stopping it",
+                       id);
+          running->cancel.store(true);
+        }
+      } catch (const StoreError& e) {
+        spdlog::warn("job {}: lease not renewed: {}", id, e.what());
+      }
+    }
+    lock.lock();
+  }
 }
 
 void JobManager::stop() {
@@ -266,6 +347,7 @@ void JobManager::stop() {
   wake_.notify_all();
   for (std::thread& t : workers_) t.join();
   workers_.clear();
+  if (heartbeat_.joinable()) heartbeat_.join();
 }
 
 std::string JobManager::new_id() {
@@ -280,26 +362,32 @@ StoredJob JobManager::submit(const std::string& problem_text, const engine::Prob
   check_vertex_limit(problem, limits_.max_vertices, "");
   std::unique_lock<std::mutex> lock(mutex_);
   if (stopping_) throw ApiError(503, protocol::kErrorLimit, "the server is shutting down");
-  if (static_cast<int>(queue_.size()) >= limits_.max_queued) {
+  // The queue is the store's: with replicas sharing it, the limit holds for all of them.
+  const int queued = store_->count_by_state()["queued"];
+  if (queued >= limits_.max_queued) {
     metrics_.jobs_rejected.fetch_add(1, std::memory_order_relaxed);
     throw ApiError(429, protocol::kErrorLimit,
-                   "the job queue is full (" + std::to_string(queue_.size()) +
-                       " queued); retry later");
+                   "the job queue is full (" + std::to_string(queued) + " queued); retry later");
   }
   StoredJob job;
   do {
     job.id = new_id();
-  } while (store_.find(job.id));
+  } while (store_->find(job.id));
   job.state = JobState::Queued;
   job.problem = problem_text;
   job.format = protocol::to_string(format);
   job.created_ms = job.updated_ms = now_ms();
-  job.seq = store_.insert(job);
-  queue_.push_back(job.id);
-  metrics_.jobs_submitted.fetch_add(1, std::memory_order_relaxed);
   // Logged before a worker can see the job, so "submitted" always precedes "running".
   spdlog::info("job {}: submitted ({} vertices requested, {} queued)", job.id, problem.vertices,
-               queue_.size());
+               queued + 1);
+  try {
+    job.seq = store_->insert(job);
+  } catch (const StoreError& e) {
+    spdlog::error("job {}: not accepted: {}", job.id, e.what());
+    throw;
+  }
+  metrics_.jobs_submitted.fetch_add(1, std::memory_order_relaxed);
+  work_posted_ = true;
   lock.unlock();
   wake_.notify_one();
   job.problem.clear();
@@ -307,7 +395,7 @@ StoredJob JobManager::submit(const std::string& problem_text, const engine::Prob
 }
 
 std::optional<JobView> JobManager::get(const std::string& id) const {
-  std::optional<StoredJob> job = store_.find(id);
+  std::optional<StoredJob> job = store_->find(id);
   if (!job) return std::nullopt;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -337,7 +425,7 @@ std::optional<JobView> JobManager::get(const std::string& id) const {
 std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
                                       int offset) const {
   std::vector<JobView> views;
-  for (StoredJob& job : store_.list(state, std::clamp(limit, 1, 1000), std::max(0, offset))) {
+  for (StoredJob& job : store_->list(state, std::clamp(limit, 1, 1000), std::max(0, offset))) {
     views.push_back({std::move(job), std::nullopt, std::nullopt});
   }
   std::lock_guard<std::mutex> lock(mutex_);
@@ -362,7 +450,7 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
 
 StoredJob JobManager::cancel(const std::string& id) {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::optional<StoredJob> job = store_.find(id);
+  std::optional<StoredJob> job = store_->find(id);
   if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
   job->problem.clear();
   if (job->state == JobState::Cancelled) return *job;
@@ -371,8 +459,6 @@ StoredJob JobManager::cancel(const std::string& id) {
                    std::string("the job is already ") + protocol::to_string(job->state) +
                        "; DELETE with ?purge=true removes it");
   }
-  const auto queued = std::find(queue_.begin(), queue_.end(), id);
-  if (queued != queue_.end()) queue_.erase(queued);
   const auto running = running_.find(id);
   if (running != running_.end()) {
     // The worker sees the flag after its current iteration and keeps the state cancelled.
@@ -381,21 +467,21 @@ StoredJob JobManager::cancel(const std::string& id) {
   }
   job->state = JobState::Cancelled;
   job->updated_ms = now_ms();
-  store_.update(*job);
+  store_->update(*job);
   spdlog::info("job {}: cancelled", id);
   return *job;
 }
 
 void JobManager::remove(const std::string& id) {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::optional<StoredJob> job = store_.find(id);
+  std::optional<StoredJob> job = store_->find(id);
   if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
   if (!finished(job->state) || running_.count(id)) {
     throw ApiError(409, protocol::kErrorBadState,
                    std::string("the job is ") + protocol::to_string(job->state) +
                        "; cancel it (DELETE without purge) before removing it");
   }
-  store_.remove(id);
+  store_->remove(id);
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(results_dir_, ec)) {
     if (entry.path().stem() == id) fs::remove(entry.path(), ec);
@@ -404,7 +490,7 @@ void JobManager::remove(const std::string& id) {
 }
 
 fs::path JobManager::result_file(const std::string& id, ExportFormat format) {
-  const std::optional<StoredJob> job = store_.find(id);
+  const std::optional<StoredJob> job = store_->find(id);
   if (!job) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
   if (job->result.empty()) {
     throw ApiError(409, protocol::kErrorBadState,
@@ -415,14 +501,29 @@ fs::path JobManager::result_file(const std::string& id, ExportFormat format) {
   const fs::path wanted = results_dir_ / (id + "." + protocol::to_string(format));
   std::error_code ec;
   if (fs::exists(wanted, ec)) return wanted;
-  // Converted on first request and kept beside the canonical OBJ (exact coordinates).
-  const engine::Mesh mesh =
-      engine::read_mesh_string(read_file(canonical), engine::MeshFormat::Obj, job->result);
   FileWriter writer;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     writer = write_file_;
   }
+  if (store_->holds_results() && !fs::exists(canonical, ec)) {
+    // Another replica ran it: the store has the file; this replica keeps a copy.
+    const std::optional<std::string> bytes = store_->load_result(id);
+    if (!bytes) {
+      throw ApiError(503, protocol::kErrorStorage,
+                     "the job's result file is missing from " + store_->describe());
+    }
+    try {
+      writer(canonical, *bytes);
+    } catch (const StoreError& e) {
+      throw ApiError(503, protocol::kErrorStorage,
+                     std::string("the result could not be cached: ") + e.what());
+    }
+    if (canonical == wanted) return wanted;
+  }
+  // Converted on first request and kept beside the canonical OBJ (exact coordinates).
+  const engine::Mesh mesh =
+      engine::read_mesh_string(read_file(canonical), engine::MeshFormat::Obj, job->result);
   try {
     writer(wanted, export_bytes(mesh, format));
   } catch (const StoreError& e) {
@@ -433,10 +534,10 @@ fs::path JobManager::result_file(const std::string& id, ExportFormat format) {
 }
 
 std::map<std::string, int> JobManager::counts() const {
-  std::map<std::string, int> counts = store_.count_by_state();
+  std::map<std::string, int> counts = store_->count_by_state();
   std::lock_guard<std::mutex> lock(mutex_);
   for (const auto& [id, job] : unsaved_) {
-    const std::optional<StoredJob> stored = store_.find(id);
+    const std::optional<StoredJob> stored = store_->find(id);
     if (!stored || stored->state == job.state) continue;
     --counts[protocol::to_string(stored->state)];
     ++counts[protocol::to_string(job.state)];
@@ -455,29 +556,61 @@ int JobManager::retry_after_seconds() const {
 void JobManager::worker_main() {
   // Parallelism comes from the workers and sessions; nested OpenMP teams would oversubscribe.
   omp_set_num_threads(limits_.omp_threads);
+  const auto lease_ms = static_cast<std::int64_t>(limits_.lease_seconds * 1000.0);
+  // A submission here wakes a worker at once; other replicas' submissions and expired leases
+  // are found by polling. The one-process SQLite store only needs the wake (and the retries).
+  const auto poll = store_->holds_results() ? std::chrono::duration<double>(limits_.poll_seconds)
+                                            : std::chrono::duration<double>(1.0);
+  bool store_down = false;
   for (;;) {
-    std::string id;
-    std::shared_ptr<Running> running;
     {
       std::unique_lock<std::mutex> lock(mutex_);
       // Rows the database refused are retried every second while the worker waits.
-      for (;;) {
-        if (!unsaved_.empty()) retry_unsaved_locked();
-        if (stopping_ || !queue_.empty()) break;
-        if (unsaved_.empty()) {
-          wake_.wait(lock);
-        } else {
-          wake_.wait_for(lock, std::chrono::seconds(1));
-        }
-      }
+      if (!unsaved_.empty()) retry_unsaved_locked();
       if (stopping_) return;
-      id = queue_.front();
-      queue_.pop_front();
-      running = std::make_shared<Running>();
-      running_[id] = running;
+      if (!claiming_) {
+        wake_.wait_for(lock, poll, [&] { return stopping_; });
+        continue;
+      }
+      work_posted_ = false;
+    }
+    std::optional<StoredJob> claimed;
+    try {
+      claimed = store_->claim(owner_, lease_ms);
+      if (store_down) spdlog::info("jobs: the store answers again; claiming");
+      store_down = false;
+    } catch (const StoreError& e) {
+      // Nothing is lost: the queued rows wait in the store until it answers again.
+      if (!store_down) spdlog::error("jobs: cannot claim ({}); retrying every second", e.what());
+      store_down = true;
+      std::unique_lock<std::mutex> lock(mutex_);
+      health_.last_storage_error = e.what();
+      wake_.wait_for(lock, std::chrono::seconds(1), [&] { return stopping_; });
+      continue;
+    }
+    if (!claimed) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait_for(lock, poll, [&] { return stopping_ || !claiming_ || work_posted_; });
+      continue;
+    }
+    const std::string id = claimed->id;
+    auto running = std::make_shared<Running>();
+    bool give_back = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      give_back = stopping_ || !claiming_;
+      if (!give_back) running_[id] = running;
+    }
+    if (give_back) {
+      try {
+        store_->release(id, owner_);
+      } catch (const StoreError& e) {
+        spdlog::warn("job {}: lease not released ({}); it expires", id, e.what());
+      }
+      continue;
     }
     try {
-      run_job(id, *running);
+      run_job(std::move(*claimed), *running);
     } catch (const std::exception& e) {
       // Only the store can throw here (disk full, read-only, database removed): the job ends
       // failed, saying why (in memory when the database cannot take even that), and the worker
@@ -485,25 +618,26 @@ void JobManager::worker_main() {
       spdlog::error("job {}: {}", id, e.what());
       fail_for_storage(id, e.what());
     }
-    std::lock_guard<std::mutex> lock(mutex_);
-    running_.erase(id);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      running_.erase(id);
+    }
+    idle_.notify_all();
   }
 }
 
-void JobManager::run_job(const std::string& id, Running& running) {
-  std::optional<StoredJob> found = store_.find(id);
-  if (!found || finished(found->state)) return;
-  StoredJob job = std::move(*found);
+void JobManager::run_job(StoredJob job, Running& running) {
+  const std::string id = job.id;
   const std::string problem_text = std::move(job.problem);
   job.problem.clear();
-  job.state = JobState::Running;
-  job.progress = 0.0;
-  job.updated_ms = now_ms();
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (running.user_cancelled) return;  // cancelled between the pop and here
-    spdlog::info("job {}: running", id);
-    store_.update(job);
+    if (job.attempts > 1) {
+      spdlog::info("job {}: running (attempt {}: claimed again, its earlier run did not finish)",
+                   id, job.attempts);
+    } else {
+      spdlog::info("job {}: running", id);
+    }
   }
   const auto started = std::chrono::steady_clock::now();
 
@@ -572,6 +706,7 @@ void JobManager::run_job(const std::string& id, Running& running) {
   // The report and the mesh file are written before taking the lock: both can take a while
   // for a large mesh and GET must not wait for them.
   std::string result_name;
+  std::string result_bytes;     // the canonical OBJ, for a store that holds results
   std::string storage_failure;  // why the result file could not be written
   if (solved) {
     protocol::ReportExtras extras;
@@ -586,8 +721,9 @@ void JobManager::run_job(const std::string& id, Running& running) {
         writer = write_file_;
       }
       try {
-        writer(results_dir_ / result_name,
-               engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj));
+        result_bytes = engine::write_mesh_string(result.model.mesh, engine::MeshFormat::Obj);
+        writer(results_dir_ / result_name, result_bytes);
+        if (!store_->holds_results()) result_bytes.clear();
       } catch (const std::exception& e) {
         storage_failure = e.what();
         result_name.clear();
@@ -596,18 +732,47 @@ void JobManager::run_job(const std::string& id, Running& running) {
   }
 
   std::lock_guard<std::mutex> lock(mutex_);
+  const auto discard_result = [&] {
+    if (result_name.empty()) return;
+    std::error_code ignored;
+    fs::remove(results_dir_ / result_name, ignored);
+  };
   if (running.user_cancelled) {
+    // Cancelled here: the row says so already; the report of the part that ran is added.
     job.state = JobState::Cancelled;
     job.error.reset();
-    if (!result_name.empty()) {
-      std::error_code ignored;
-      fs::remove(results_dir_ / result_name, ignored);
+    job.result.clear();
+    job.updated_ms = now_ms();
+    discard_result();
+    try {
+      store_->update(job);
+    } catch (const StoreError& e) {
+      spdlog::warn("job {}: the report of the cancelled run is not recorded: {}", id, e.what());
     }
-  } else if (solved && result.reason == engine::StopReason::Cancelled) {
-    // Interrupted by shutdown: the row stays "running" and the next start runs it again.
-    spdlog::info("job {}: interrupted by shutdown; queued for the next start", id);
     return;
-  } else if (!storage_failure.empty()) {
+  }
+  if (running.lost.load()) {
+    // Cancelled on another replica, or claimed again by one after this lease ran out: the
+    // row belongs to its new holder, and this run's end is not recorded.
+    discard_result();
+    spdlog::info("job {}: stopped, no longer held by this replica; its result is discarded", id);
+    return;
+  }
+  if (solved && result.reason == engine::StopReason::Cancelled) {
+    // Interrupted by shutdown: queued again for another replica or the next start.
+    discard_result();
+    bool released = false;
+    try {
+      released = store_->release(id, owner_);
+    } catch (const StoreError& e) {
+      spdlog::warn("job {}: lease not released ({}); it expires", id, e.what());
+    }
+    spdlog::info("job {}: interrupted by shutdown; {}", id,
+                 released ? "its lease is released and it is queued again"
+                          : "it is queued again when its lease expires");
+    return;
+  }
+  if (!storage_failure.empty()) {
     job.state = JobState::Failed;
     job.result.clear();
     job.error = protocol::ErrorMessage{
@@ -639,7 +804,7 @@ void JobManager::run_job(const std::string& id, Running& running) {
   spdlog::info("job {}: {} after {:.2f} s{}{}", id, protocol::to_string(job.state), seconds,
                solved ? std::string(" (") + engine::to_string(result.reason) + ")" : "",
                job.error ? ": " + job.error->message : "");
-  save_final_locked(job);
+  save_final_locked(job, result_bytes);
 }
 
 }  // namespace plateau::server

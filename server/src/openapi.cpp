@@ -308,7 +308,7 @@ json components() {
   schemas["Health"] = {{"type", "object"},
                        {"required", {"status", "version"}},
                        {"properties",
-                        {{"status", {{"enum", {"ok", "degraded"}}}},
+                        {{"status", {{"enum", {"ok", "degraded", "draining"}}}},
                          {"version", {{"type", "string"}}},
                          {"store",
                           {{"type", "object"},
@@ -322,7 +322,8 @@ json components() {
                              {"orphans", {{"type", "array"}, {"items", {{"type", "string"}}}}},
                              {"database_was_empty", {{"type", "boolean"}}},
                              {"unsaved_jobs", {{"type", "integer"}}},
-                             {"last_error", {{"type", "string"}}}}}}}}}};
+                             {"last_error", {{"type", "string"}}},
+                             {"backend", {{"enum", {"sqlite", "postgresql"}}}}}}}}}}};
   return {{"schemas", schemas}};
 }
 
@@ -332,7 +333,12 @@ json paths() {
       {"summary", "Liveness"},
       {"operationId", "health"},
       {"responses",
-       {{"200", {{"description", "The server is up."}, {"content", json_content(ref("Health"))}}}}}};
+       {{"200", {{"description", "The server is up."}, {"content", json_content(ref("Health"))}}},
+        {"503",
+         {{"description",
+           "Draining after SIGTERM: running jobs finish, no new ones are claimed; a proxy takes "
+           "the replica out of rotation."},
+          {"content", json_content(ref("Health"))}}}}}};
   p["/metrics"]["get"] = {
       {"summary", "Prometheus metrics"},
       {"operationId", "metrics"},

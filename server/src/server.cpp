@@ -54,6 +54,9 @@ void Server::start() {
     job_limits.omp_threads = config_.job_omp_threads > 0
                                  ? config_.job_omp_threads
                                  : std::max(1, cores / job_limits.workers);
+    job_limits.store = config_.store;
+    job_limits.lease_seconds = config_.job_lease_seconds;
+    job_limits.connect_attempts = config_.store_connect_attempts;
     jobs_ = std::make_unique<JobManager>(config_.data_dir, job_limits, metrics_);
 
     SessionLimits session_limits;
@@ -87,6 +90,28 @@ void Server::start() {
                config_.web_dir.empty() ? "none (API index at /)" : config_.web_dir.string());
   spdlog::info("plateau: pages allowed from {}{}", policy_->describe(),
                policy_->checks_host() ? "; other Host names are refused" : "");
+}
+
+int Server::drain(double seconds) {
+  if (!jobs_ || !sessions_) return 0;
+  const auto deadline =
+      std::chrono::steady_clock::now() +
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(seconds));
+  jobs_->stop_claiming();
+  const int told = sessions_->going_away("this server is shutting down; reconnect to continue");
+  const int running = jobs_->running_here();
+  spdlog::info("plateau: draining: {} session(s) told to reconnect, {} job(s) running, up to "
+               "{:.1f} s for them to finish",
+               told, running, seconds);
+  const bool idle = jobs_->wait_idle(deadline);
+  const int left = idle ? 0 : jobs_->running_here();
+  if (left > 0) {
+    spdlog::info("plateau: drain time is over: {} job(s) interrupted and released", left);
+  } else {
+    spdlog::info("plateau: drained: no job runs here");
+  }
+  return left;
 }
 
 void Server::stop() {

@@ -1,5 +1,7 @@
 #include "plateau/server/session_registry.hpp"
 
+#include "plateau/protocol/messages.hpp"
+
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -81,6 +83,25 @@ int SessionRegistry::reap(std::chrono::steady_clock::time_point now,
     }
   }
   return static_cast<int>(idle.size());
+}
+
+int SessionRegistry::going_away(const std::string& message) {
+  std::vector<Entry> live;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    closed_ = true;
+    for (const auto& [id, e] : live_) live.push_back(e);
+  }
+  const std::string text =
+      protocol::to_json(protocol::ServerMessage{protocol::EventMessage{
+                            protocol::kEventGoingAway, message, {{"reconnect", true}}}})
+          .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  for (Entry& e : live) {
+    spdlog::info("session {}: told the server is going away", e.session->id());
+    e.sink->send_text(text);
+    e.sink->close(kCloseGoingAway, "server going away");
+  }
+  return static_cast<int>(live.size());
 }
 
 void SessionRegistry::stop_all() {

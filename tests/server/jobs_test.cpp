@@ -261,9 +261,9 @@ TEST_CASE("jobs: a restart keeps finished jobs and their results and runs unfini
 
   {
     // The database as the stopped server left it.
-    plateau::server::JobStore store(dir.path() / "jobs.sqlite");
+    plateau::server::SqliteJobStore store(dir.path() / "jobs.sqlite");
     CHECK(store.find(finished)->state == protocol::JobState::Done);
-    CHECK(store.find(interrupted)->state == protocol::JobState::Running);
+    CHECK(store.find(interrupted)->state == protocol::JobState::Queued);  // its lease released
     CHECK(store.find(waiting)->state == protocol::JobState::Queued);
   }
 

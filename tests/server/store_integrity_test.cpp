@@ -25,7 +25,7 @@ namespace server = plateau::server;
 
 // A database of `rows` finished jobs with 2 KB problem texts: many pages.
 void make_store(const fs::path& path, int rows) {
-  server::JobStore store(path);
+  server::SqliteJobStore store(path);
   for (int i = 0; i < rows; ++i) {
     server::StoredJob job;
     job.id = "job" + std::to_string(1000 + i);
@@ -47,7 +47,7 @@ void clobber(const fs::path& path, std::size_t offset, std::size_t bytes) {
 
 std::string refusal(const fs::path& path) {
   try {
-    server::JobStore store(path);
+    server::SqliteJobStore store(path);
   } catch (const server::StoreError& e) {
     return e.what();
   }
@@ -61,7 +61,7 @@ TEST_CASE("store integrity: a database with overwritten pages is refused with a 
   TempDir dir;
   const fs::path db = dir / "jobs.sqlite";
   make_store(db, 40);
-  CHECK_NOTHROW(server::JobStore{db});  // intact: opens
+  CHECK_NOTHROW(server::SqliteJobStore{db});  // intact: opens
   const std::size_t size = fs::file_size(db);
   REQUIRE(size > 16 * 4096);
   // The b-tree page headers of pages 3 and 8, and the middle of a page further in.

@@ -12,6 +12,7 @@ export class Connection {
     this.attempt = 0;
     this.everOpened = false;
     this.timer = null;
+    this.awayMessage = null;
     this.connect();
   }
 
@@ -46,12 +47,23 @@ export class Connection {
     socket.onclose = (e) => {
       if (this.socket !== socket) return;
       this.socket = null;
-      // Backoff 0.5 s, 1 s, 2 s, ... capped at 8 s.
-      const delay = Math.min(8000, 500 * 2 ** this.attempt);
+      // The server said it is going away (a drain): reconnect soon, with a little jitter so a
+      // replica's sessions do not all land at once; behind a proxy they reach another replica.
+      // Otherwise backoff 0.5 s, 1 s, 2 s, ... capped at 8 s.
+      const goingAway = this.awayMessage;
+      this.awayMessage = null;
+      const delay = goingAway !== null && this.attempt === 0
+        ? 200 + Math.floor(Math.random() * 300)
+        : Math.min(8000, 500 * 2 ** this.attempt);
       this.attempt += 1;
-      this.on.close({ code: e.code, reason: e.reason, delay, attempt: this.attempt, wasOpen: this.everOpened });
+      this.on.close({ code: e.code, reason: e.reason, delay, attempt: this.attempt, wasOpen: this.everOpened, goingAway });
       this.timer = setTimeout(() => this.connect(), delay);
     };
+  }
+
+  /** The server's going_away event: the close that follows is expected; reconnect soon. */
+  goingAway(message) {
+    this.awayMessage = message;
   }
 
   /** Sends a message object as JSON; false when the socket is not open. */

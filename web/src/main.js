@@ -188,6 +188,12 @@ function onEvent(e) {
     logEvent(`${at}topology change: ${e.message}`);
   } else if (e.kind === 'converged') {
     logEvent(`converged: ${e.message}`);
+  } else if (e.kind === 'going_away') {
+    // The server drains (SIGTERM): the connection closes next and the client reconnects.
+    window.plateau.goingAway += 1;
+    setConn('lost', `the server is going away: ${e.message}`);
+    logEvent(`the server is going away: ${e.message}`);
+    if (connection) connection.goingAway(e.message);
   } else {
     logEvent(`${at}${e.kind.replace(/_/g, ' ')}: ${e.message}`);
   }
@@ -741,6 +747,10 @@ async function connect() {
     },
     close: (info) => {
       window.plateau.connectionLosses += 1;
+      if (info.goingAway !== null) {
+        setConn('lost', `the server went away (${info.goingAway}); reconnecting in ${(info.delay / 1000).toFixed(1)} s`);
+        return;
+      }
       setConn('lost', `connection lost; reconnecting in ${(info.delay / 1000).toFixed(1)} s (attempt ${info.attempt})`);
       if (info.attempt === 1) logEvent(`connection lost (code ${info.code}); reconnecting`);
     },
@@ -753,7 +763,7 @@ async function connect() {
 // ---------------------------------------------------------------------------------------------
 
 function init() {
-  window.plateau = { state, connectionLosses: 0, ready: false };
+  window.plateau = { state, connectionLosses: 0, goingAway: 0, ready: false };
   for (const [id, p] of Object.entries(PRESETS)) {
     const opt = document.createElement('option');
     opt.value = id;

@@ -138,6 +138,9 @@ inline constexpr const char* kEventStarted = "started";
 /// A boundary process started a step: data {"step", "steps", "iteration"} (step 0 = the first
 /// solve).
 inline constexpr const char* kEventProcessStep = "process_step";
+/// The server is shutting down (a drain): the connection closes next with 1001; data
+/// {"reconnect": true}. A client reconnects, behind a proxy to another replica.
+inline constexpr const char* kEventGoingAway = "going_away";
 
 /// Something happened that a client may show ("split into 2 components"). data is an object
 /// with kind-specific members ({"components": 2}).

@@ -12,7 +12,7 @@ struct ServerConfig {
   std::string host = "127.0.0.1";  ///< address both listeners bind to
   int port = 8080;                 ///< HTTP; 0 picks a free port
   int ws_port = 8081;              ///< WebSocket; 0 picks a free port
-  std::filesystem::path data_dir = "plateau-data";  ///< jobs.sqlite and results/
+  std::filesystem::path data_dir = "plateau-data";  ///< jobs.sqlite and results/ (a cache with --store)
   std::filesystem::path web_dir;   ///< static web client; empty: none (built-in index page)
 
   int max_sessions = 16;            ///< concurrent WebSocket sessions
@@ -35,6 +35,12 @@ struct ServerConfig {
   std::size_t max_header_bytes = 16384;  ///< request line plus headers; more: 431
   int max_headers = 100;            ///< header fields per request; more: 431
   int job_omp_threads = 0;          ///< OpenMP threads per job worker; 0: cores / workers
+  /// Job store: "" for DATA/jobs.sqlite, "sqlite:PATH", or "postgresql://USER@HOST:PORT/DB"
+  /// shared by replicas.
+  std::string store;
+  double job_lease_seconds = 30;    ///< a claimed job's lease (renewed at a third of it)
+  double drain_seconds = 30;        ///< SIGTERM: running jobs get this long to finish
+  int store_connect_attempts = 10;  ///< tries to reach a PostgreSQL store at start
 };
 
 /// The static web client directory to serve when --web is not given: the installed

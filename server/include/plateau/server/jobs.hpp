@@ -1,5 +1,6 @@
-// Batch jobs: a bounded FIFO queue, a fixed pool of worker threads, SQLite records and result
-// files under the data directory, so jobs and results survive a restart.
+// Batch jobs: a bounded FIFO queue in the job store (SQLite, or PostgreSQL shared by replicas),
+// a fixed pool of worker threads that claim jobs under a lease, and result files, so jobs and
+// results survive a restart or the loss of a replica.
 #pragma once
 #include "plateau/engine/problem.hpp"
 #include "plateau/engine/solver.hpp"
@@ -8,6 +9,7 @@
 #include "plateau/server/metrics.hpp"
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
@@ -28,6 +30,12 @@ struct JobLimits {
   int max_queued = 64;       ///< queued (not yet running) jobs; one more gives 429
   int max_vertices = 200000; ///< per problem (check_vertex_limit)
   int omp_threads = 1;       ///< OpenMP threads per worker (the engine's face loops)
+  /// Where the rows live: "" (DATA/jobs.sqlite), "sqlite:PATH" or a postgresql:// DSN shared
+  /// by replicas (open_job_store).
+  std::string store;
+  double lease_seconds = 30.0;  ///< a claimed job's lease; a heartbeat renews it at a third
+  double poll_seconds = 0.25;   ///< how often an idle worker looks for work in a shared store
+  int connect_attempts = 10;    ///< tries to reach a PostgreSQL store at start
 };
 
 /// A job as GET shows it: the stored row, plus the solver's latest metrics while it runs.
@@ -54,19 +62,36 @@ class JobManager {
   using FileWriter =
       std::function<void(const std::filesystem::path& path, const std::string& bytes)>;
 
-  /// Opens (or creates) DATA/jobs.sqlite and DATA/results/; throws StoreError or
-  /// std::filesystem::filesystem_error when the directory is unusable.
+  /// Opens the store limits.store names (DATA/jobs.sqlite by default; its migrations run) and
+  /// DATA/results/ (the result files, or with a shared store a cache of them); throws StoreError
+  /// or std::filesystem::filesystem_error when either is unusable.
   JobManager(const std::filesystem::path& data_dir, JobLimits limits, Metrics& metrics);
   /// Stops and joins the workers (as stop()).
   ~JobManager();
   JobManager(const JobManager&) = delete;
   JobManager& operator=(const JobManager&) = delete;
 
-  /// Queues the jobs a previous process left queued or running, then starts the workers.
+  /// Queues the jobs a previous process left running (SQLite; a shared store leaves them to
+  /// their leases), then starts the workers and the lease heartbeat.
   void start();
-  /// Interrupts running jobs, which stay queued in the database for the next start, and joins
-  /// every worker. Idempotent.
+  /// Interrupts running jobs, releases their leases (queued again, for another replica or the
+  /// next start) and joins every worker. Idempotent.
   void stop();
+  /// The first step of a drain: workers claim no new job; running ones go on.
+  void stop_claiming();
+  /// Waits until no job runs here or `deadline` passes; true when none runs.
+  bool wait_idle(std::chrono::steady_clock::time_point deadline);
+  /// True after stop_claiming() (a drain).
+  bool draining() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return !claiming_;
+  }
+  /// Jobs running in this process.
+  int running_here() const;
+  /// This replica's name in the store's owner column (host:pid:random).
+  const std::string& owner() const { return owner_; }
+  /// The store, for logs ("SQLite file ..." or "PostgreSQL postgresql://...").
+  std::string store_description() const { return store_->describe(); }
 
   /// Stores and queues a validated problem (`problem_text` is the document as submitted, kept
   /// so a restart loses nothing). Throws ApiError 429 (code limit) when the queue is full and
@@ -104,6 +129,7 @@ class JobManager {
  private:
   struct Running {
     std::atomic<bool> cancel{false};
+    std::atomic<bool> lost{false};  // the store says the job is no longer ours (heartbeat)
     bool user_cancelled = false;  // guarded by JobManager::mutex_
     std::mutex mutex;             // guards status
     engine::IterationStatus status;
@@ -114,10 +140,11 @@ class JobManager {
   };
 
   void worker_main();
-  void run_job(const std::string& id, Running& running);
+  void heartbeat_main();
+  void run_job(StoredJob job, Running& running);
   // Records a job's final row; when the database cannot, keeps it in unsaved_ (GET shows it)
   // and retries later. Needs mutex_.
-  void save_final_locked(const StoredJob& job);
+  void save_final_locked(const StoredJob& job, const std::string& result_bytes);
   void retry_unsaved_locked();
   // A job whose record could not be written at all (the "running" update): failed, saying why.
   void fail_for_storage(const std::string& id, const std::string& why);
@@ -128,18 +155,23 @@ class JobManager {
   std::filesystem::path results_dir_;
   JobLimits limits_;
   Metrics& metrics_;
-  JobStore store_;
+  std::unique_ptr<JobStore> store_;
+  std::string owner_;
 
   mutable std::mutex mutex_;
   std::condition_variable wake_;
-  std::deque<std::string> queue_;
+  std::condition_variable idle_;   // running_ lost an entry
+  bool work_posted_ = false;       // a submission since a worker last looked
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::vector<std::thread> workers_;
+  std::thread heartbeat_;
   bool stopping_ = false;
+  bool claiming_ = true;
   bool started_ = false;
   double mean_job_seconds_ = 0.0;  // moving average of finished jobs, for Retry-After
   FileWriter write_file_;          // guarded by mutex_ (copied before use)
   std::map<std::string, StoredJob> unsaved_;  // final rows the database refused
+  std::map<std::string, std::string> unsaved_bytes_;  // their result files (shared store)
   StoreHealth health_;             // guarded by mutex_
   std::mt19937_64 random_;
 };

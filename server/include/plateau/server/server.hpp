@@ -31,6 +31,11 @@ class Server {
   /// and starts every thread. Throws std::runtime_error (or StoreError, filesystem_error) when
   /// something cannot be opened or bound; nothing keeps running then.
   void start();
+  /// A graceful shutdown (SIGTERM): /healthz answers 503 "draining" so a proxy sends no new
+  /// work, workers claim no new job, every session is told it is going away (going_away event,
+  /// close 1001), running jobs get `seconds` to finish; then stop() releases the leases of the
+  /// rest. Returns how many jobs were still running when the time ran out.
+  int drain(double seconds);
   /// Stops accepting, closes every session, interrupts running jobs (queued again at the next
   /// start) and joins every thread. Idempotent.
   void stop();

@@ -34,6 +34,10 @@ class SessionRegistry {
   /// for `idle_timeout` while their solver is not running (returns how many were closed).
   /// The sink of an idle session is closed with 1001 (going away).
   int reap(std::chrono::steady_clock::time_point now, std::chrono::duration<double> idle_timeout);
+  /// The first step of a drain: refuses new sessions, sends every live one a going_away event
+  /// with `message` and closes its connection with 1001 (the client reconnects, behind a proxy
+  /// to another replica). Returns how many sessions were told.
+  int going_away(const std::string& message);
   /// Stops and joins every session. Idempotent; create() fails afterwards.
   void stop_all();
 
