@@ -77,4 +77,15 @@ if [[ "${1:-}" != "--runtime" && -f "$here/web/package-lock.json" ]]; then
     (cd "$here/web" && npm ci --no-audit --no-fund)
   fi
 fi
+# npm packages pinned in tests/deploy/k8s-check/package-lock.json: kubernetes-models (the
+# Kubernetes API schemas) and js-yaml, for the offline check of docker/k8s/.
+if [[ "${1:-}" != "--runtime" && -f "$here/tests/deploy/k8s-check/package-lock.json" ]]; then
+  k8s="$here/tests/deploy/k8s-check"
+  if [[ -d "$k8s/node_modules" && "$k8s/node_modules/.package-lock.json" -nt "$k8s/package-lock.json" ]]; then
+    echo "install-deps: tests/deploy/k8s-check/node_modules is up to date"
+  else
+    echo "install-deps: npm ci in tests/deploy/k8s-check/"
+    (cd "$k8s" && npm ci --no-audit --no-fund)
+  fi
+fi
 echo "install-deps: done"

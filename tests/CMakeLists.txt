@@ -115,6 +115,12 @@ add_test(NAME deploy_replicas
   COMMAND ${PLATEAU_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/replicas_test.py
           $<TARGET_FILE:plateau> ${PROJECT_SOURCE_DIR})
 set_tests_properties(deploy_replicas PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+# The Kubernetes manifests of docker/k8s/ against npm kubernetes-models' API schemas, with an
+# unknown-key check and negative cases (tests/deploy/k8s-check, npm ci by install-deps.sh).
+add_test(NAME deploy_k8s_manifests
+  COMMAND ${PLATEAU_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/k8s-check/check.mjs
+          ${PROJECT_SOURCE_DIR}/docker/k8s)
+set_tests_properties(deploy_k8s_manifests PROPERTIES TIMEOUT 60)
 
 # Fuzzers (tests/fuzz): libFuzzer harnesses built with Debian's clang-14 and its runtime
 # (libclang-rt-14-dev), both installed by docker/install-deps.sh. REQUIRED: without them the
