@@ -59,12 +59,16 @@ add_executable(plateau_tests
   server/no_film_test.cpp
   server/storage_fault_test.cpp
   server/store_integrity_test.cpp
+  server/job_store_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
   doctest::doctest OpenMP::OpenMP_CXX OpenMeshCore plateau_warnings)
 # The server tests capture the server's spdlog lines (httplib comes with plateau::server).
 target_link_libraries(plateau_tests PRIVATE spdlog::spdlog)
+# The job store test writes an older SQLite schema itself.
+find_package(SQLite3 REQUIRED)
+target_link_libraries(plateau_tests PRIVATE SQLite::SQLite3)
 target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_BINARY="$<TARGET_FILE:plateau>"
   PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

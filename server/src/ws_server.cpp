@@ -191,6 +191,16 @@ class WsServer::Impl {
     if (ec) return;
     const std::shared_ptr<Session> session =
         sessions_.create(std::make_shared<ConnectionSink>(endpoint_, hdl));
+    if (!session && sessions_.closed()) {
+      // Draining: the client reconnects, behind a proxy to another replica.
+      spdlog::info("ws: refused {}: the server is shutting down", con->get_remote_endpoint());
+      endpoint_.send(hdl,
+                     error_text(protocol::kErrorLimit,
+                                "the server is shutting down; reconnect to continue"),
+                     websocketpp::frame::opcode::text, ec);
+      endpoint_.close(hdl, websocketpp::close::status::try_again_later, "shutting down", ec);
+      return;
+    }
     if (!session) {
       spdlog::warn("ws: refused {}: {} sessions are open", con->get_remote_endpoint(),
                    sessions_.max_sessions());

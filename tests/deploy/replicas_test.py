@@ -165,6 +165,7 @@ class Replica:
         self.frontend_port = frontend_port
         self.logs = []  # one file per process started under this name
         self.proc = None
+        self.extra_args = []  # after the defaults, so they override them
 
     def start(self):
         log_path = os.path.join(os.path.dirname(self.data), f"{self.name}-{len(self.logs)}.log")
@@ -173,8 +174,9 @@ class Replica:
         self.proc = subprocess.Popen(
             [self.binary, "serve", "--host", "127.0.0.1", "--port", str(self.http_port),
              "--ws-port", str(self.ws_port), "--data", self.data, "--store", self.dsn,
-             "--workers", "1", "--job-lease", str(LEASE), "--drain-timeout", "5",
-             "--public-url", f"http://127.0.0.1:{self.frontend_port}"],
+             "--workers", "1", "--job-lease", str(LEASE), "--drain-timeout", "5"]
+            + (["--public-url", f"http://127.0.0.1:{self.frontend_port}"] if self.frontend_port else [])
+            + self.extra_args,
             stdout=subprocess.DEVNULL, stderr=open(log_path, "wb"), env=env)
         ok = wait_until(lambda: http(self.http_port, "GET", "/healthz")[0] == 200, 30)
         if not ok:

@@ -41,6 +41,11 @@ class SessionRegistry {
   /// Stops and joins every session. Idempotent; create() fails afterwards.
   void stop_all();
 
+  /// True after going_away() or stop_all(): create() refuses every new session.
+  bool closed() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return closed_;
+  }
   /// Live sessions (not stopping).
   int active() const;
   /// Sessions stopping whose threads have not been joined yet.
