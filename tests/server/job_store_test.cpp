@@ -1,6 +1,7 @@
-// The job store's claims under a lease (the SQLite store; the PostgreSQL one runs the same
-// sequence against a real server in tests/deploy), its versioned migration of an older file,
-// and `plateau serve --store` errors that name the store and the setting.
+// The job store's claims under a lease (the SQLite store; the PostgreSQL one is exercised
+// against a real server in tests/deploy), its versioned migration of an older file,
+// `plateau serve --store` errors that name the store and the setting, and the drain that
+// SIGTERM starts (sessions told going_away, /healthz 503, jobs finished or released).
 #include "server/server_harness.hpp"
 
 #include "plateau/server/job_store.hpp"
@@ -162,4 +163,82 @@ TEST_CASE("job store: plateau serve --store names the store and the setting when
                  "'mysql://u@h/db'") != std::string::npos);
   CHECK(serve_exit(dir, "--job-lease 0", err) == 2);
   CHECK(err.find("--job-lease: expected a number in") != std::string::npos);
+}
+
+namespace {
+
+using nlohmann::json;
+
+std::string submit_job(int port, const json& problem) {
+  const HttpResult r = http_request(port, "POST", "/api/v1/jobs", problem.dump());
+  REQUIRE(r.status == 202);
+  return r.json()["id"].get<std::string>();
+}
+
+std::string job_state(int port, const std::string& id) {
+  const HttpResult r = http_get(port, "/api/v1/jobs/" + id);
+  return r.status == 200 ? r.json()["state"].get<std::string>() : std::string();
+}
+
+}  // namespace
+
+TEST_CASE("drain: SIGTERM's drain tells sessions going_away, answers 503, and releases a job that outlasts it") {
+  LogCapture log;
+  TempDir dir;
+  plateau::server::ServerConfig config = test_config(dir.path());
+  config.workers = 1;
+  TestServer server(config);
+  const int port = server.http_port();
+
+  SessionClient client(server.ws_url());
+  REQUIRE(client.connected());
+  client.start(catenoid_problem(300));
+  REQUIRE(client.wait_type("status"));
+  json slow = catenoid_problem(4000, 7);
+  slow["tolerance"] = 1e-12;
+  slow["time_limit"] = 60;
+  const std::string id = submit_job(port, slow);
+  REQUIRE(wait_until([&] { return job_state(port, id) == "running"; }));
+
+  int left = -1;
+  std::thread drain([&] { left = server.server().drain(1.0); });
+  const auto away = client.wait_for(
+      [](const WsMessage& m) { return m.type() == "event" && m.doc["kind"] == "going_away"; },
+      std::chrono::seconds(20));
+  REQUIRE(away);
+  CHECK(away->doc["message"].get<std::string>().find("shutting down") != std::string::npos);
+  CHECK(away->doc["data"]["reconnect"] == true);
+  CHECK(client.ws().wait_closed(std::chrono::seconds(20)));
+  CHECK(client.ws().close_code() == 1001);
+  const HttpResult health = http_get(port, "/healthz");
+  CHECK(health.status == 503);
+  CHECK(health.json()["status"] == "draining");
+  // A new session is refused while draining, saying why.
+  SessionClient late(server.ws_url());
+  const auto refused = late.wait_type("error", std::chrono::seconds(20));
+  REQUIRE(refused);
+  CHECK(refused->doc["message"].get<std::string>().find("shutting down") != std::string::npos);
+  drain.join();
+  CHECK(left == 1);  // the 60 s job outlasted the 1 s drain
+  server.stop();
+  CHECK(log.lines_with({"job " + id + ": interrupted by shutdown; its lease is released"}).size() ==
+        1);
+  plateau::server::SqliteJobStore store(dir.path() / "jobs.sqlite");
+  CHECK(store.find(id)->state == protocol::JobState::Queued);
+}
+
+TEST_CASE("drain: a running job that finishes within the grace period is recorded done") {
+  TempDir dir;
+  plateau::server::ServerConfig config = test_config(dir.path());
+  config.workers = 1;
+  TestServer server(config);
+  const int port = server.http_port();
+  const std::string id = submit_job(port, catenoid_problem(300, 2));
+  REQUIRE(wait_until([&] { return job_state(port, id) != "queued"; }));
+  CHECK(server.server().drain(60.0) == 0);
+  CHECK(job_state(port, id) == "done");  // HTTP still answers during and after the drain
+  // No new claims: a job submitted now waits in the store for another replica or a restart.
+  const std::string later = submit_job(port, catenoid_problem(150, 3));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  CHECK(job_state(port, later) == "queued");
 }
