@@ -19,6 +19,7 @@
 //  - dragging a ring's centre handle edits the ring and warm-starts the live session;
 //  - export over the session gives a file; a batch job finishes and lists download links;
 //  - a dropped connection reconnects and says so;
+//  - SIGTERM: the page shows the server's going-away message and reconnects;
 //  - issue 7: a cable shorter than its chord is refused beside its length field (the client's
 //    check, with the server's pointer /boundaries/1/length); bodies are added and removed; the
 //    cluster's table is drawn; the bubble on a table (volume 2 pi / 3) ends with the contact angle
@@ -59,10 +60,10 @@ function check(name, ok, detail = '') {
   return ok;
 }
 
-function startServer() {
+function startServer(ports = { http: 0, ws: 0 }) {
   return new Promise((resolve, reject) => {
-    const proc = spawn(binary, ['serve', '--port', '0', '--ws-port', '0', '--data', path.join(scratch, 'data'),
-      '--web', webDir, '--log-level', 'info'], { stdio: ['ignore', 'ignore', 'pipe'] });
+    const proc = spawn(binary, ['serve', '--port', String(ports.http), '--ws-port', String(ports.ws), '--data', path.join(scratch, 'data'),
+      '--web', webDir, '--log-level', 'info', '--drain-timeout', '5'], { stdio: ['ignore', 'ignore', 'pipe'] });
     let log = '';
     const timer = setTimeout(() => reject(new Error(`server did not start:\n${log}`)), 15000);
     proc.stderr.on('data', (d) => {
@@ -81,7 +82,7 @@ function startServer() {
 
 async function main() {
   const { chromium } = await import(pathToFileURL(path.join(webDir, 'node_modules/playwright-core/index.mjs')).href);
-  const server = await startServer();
+  let server = await startServer();
   const base = `http://127.0.0.1:${server.ports.http}`;
   const browser = await chromium.launch({
     executablePath: CHROMIUM,
@@ -269,11 +270,35 @@ async function main() {
       Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3,
       `reported ${reported}, on the frame ${onFrame}; ${await page.textContent('#events li')}`);
 
+    // SIGTERM: the server tells the page it is going away; the page shows it and reconnects, here
+    // to a second server on the same ports (behind a proxy: another replica).
+    const ports = server.ports;
+    const errorsBefore = pageErrors.length;
+    const exited = new Promise((r) => server.once('exit', r));
+    server.kill('SIGTERM');
+    await page.waitForFunction(() => window.plateau.goingAway > 0, null, { timeout: 15000 }).catch(() => {});
+    const awayText = await page.textContent('#conn');
+    const awayLogged = await page.evaluate(() => [...document.querySelectorAll('#events li')].some((li) => /going away: this server is shutting down/.test(li.textContent)));
+    await exited;
+    server = await startServer(ports);
+    await page.waitForSelector('#conn[data-state="open"]', { timeout: 20000 }).catch(() => {});
+    const againText = await page.textContent('#conn');
+    // Between the two servers nothing listens: the browser logs the refused reconnect attempts
+    // and job-list polls (behind a proxy another replica answers at once). Only those are
+    // expected.
+    const gap = pageErrors.splice(errorsBefore);
+    pageErrors.push(...gap.filter((e) => !/net::ERR_CONNECTION_REFUSED/.test(e)));
+    check('SIGTERM: the page shows the going-away message and reconnects to the next server',
+      /going away|went away/.test(awayText) && awayLogged && /reconnected/.test(againText), `"${awayText}" then "${againText}"`);
+
     check('no script errors during the run', pageErrors.length === 0, pageErrors.slice(0, 3).join('; '));
   } finally {
     await browser.close();
-    server.kill('SIGTERM');
-    await new Promise((r) => server.once('exit', r));
+    if (server.exitCode === null && server.signalCode === null) {
+      const gone = new Promise((r) => server.once('exit', r));
+      server.kill('SIGTERM');
+      await gone;
+    }
   }
 }
 
