@@ -215,6 +215,7 @@ class PgJobStore final : public JobStore {
               const std::string& result_bytes) override {
     std::lock_guard<std::mutex> lock(mutex_);
     run("begin a transaction", "BEGIN", {});
+    const InTransaction guard(in_transaction_);
     try {
       // The result first, then the row: a reader that sees "done" finds the file.
       Result r = run("record a finished job",
@@ -303,7 +304,11 @@ class PgJobStore final : public JobStore {
   Result run(const std::string& what, const std::string& sql, const std::vector<Param>& params,
              int binary_param = -1, bool binary_result = false) const {
     if (!conn_) fail(what, "no connection");
+    // A server that restarted or closed an idle connection has left an EOF on the socket:
+    // reading it marks the connection bad, so it is reset before anything is sent on it.
+    if (PQstatus(conn_) == CONNECTION_OK && !in_transaction_) PQconsumeInput(conn_);
     if (PQstatus(conn_) != CONNECTION_OK) {
+      if (in_transaction_) fail(what, PQerrorMessage(conn_));
       PQreset(conn_);
       if (PQstatus(conn_) != CONNECTION_OK) fail(what, PQerrorMessage(conn_));
       spdlog::info("job store {}: reconnected", shown_);
@@ -318,7 +323,19 @@ class PgJobStore final : public JobStore {
     }
     Result r(PQexecParams(conn_, sql.c_str(), static_cast<int>(params.size()), nullptr,
                           values.data(), lengths.data(), formats.data(), binary_result ? 1 : 0));
-    const ExecStatusType status = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
+    ExecStatusType status = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
+    // A read that met a connection broken mid-way is safe to send again once, on a new one.
+    if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK && !in_transaction_ &&
+        PQstatus(conn_) != CONNECTION_OK && sql.rfind("SELECT", 0) == 0) {
+      PQreset(conn_);
+      if (PQstatus(conn_) == CONNECTION_OK) {
+        spdlog::info("job store {}: reconnected", shown_);
+        r.reset(PQexecParams(conn_, sql.c_str(), static_cast<int>(params.size()), nullptr,
+                             values.data(), lengths.data(), formats.data(),
+                             binary_result ? 1 : 0));
+        status = r ? PQresultStatus(r.get()) : PGRES_FATAL_ERROR;
+      }
+    }
     if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK) {
       fail(what, r ? PQresultErrorMessage(r.get()) : PQerrorMessage(conn_));
     }
@@ -328,6 +345,7 @@ class PgJobStore final : public JobStore {
   void migrate() {
     std::lock_guard<std::mutex> lock(mutex_);
     run("begin the migrations", "BEGIN", {});
+    const InTransaction guard(in_transaction_);
     try {
       run("lock the migrations", std::string("SELECT pg_advisory_xact_lock(") + kMigrationLock + ")",
           {});
@@ -385,10 +403,21 @@ class PgJobStore final : public JobStore {
     return job;
   }
 
+  // Marks the statements between BEGIN and COMMIT: a broken connection there fails the whole
+  // transaction (the server rolled it back), never a reset and a statement outside it.
+  struct InTransaction {
+    explicit InTransaction(bool& flag) : flag_(flag) { flag_ = true; }
+    ~InTransaction() { flag_ = false; }
+    InTransaction(const InTransaction&) = delete;
+    InTransaction& operator=(const InTransaction&) = delete;
+    bool& flag_;
+  };
+
   const std::string dsn_;
   const std::string shown_;
   mutable std::mutex mutex_;
-  PGconn* conn_ = nullptr;
+  mutable PGconn* conn_ = nullptr;
+  bool in_transaction_ = false;
   bool had_jobs_table_ = false;
 };
 

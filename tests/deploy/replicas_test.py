@@ -10,6 +10,8 @@ HAProxy started with the repository's docker/haproxy.cfg.
    replica; the drained replica exits 0.
 3. kill -9 of a replica while its jobs run: every job still completes, the killed replica's
    job is claimed again after its lease expired, and no job runs twice to completion.
+4. PostgreSQL restarts while jobs run: a submission meanwhile gets 503 naming the store, and
+   every job accepted before completes once it is back.
 
 Usage: replicas_test.py PLATEAU_BINARY SOURCE_DIR
 Ends with the line "N passed, M failed".
@@ -125,7 +127,13 @@ class Postgres:
     def start(self):
         self.run(f"{PG_BIN}/initdb", "-D", self.dir, "-U", self.user, "--auth=trust",
                  "-E", "UTF8", "--no-sync")
-        log = open(self.log, "wb")
+        self.launch()
+        self.run("/usr/bin/createdb", "-h", "127.0.0.1", "-p", str(self.port), "-U", self.user,
+                 "plateau")
+        return f"postgresql://{self.user}@127.0.0.1:{self.port}/plateau"
+
+    def launch(self):
+        log = open(self.log, "ab")
         self.proc = subprocess.Popen(
             [f"{PG_BIN}/postgres", "-D", self.dir, "-p", str(self.port), "-k", self.sockets,
              "-c", "listen_addresses=127.0.0.1", "-c", "fsync=off", "-c", "max_connections=40"],
@@ -134,9 +142,6 @@ class Postgres:
             [f"{PG_BIN}/pg_isready", "-q", "-h", "127.0.0.1", "-p", str(self.port)]).returncode == 0, 30, 0.2)
         if not ok:
             raise RuntimeError("postgres did not start: " + open(self.log).read()[-2000:])
-        self.run("/usr/bin/createdb", "-h", "127.0.0.1", "-p", str(self.port), "-U", self.user,
-                 "plateau")
-        return f"postgresql://{self.user}@127.0.0.1:{self.port}/plateau"
 
     def query(self, sql):
         out = subprocess.run(["/usr/bin/psql", "-h", "127.0.0.1", "-p", str(self.port), "-U",
@@ -384,6 +389,24 @@ def main():
               "the store counts two claims of it")
         check(pg.query(f"SELECT owner FROM plateau_jobs WHERE id = '{taken}'").split(":")[1]
               == str(survivor.proc.pid), "it is recorded as the survivor's")
+
+        # 4. The database restarts while jobs run: a submission during the outage is refused
+        #    (503, naming the store and --store), and every job accepted before it completes.
+        ids = submit_all(front, [catenoid(2000, 300 + i, tolerance=1e-12, time_limit=1.5)
+                                 for i in range(3)])
+        wait_until(lambda: any(job_state(front, i) == "running" for i in ids), 20)
+        pg.stop()
+        status, body = http(front, "POST", "/api/v1/jobs", catenoid(150, 400))
+        check(status == 503 and b"(--store)" in body and b"job store postgresql://" in body,
+              f"during the outage a submission gets 503 naming the store ({status} {body[:160]!r})")
+        time.sleep(1.0)
+        pg.launch()
+        pending = wait_finished(front, ids, 60)
+        check(not pending, f"after the restart every accepted job finished ({len(pending)} pending)")
+        check(pg.query("SELECT count(*) FROM plateau_jobs WHERE state <> 'done'") == "0",
+              "the store records every job done, none lost")
+        status, _ = http(front, "POST", "/api/v1/jobs", catenoid(150, 401))
+        check(status == 202, f"submissions are accepted again ({status})")
     finally:
         for r in replicas:
             if r.proc and r.proc.poll() is None:
