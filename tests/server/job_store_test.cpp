@@ -44,7 +44,7 @@ int serve_exit(const TempDir& dir, const std::string& args, std::string& err) {
 
 }  // namespace
 
-TEST_CASE("job store: claims in submission order under a lease; only the holder records the end") {
+TEST_CASE("job store: claims in submission order under a lease, and only the holder records the end") {
   TempDir dir;
   server::SqliteJobStore store(dir / "jobs.sqlite");
   store.insert(queued_job("a"));
