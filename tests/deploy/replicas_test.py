@@ -128,7 +128,7 @@ class Postgres:
         self.run(f"{PG_BIN}/initdb", "-D", self.dir, "-U", self.user, "--auth=trust",
                  "-E", "UTF8", "--no-sync")
         self.launch()
-        self.run("/usr/bin/createdb", "-h", "127.0.0.1", "-p", str(self.port), "-U", self.user,
+        self.run(f"{PG_BIN}/createdb", "-h", "127.0.0.1", "-p", str(self.port), "-U", self.user,
                  "plateau")
         return f"postgresql://{self.user}@127.0.0.1:{self.port}/plateau"
 
@@ -144,7 +144,7 @@ class Postgres:
             raise RuntimeError("postgres did not start: " + open(self.log).read()[-2000:])
 
     def query(self, sql):
-        out = subprocess.run(["/usr/bin/psql", "-h", "127.0.0.1", "-p", str(self.port), "-U",
+        out = subprocess.run([f"{PG_BIN}/psql", "-h", "127.0.0.1", "-p", str(self.port), "-U",
                               self.user, "-d", "plateau", "-At", "-c", sql],
                              check=True, capture_output=True, text=True, preexec_fn=self.demote,
                              cwd="/")
