@@ -307,7 +307,7 @@ void JobManager::heartbeat_main() {
   const auto period = std::chrono::duration<double>(limits_.lease_seconds / 3.0);
   std::unique_lock<std::mutex> lock(mutex_);
   while (!stopping_) {
-    wake_.wait_for(lock, period, [&] { return stopping_; });
+    beat_.wait_for(lock, period, [&] { return stopping_; });
     if (stopping_) break;
     std::vector<std::pair<std::string, std::shared_ptr<Running>>> held(running_.begin(),
                                                                        running_.end());
@@ -345,6 +345,7 @@ void JobManager::stop() {
     for (auto& [id, running] : running_) running->cancel.store(true);
   }
   wake_.notify_all();
+  beat_.notify_all();
   for (std::thread& t : workers_) t.join();
   workers_.clear();
   if (heartbeat_.joinable()) heartbeat_.join();

@@ -161,6 +161,7 @@ class JobManager {
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;   // running_ lost an entry
+  std::condition_variable beat_;   // wakes the heartbeat to stop (not submissions: wake_)
   bool work_posted_ = false;       // a submission since a worker last looked
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::vector<std::thread> workers_;
