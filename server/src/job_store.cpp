@@ -329,6 +329,12 @@ bool SqliteJobStore::finish(const StoredJob& job, const std::string& owner, cons
                   error_text(job.error), job.result, job.id, owner}) > 0;
 }
 
+bool SqliteJobStore::cancel(const std::string& id, std::int64_t updated_ms) {
+  return execute("UPDATE jobs SET state = 'cancelled', updated_ms = ?, lease_until = NULL WHERE "
+                 "id = ? AND state IN ('queued', 'running')",
+                 {updated_ms, id}) > 0;
+}
+
 bool SqliteJobStore::release(const std::string& id, const std::string& owner) {
   return execute("UPDATE jobs SET state = 'queued', owner = NULL, lease_until = NULL, "
                  "progress = 0 WHERE id = ? AND owner = ? AND state = 'running'",

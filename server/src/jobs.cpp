@@ -460,15 +460,25 @@ StoredJob JobManager::cancel(const std::string& id) {
                    std::string("the job is already ") + protocol::to_string(job->state) +
                        "; DELETE with ?purge=true removes it");
   }
+  job->state = JobState::Cancelled;
+  job->updated_ms = now_ms();
+  // Conditional: a replica may have finished it since it was read.
+  if (!store_->cancel(id, job->updated_ms)) {
+    const std::optional<StoredJob> now = store_->find(id);
+    if (!now) throw ApiError(404, protocol::kErrorNotFound, "no job '" + id + "'", "");
+    if (now->state != JobState::Cancelled) {
+      throw ApiError(409, protocol::kErrorBadState,
+                     std::string("the job is already ") + protocol::to_string(now->state) +
+                         "; DELETE with ?purge=true removes it");
+    }
+  }
   const auto running = running_.find(id);
   if (running != running_.end()) {
-    // The worker sees the flag after its current iteration and keeps the state cancelled.
+    // The worker sees the flag after its current iteration and keeps the state cancelled; a
+    // job running on another replica stops when its heartbeat finds the row cancelled.
     running->second->user_cancelled = true;
     running->second->cancel.store(true);
   }
-  job->state = JobState::Cancelled;
-  job->updated_ms = now_ms();
-  store_->update(*job);
   spdlog::info("job {}: cancelled", id);
   return *job;
 }

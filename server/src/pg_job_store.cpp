@@ -247,6 +247,15 @@ class PgJobStore final : public JobStore {
     }
   }
 
+  bool cancel(const std::string& id, std::int64_t updated_ms) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Result r = run("cancel a job",
+                   "UPDATE plateau_jobs SET state = 'cancelled', updated_ms = $1, lease_until = "
+                   "NULL WHERE id = $2 AND state IN ('queued', 'running')",
+                   {std::to_string(updated_ms), id});
+    return std::string(PQcmdTuples(r.get())) == "1";
+  }
+
   bool release(const std::string& id, const std::string& owner) override {
     std::lock_guard<std::mutex> lock(mutex_);
     Result r = run("release a lease",

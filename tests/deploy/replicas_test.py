@@ -347,6 +347,22 @@ def main():
         status, body = http(front, "GET", f"/api/v1/jobs/{ids[0]}/result?format=stl")
         check(status == 200 and len(body) > 84, "a format conversion from the store's file")
 
+        # A job cancelled through one replica while another runs it: the runner's heartbeat
+        # finds the row cancelled and stops; nothing records it done.
+        [slow] = submit_all(front, [catenoid(3000, 150, tolerance=1e-12, time_limit=30)])
+        check(wait_until(lambda: any(f"job {slow}: running" in r.last_log() for r in replicas), 20),
+              "a long job runs")
+        runner = [r for r in replicas if f"job {slow}: running" in r.last_log()][0]
+        other = [r for r in replicas if r is not runner][0]
+        status, body = http(other.http_port, "DELETE", f"/api/v1/jobs/{slow}")
+        check(status == 200 and json.loads(body)["state"] == "cancelled",
+              f"cancelled through the replica that does not run it ({status})")
+        check(wait_until(lambda: f"job {slow}: stopped, no longer held by this replica"
+                         in runner.last_log(), 20),
+              "the runner's heartbeat saw the cancellation and stopped the job")
+        check(job_state(front, slow) == "cancelled" and done_lines(runner.log_text(), slow) == 0,
+              "it stays cancelled, never done")
+
         # 2. SIGTERM with a session open: going_away, reconnect to the other replica.
         holder = asyncio.run(session_phase(front, replicas))
         if holder is not None:
@@ -403,8 +419,10 @@ def main():
         pg.launch()
         pending = wait_finished(front, ids, 60)
         check(not pending, f"after the restart every accepted job finished ({len(pending)} pending)")
-        check(pg.query("SELECT count(*) FROM plateau_jobs WHERE state <> 'done'") == "0",
-              "the store records every job done, none lost")
+        listed = ", ".join(f"'{i}'" for i in ids)
+        check(pg.query(f"SELECT count(*) FROM plateau_jobs WHERE id IN ({listed}) AND "
+                       "state = 'done'") == str(len(ids)),
+              "the store records every one of them done, none lost")
         status, _ = http(front, "POST", "/api/v1/jobs", catenoid(150, 401))
         check(status == 202, f"submissions are accepted again ({status})")
     finally:

@@ -101,10 +101,10 @@ TEST_CASE("job store: claims in submission order under a lease, and only the hol
   store.insert(queued_job("c"));
   const auto c = store.claim("replica-1", 60000);
   REQUIRE(c);
-  server::StoredJob cancelled = *c;
-  cancelled.state = protocol::JobState::Cancelled;
-  store.update(cancelled);
+  CHECK(store.cancel("c", 2000));
   CHECK_FALSE(store.renew("c", "replica-1", 60000, 0.2));
+  CHECK_FALSE(store.cancel("a", 2000));  // done: a cancel comes too late
+  CHECK(store.find("a")->state == protocol::JobState::Done);
   CHECK(store.count_by_state()["cancelled"] == 1);
   CHECK(store.count_by_state()["done"] == 2);
 

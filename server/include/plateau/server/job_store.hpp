@@ -84,6 +84,9 @@ class JobStore {
   /// keeps results (holds_results()); false when the job is no longer ours (nothing written).
   virtual bool finish(const StoredJob& job, const std::string& owner,
                       const std::string& result_bytes) = 0;
+  /// Marks a queued or running job cancelled (whoever holds it: its heartbeat sees it); false
+  /// when it is in neither state any more (it finished meanwhile, on any replica).
+  virtual bool cancel(const std::string& id, std::int64_t updated_ms) = 0;
   /// Puts a running job `owner` holds back in the queue (a drain that ran out of time).
   virtual bool release(const std::string& id, const std::string& owner) = 0;
   /// Requeues every running job of a previous process; returns how many jobs are queued now.
@@ -125,6 +128,7 @@ class SqliteJobStore final : public JobStore {
              double progress) override;
   bool finish(const StoredJob& job, const std::string& owner,
               const std::string& result_bytes) override;
+  bool cancel(const std::string& id, std::int64_t updated_ms) override;
   bool release(const std::string& id, const std::string& owner) override;
   int recover_unfinished() override;
   bool holds_results() const override { return false; }
