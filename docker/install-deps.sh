@@ -19,13 +19,16 @@ BUILD_PACKAGES=(
   # pytest for its tests
   python3 python3-venv python3-pip python3-setuptools python3-wheel python3-websockets
   python3-numpy python3-pytest
+  libpq-dev  # the PostgreSQL job store (plateau serve --store postgresql://...): libpq
+  postgresql  # tests/deploy: a real PostgreSQL server (initdb, postgres) for two replicas
+  haproxy  # tests/deploy: the replicas behind docker/haproxy.cfg, as deployed
   iproute2  # ss: tests/abuse reads the HTTP listen backlog
   clang-14 libclang-rt-14-dev  # the libFuzzer harnesses of tests/fuzz (ASan, UBSan, libFuzzer runtimes)
 )
 RUNTIME_PACKAGES=(
   # the shared libraries the plateau binary links (ldd build/server/plateau)
   libcpp-httplib0.11 libdraco7 libtinygltf2d libstb0 libspdlog1.10 libfmt9 libsqlite3-0
-  libgomp1 libssl3 libbrotli1 zlib1g ca-certificates
+  libgomp1 libpq5 libssl3 libbrotli1 zlib1g ca-certificates
 )
 
 if [[ "${1:-}" == "--runtime" ]]; then
@@ -72,6 +75,17 @@ if [[ "${1:-}" != "--runtime" && -f "$here/web/package-lock.json" ]]; then
   else
     echo "install-deps: npm ci in web/"
     (cd "$here/web" && npm ci --no-audit --no-fund)
+  fi
+fi
+# npm packages pinned in tests/deploy/k8s-check/package-lock.json: kubernetes-models (the
+# Kubernetes API schemas) and js-yaml, for the offline check of docker/k8s/.
+if [[ "${1:-}" != "--runtime" && -f "$here/tests/deploy/k8s-check/package-lock.json" ]]; then
+  k8s="$here/tests/deploy/k8s-check"
+  if [[ -d "$k8s/node_modules" && "$k8s/node_modules/.package-lock.json" -nt "$k8s/package-lock.json" ]]; then
+    echo "install-deps: tests/deploy/k8s-check/node_modules is up to date"
+  else
+    echo "install-deps: npm ci in tests/deploy/k8s-check/"
+    (cd "$k8s" && npm ci --no-audit --no-fund)
   fi
 fi
 echo "install-deps: done"

@@ -59,12 +59,16 @@ add_executable(plateau_tests
   server/no_film_test.cpp
   server/storage_fault_test.cpp
   server/store_integrity_test.cpp
+  server/job_store_test.cpp
 )
 target_include_directories(plateau_tests PRIVATE . ../engine/src)
 target_link_libraries(plateau_tests PRIVATE plateau::server plateau::protocol plateau::engine
   doctest::doctest OpenMP::OpenMP_CXX OpenMeshCore plateau_warnings)
 # The server tests capture the server's spdlog lines (httplib comes with plateau::server).
 target_link_libraries(plateau_tests PRIVATE spdlog::spdlog)
+# The job store test writes an older SQLite schema itself.
+find_package(SQLite3 REQUIRED)
+target_link_libraries(plateau_tests PRIVATE SQLite::SQLite3)
 target_compile_definitions(plateau_tests PRIVATE
   PLATEAU_BINARY="$<TARGET_FILE:plateau>"
   PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -105,6 +109,22 @@ add_test(NAME python_parametric_study
           test_parametric_study.py)
 set_tests_properties(python_client python_parametric_study PROPERTIES
   FIXTURES_REQUIRED plateau_python_venv TIMEOUT 240)
+
+# Deployment (tests/deploy): PostgreSQL (Debian postgresql, run as the postgres user when CI is
+# root), two `plateau serve` replicas sharing it, HAProxy with docker/haproxy.cfg; 40 jobs, a
+# SIGTERM drain with a session, a kill -9 with jobs running. Debian's python3 for its
+# python3-websockets; all installed by docker/install-deps.sh.
+find_program(PLATEAU_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME deploy_replicas
+  COMMAND ${PLATEAU_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/replicas_test.py
+          $<TARGET_FILE:plateau> ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_replicas PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+# The Kubernetes manifests of docker/k8s/ against npm kubernetes-models' API schemas, with an
+# unknown-key check and negative cases (tests/deploy/k8s-check, npm ci by install-deps.sh).
+add_test(NAME deploy_k8s_manifests
+  COMMAND ${PLATEAU_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/k8s-check/check.mjs
+          ${PROJECT_SOURCE_DIR}/docker/k8s)
+set_tests_properties(deploy_k8s_manifests PROPERTIES TIMEOUT 60)
 
 # Fuzzers (tests/fuzz): libFuzzer harnesses built with Debian's clang-14 and its runtime
 # (libclang-rt-14-dev), both installed by docker/install-deps.sh. REQUIRED: without them the
