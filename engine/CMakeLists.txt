@@ -17,6 +17,7 @@ add_library(plateau_engine
   src/remesh/flips.cpp
   src/remesh/density.cpp
   src/remesh/bridge.cpp
+  src/remesh/contact_closure.cpp
   src/optim/lbfgs.cpp
   src/optim/preconditioner.cpp
   src/solver.cpp

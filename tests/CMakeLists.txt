@@ -30,6 +30,7 @@ add_executable(plateau_tests
   engine/solver_test.cpp
   engine/solver_stages_test.cpp
   engine/solver_free_test.cpp
+  engine/solver_contact_test.cpp
   engine/solver_cluster_test.cpp
   engine/io_test.cpp
   engine/quality_test.cpp

@@ -37,6 +37,17 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
       throw InvalidInput("/process/to", "needs " + std::to_string(problem.boundaries.size()) +
                                             " curves, as /boundaries has");
     if (steps < 1 || steps > 10000) throw InvalidInput("/process/steps", "must be between 1 and 10000");
+    const std::vector<Surface>& supports = problem.process->supports_to;
+    if (!supports.empty() && supports.size() != problem.surface_boundaries.size())
+      throw InvalidInput("/process/to", "needs " + std::to_string(problem.surface_boundaries.size()) +
+                                            " supports, as /boundaries has on_surface boundaries");
+    if (problem.boundaries.empty() && supports.empty())
+      throw InvalidInput("/process/to", "moves nothing: the problem has no curves and no supports to move");
+    for (std::size_t k = 0; k < supports.size(); ++k)
+      for (int step = 1; step <= steps; ++step)
+        interpolate_surface(problem.surface_boundaries[k].surface, supports[k],
+                            static_cast<double>(step) / steps,
+                            "/process/supports_to/" + std::to_string(k));
     // Every curve of every step, before anything is solved: a ring turned by 180 degrees fails
     // only halfway, and must not end a long process there.
     for (std::size_t c = 0; c < problem.boundaries.size(); ++c) {
@@ -58,6 +69,14 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
       for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
         curves.push_back(interpolate(problem.boundaries[c], problem.process->to[c], s, static_cast<int>(c)));
       model = with_boundaries(model, curves);
+      const std::vector<Surface>& supports = problem.process->supports_to;
+      if (!supports.empty()) {
+        std::vector<Surface> now;
+        for (std::size_t k = 0; k < supports.size(); ++k)
+          now.push_back(interpolate_surface(problem.surface_boundaries[k].surface, supports[k], s,
+                                            "/process/supports_to/" + std::to_string(k)));
+        model = with_supports(model, now);
+      }
     }
     Problem p = problem;
     // Intermediate steps are followed, not polished: only the last state is the answer.

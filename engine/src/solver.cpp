@@ -8,6 +8,7 @@
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 #include "remesh/bridge.hpp"
+#include "remesh/contact_closure.hpp"
 #include "remesh/density.hpp"
 #include "remesh/flips.hpp"
 
@@ -940,9 +941,10 @@ std::vector<Vec3> nearby_points(const Mesh& mesh, const Topology& topo, int v, A
   return points;
 }
 
-// Contact angles per support surface (ContactResult): at each contact-line vertex, the angle
+// Contact angles per contact line (ContactResult): at each contact-line vertex, the angle
 // inside the enclosed side (opposite the film's normal) between the support's tangent plane and
-// the film's fitted tangent; 90 deg for a hemisphere on a plane.
+// the film's fitted tangent; 90 deg for a hemisphere on a plane. One entry per boundary loop of
+// OnSurface vertices, in the order of their supports.
 std::vector<ContactResult> measure_contacts(const Model& model) {
   std::vector<ContactResult> out;
   if (model.surfaces.empty()) return out;
@@ -953,42 +955,64 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
     along[h.from][1] = h.to;
     along[h.to][0] = h.from;
   }
-  std::vector<std::vector<double>> angles(model.surfaces.size());
-  for (int v = 0; v < mesh.num_vertices(); ++v) {
-    const VertexConstraint& c = model.constraints[v];
-    if (c.kind != VertexKind::OnSurface || along[v][0] < 0 || along[v][1] < 0) continue;
-    const Vec3 p = mesh.point(v);
-    const Vec3 ns = model.surfaces[c.surface].normal_at(p);
-    Vec3 t = mesh.point(along[v][1]) - mesh.point(along[v][0]);
-    t -= t.dot(ns) * ns;
-    if (!(t.norm() > 0.0)) continue;
-    t.normalize();
-    Vec3 nf = Vec3::Zero();  // area-weighted film normal at v
-    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
-      const Face& f = mesh.faces[topo.vertex_face_list[k][0]];
-      nf += (mesh.point(f[1]) - mesh.point(f[0])).cross(mesh.point(f[2]) - mesh.point(f[0]));
+  for (const std::vector<int>& loop : topo.boundary_loops) {
+    int surface = -1;
+    for (int v : loop)
+      if (model.constraints[v].kind == VertexKind::OnSurface) {
+        surface = model.constraints[v].surface;
+        break;
+      }
+    if (surface < 0) continue;
+    std::vector<double> angles;
+    Vec3 centroid = Vec3::Zero();
+    int on = 0;
+    for (int v : loop) {
+      const VertexConstraint& c = model.constraints[v];
+      if (c.kind != VertexKind::OnSurface) continue;
+      centroid += mesh.point(v);
+      ++on;
+      if (along[v][0] < 0 || along[v][1] < 0) continue;
+      const Vec3 p = mesh.point(v);
+      const Vec3 ns = model.surfaces[c.surface].normal_at(p);
+      Vec3 t = mesh.point(along[v][1]) - mesh.point(along[v][0]);
+      t -= t.dot(ns) * ns;
+      if (!(t.norm() > 0.0)) continue;
+      t.normalize();
+      Vec3 nf = Vec3::Zero();  // area-weighted film normal at v
+      for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+        const Face& f = mesh.faces[topo.vertex_face_list[k][0]];
+        nf += (mesh.point(f[1]) - mesh.point(f[0])).cross(mesh.point(f[2]) - mesh.point(f[0]));
+      }
+      Vec3 m = ns.cross(t);
+      if (m.dot(-nf) < 0.0) m = -m;  // toward the enclosed side
+      const Vec3 tangent = film_tangent(p, t, nearby_points(mesh, topo, v, [](int) { return true; }));
+      if (!(tangent.norm() > 0.0)) continue;
+      angles.push_back(std::atan2(tangent.dot(ns), tangent.dot(m)) * 180.0 / kPi);
     }
-    Vec3 m = ns.cross(t);
-    if (m.dot(-nf) < 0.0) m = -m;  // toward the enclosed side
-    const Vec3 tangent = film_tangent(p, t, nearby_points(mesh, topo, v, [](int) { return true; }));
-    if (!(tangent.norm() > 0.0)) continue;
-    angles[c.surface].push_back(std::atan2(tangent.dot(ns), tangent.dot(m)) * 180.0 / kPi);
-  }
-  for (std::size_t s = 0; s < angles.size(); ++s) {
-    if (angles[s].empty()) continue;
+    if (angles.empty()) continue;
     ContactResult r;
-    r.surface = static_cast<int>(s);
-    double sum = 0.0;
+    r.surface = surface;
+    r.count = static_cast<int>(angles.size());
+    centroid /= static_cast<double>(on);
+    double sum = 0.0, sq = 0.0, rsum = 0.0;
+    for (int v : loop)
+      if (model.constraints[v].kind == VertexKind::OnSurface) rsum += (mesh.point(v) - centroid).norm();
+    r.radius = rsum / on;
+    r.center = centroid;
     r.min_deg = 1e300;
     r.max_deg = -1e300;
-    for (double a : angles[s]) {
+    for (double a : angles) {
       sum += a;
+      sq += a * a;
       r.min_deg = std::min(r.min_deg, a);
       r.max_deg = std::max(r.max_deg, a);
     }
-    r.mean_deg = sum / static_cast<double>(angles[s].size());
+    r.mean_deg = sum / static_cast<double>(angles.size());
+    r.std_deg = std::sqrt(std::max(0.0, sq / angles.size() - r.mean_deg * r.mean_deg));
     out.push_back(r);
   }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const ContactResult& a, const ContactResult& b) { return a.surface < b.surface; });
   return out;
 }
 
@@ -1399,7 +1423,8 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       const double h = std::sqrt(2.0 * status.area / (std::sqrt(3.0) * target));
       int splits = 0, collapses = 0;
       // `count` more (> 0) or fewer vertices on the edge set; false if the model was unusable.
-      const auto edit = [&](int count, remesh::DensityOptions::EdgeSet edges, int curve) {
+      const auto edit = [&](int count, remesh::DensityOptions::EdgeSet edges, int curve,
+                            int surface = -1) {
         remesh::DensityOptions step;
         const int now = model_.mesh.num_vertices();
         step.max_change_fraction = (std::abs(count) + 0.5) / now;
@@ -1410,6 +1435,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         step.collapses = count < 0;
         step.edges = edges;
         step.boundary_curve = curve;
+        step.boundary_surface = surface;
         try {
           const remesh::DensityReport dr = remesh::adjust_density(model_, step);
           splits += dr.splits;
@@ -1443,6 +1469,28 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
             if (std::abs(gap) >= 1 && std::abs(gap) > options_.boundary_band * want)
               edit(budget(gap, on_curve[c]), remesh::DensityOptions::EdgeSet::Boundary,
                    static_cast<int>(c));
+          }
+        }
+        // Contact lines likewise: each keeps about its length / h vertices, so that one that
+        // shrinks (a bridge draining off a plate) sheds vertices instead of slivers.
+        if (!model_.surfaces.empty()) {
+          std::vector<int> on_support(model_.surfaces.size(), 0);
+          std::vector<double> length(model_.surfaces.size(), 0.0);
+          for (const VertexConstraint& c : model_.constraints)
+            if (c.kind == VertexKind::OnSurface) ++on_support[c.surface];
+          for (const BoundaryHalfedge& e : build_topology(model_.mesh).boundary) {
+            const VertexConstraint& ca = model_.constraints[e.from];
+            const VertexConstraint& cb = model_.constraints[e.to];
+            if (ca.kind == VertexKind::OnSurface && cb.kind == VertexKind::OnSurface && ca.surface == cb.surface)
+              length[ca.surface] += (model_.mesh.point(e.to) - model_.mesh.point(e.from)).norm();
+          }
+          for (std::size_t k = 0; k < model_.surfaces.size() && density_on; ++k) {
+            if (on_support[k] < 4) continue;
+            const double want = std::max(3.0, length[k] / h);
+            const int gap = static_cast<int>(std::lround(want)) - on_support[k];
+            if (std::abs(gap) >= 1 && std::abs(gap) > options_.boundary_band * want)
+              edit(budget(gap, on_support[k]), remesh::DensityOptions::EdgeSet::Boundary, -1,
+                   static_cast<int>(k));
           }
         }
         const int gap = target - model_.mesh.num_vertices();
@@ -1487,6 +1535,20 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         status.topology_events += br.cuts;
         for (const std::string& d : br.descriptions)
           events_.push_back({status.iteration, d, SolverEvent::Kind::Topology, before_cut,
+                             model_.mesh.num_vertices()});
+      }
+    }
+    // Contact lines that have shrunk to nothing: the film leaves its support there.
+    if (!model_.is_cluster() && options_.topology_changes && !model_.surfaces.empty()) {
+      const double h_now = std::sqrt(2.0 * status.area /
+                                     (std::sqrt(3.0) * std::max(1, model_.mesh.num_vertices())));
+      const int before_close = model_.mesh.num_vertices();
+      const remesh::ContactClosureReport cr = remesh::close_vanished_contacts(model_, h_now);
+      if (cr.closed > 0) {
+        bridged = true;
+        status.topology_events += cr.closed;
+        for (const std::string& d : cr.descriptions)
+          events_.push_back({status.iteration, d, SolverEvent::Kind::Topology, before_close,
                              model_.mesh.num_vertices()});
       }
     }

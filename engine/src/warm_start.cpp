@@ -44,4 +44,68 @@ Model with_boundaries(const Model& model, const std::vector<Curve>& curves) {
   return out;
 }
 
+Model with_supports(const Model& model, const std::vector<Surface>& surfaces) {
+  if (surfaces.size() != model.surfaces.size())
+    throw InvalidInput("/boundaries", "a warm start needs " + std::to_string(model.surfaces.size()) +
+                                          " supports, got " + std::to_string(surfaces.size()));
+  Model out = model;
+  out.surfaces = surfaces;
+  const int n = model.mesh.num_vertices();
+  std::vector<int> moved;
+  std::vector<Vec3> shift;
+  for (int v = 0; v < n; ++v) {
+    const VertexConstraint& c = model.constraints[v];
+    if (c.kind != VertexKind::OnSurface) continue;
+    const Vec3 old_p = model.mesh.point(v);
+    const Surface& a = model.surfaces[c.surface];
+    const Surface& b = surfaces[c.surface];
+    const Vec3 new_p = b.closest_point(old_p + (b.point() - a.point()));
+    out.mesh.set_point(v, new_p);
+    moved.push_back(v);
+    shift.push_back(new_p - old_p);
+  }
+  if (moved.empty()) return out;
+  // Fixed curves keep their vertices; they count as boundary vertices that did not move.
+  for (int v = 0; v < n; ++v) {
+    if (model.constraints[v].curve < 0) continue;
+    moved.push_back(v);
+    shift.push_back(Vec3::Zero());
+  }
+  for (int v = 0; v < n; ++v) {
+    const VertexConstraint& c = model.constraints[v];
+    if (c.kind == VertexKind::OnSurface || c.curve >= 0) continue;
+    const Vec3 p = model.mesh.point(v);
+    Vec3 acc = Vec3::Zero();
+    double wsum = 0.0;
+    for (std::size_t i = 0; i < moved.size(); ++i) {
+      const double d2 = (model.mesh.point(moved[i]) - p).squaredNorm();
+      const double w = 1.0 / (d2 * d2 + 1e-300);
+      acc += w * shift[i];
+      wsum += w;
+    }
+    out.mesh.set_point(v, p + acc / wsum);
+  }
+  return out;
+}
+
+Surface interpolate_surface(const Surface& a, const Surface& b, double s, const std::string& field) {
+  if (a.kind() != b.kind()) throw InvalidInput(field + "/type", "must be the same kind of support");
+  const Vec3 p = (1.0 - s) * a.point() + s * b.point();
+  const double r = (1.0 - s) * a.radius() + s * b.radius();
+  const auto direction = [&](const char* name) {
+    const Vec3 d = (1.0 - s) * a.axis() + s * b.axis();
+    if (!(d.norm() > 1e-12)) throw InvalidInput(field + "/" + name, "cannot turn a support by 180 degrees");
+    return d;
+  };
+  switch (a.kind()) {
+    case Surface::Kind::Plane:
+      return Surface::plane(p, direction("normal"));
+    case Surface::Kind::Sphere:
+      return Surface::sphere(p, r);
+    case Surface::Kind::Cylinder:
+      break;
+  }
+  return Surface::cylinder(p, direction("axis"), r);
+}
+
 }  // namespace plateau::engine

@@ -91,8 +91,8 @@ ClientMessage read_client(const json& doc, const std::string& type) {
   if (type == "set_boundaries") {
     check_fields(doc, "", {"protocol", "type", "boundaries", "warm_start"});
     SetBoundariesMessage m;
-    m.boundaries = parse_boundaries(
-        require_member(doc, "", "boundaries", "an array of boundaries"), "/boundaries");
+    m.boundaries = parse_moved_boundaries(
+        require_member(doc, "", "boundaries", "an array of boundaries"), "/boundaries", m.supports);
     if (doc.contains("warm_start")) m.warm_start = read_bool(doc["warm_start"], "/warm_start");
     return m;
   }
@@ -245,6 +245,8 @@ json message_json(const SetControlMessage& m) {
 json message_json(const SetBoundariesMessage& m) {
   json doc = envelope("set_boundaries");
   doc["boundaries"] = boundaries_to_json(m.boundaries);
+  for (const engine::Surface& s : m.supports)
+    doc["boundaries"].push_back({{"type", "on_surface"}, {"surface", surface_to_json(s)}});
   doc["warm_start"] = m.warm_start;
   return doc;
 }

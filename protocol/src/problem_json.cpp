@@ -165,10 +165,9 @@ engine::SurfaceBoundary read_on_surface(const json& b, const std::string& ptr) {
   engine::SurfaceBoundary out;
   out.surface = read_surface(require_member(b, ptr, "surface", "a surface object"),
                              child(ptr, "surface"));
-  out.center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
-                         child(ptr, "center"));
-  out.radius =
-      read_length(require_member(b, ptr, "radius", "a positive number"), child(ptr, "radius"));
+  // Both optional: the engine's defaults (engine::SurfaceBoundary) place the circle.
+  if (b.contains("center")) out.center = read_vec3(b["center"], child(ptr, "center"));
+  if (b.contains("radius")) out.radius = read_length(b["radius"], child(ptr, "radius"));
   return out;
 }
 
@@ -503,47 +502,113 @@ const char* kind_name(int kind) {
   return kNames[kind];
 }
 
+// Boundaries that move (a process's "to", a set_boundaries message): circles and closed
+// polylines, and {"type": "on_surface", "surface": ...} giving a support's new position.
+// `expected`, when given: the kinds of the problem's boundaries, item by item (a mismatch is
+// reported at the item's type before its fields are read).
+Boundaries read_moved_items(const json& items, const std::string& to_ptr,
+                            const std::vector<int>* expected = nullptr) {
+  if (!items.is_array()) fail(to_ptr, "expected an array of boundaries");
+  if (items.size() > static_cast<std::size_t>(kMaxBoundaries)) {
+    fail(to_ptr, "expected at most " + std::to_string(kMaxBoundaries) + " boundaries");
+  }
+  Boundaries to;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::string bptr = child(to_ptr, i);
+    const json& b = require_object(items[i], bptr);
+    const std::size_t type =
+        read_enum(require_member(b, bptr, "type", "one of \"circle\", \"polyline\", \"on_surface\""),
+                  child(bptr, "type"), {"circle", "polyline", "on_surface"});
+    if (expected && i < expected->size() && (*expected)[i] != static_cast<int>(type)) {
+      fail(child(bptr, "type"), std::string("expected \"") + kind_name((*expected)[i]) +
+                                    "\", as /boundaries/" + std::to_string(i) + " is");
+    }
+    to.kind.push_back(static_cast<int>(type));
+    if (type == 2) {
+      check_fields(b, bptr, {"type", "surface"});
+      to.surfaces.push_back({read_surface(require_member(b, bptr, "surface", "a surface object"),
+                                          child(bptr, "surface")), {}, {}});
+      to.sources.surfaces.push_back(static_cast<int>(i));
+      continue;
+    }
+    to.curves.push_back(type == 0 ? read_circle(b, bptr) : read_polyline(b, bptr));
+    if (!to.curves.back().closed()) {
+      fail(child(bptr, "closed"), "expected true here: only closed curves move");
+    }
+    to.sources.curves.push_back(static_cast<int>(i));
+  }
+  detail::check_curves_apart(to.curves, to.sources.curves, to_ptr);
+  return to;
+}
+
+// process.to: the boundaries at the end, one per item of /boundaries in the same order:
+// circles and closed polylines for the curves, {"type": "on_surface", "surface": ...} for the
+// supports of the contact lines (they move, their contact lines follow). Cables stay where they
+// are, so a problem with cables has no process.
 engine::BoundaryProcess read_process(const json& value, const std::string& ptr,
                                      const Boundaries& from, bool has_bodies) {
   const json& doc = require_object(value, ptr);
   check_fields(doc, ptr, {"to", "steps"});
   engine::BoundaryProcess out;
   const std::string to_ptr = child(ptr, "to");
-  const Boundaries to = read_boundary_items(
-      require_member(doc, ptr, "to", "an array of circles and polylines"), to_ptr, false);
+  if (has_bodies) fail(ptr, "a process moves boundary curves, and a bubble cluster has none");
+  for (std::size_t i = 0; i < from.kind.size(); ++i) {
+    if (from.kind[i] == 3) {
+      fail(ptr, std::string("a process moves circles, closed polylines and supports; /boundaries/") +
+                    std::to_string(i) + " is a cable");
+    }
+  }
+  if (from.kind.empty()) fail(ptr, "a process moves boundary curves and supports, and this problem has none");
+  const Boundaries to = read_moved_items(
+      require_member(doc, ptr, "to", "an array of circles, polylines and on_surface supports"), to_ptr,
+      &from.kind);
   if (doc.contains("steps")) {
     out.steps = read_int(doc["steps"], child(ptr, "steps"), 1, kMaxProcessSteps);
   }
-  if (has_bodies) fail(ptr, "a process moves boundary curves, and a bubble cluster has none");
-  for (std::size_t i = 0; i < from.kind.size(); ++i) {
-    if (from.kind[i] >= 2) {
-      fail(ptr, std::string("a process moves circles and closed polylines; /boundaries/") +
-                    std::to_string(i) + " is " + (from.kind[i] == 2 ? "an on_surface boundary" : "a cable"));
+  if (to.kind.size() != from.kind.size()) {
+    fail(to_ptr, "expected " + std::to_string(from.kind.size()) +
+                     " boundaries, as /boundaries has, got " + std::to_string(to.kind.size()));
+  }
+  for (std::size_t i = 0; i < to.kind.size(); ++i) {
+    if (to.kind[i] != from.kind[i]) {
+      fail(child(child(to_ptr, i), "type"), std::string("expected \"") + kind_name(from.kind[i]) +
+                                                "\", as /boundaries/" + std::to_string(i) + " is");
     }
   }
-  if (from.curves.empty()) fail(ptr, "a process moves boundary curves, and this problem has none");
-  if (to.curves.size() != from.curves.size()) {
-    fail(to_ptr, "expected " + std::to_string(from.curves.size()) +
-                     " boundaries, as /boundaries has, got " + std::to_string(to.curves.size()));
-  }
   for (std::size_t i = 0; i < to.curves.size(); ++i) {
-    const std::string iptr = child(to_ptr, i);
+    const std::string iptr = child(to_ptr, static_cast<std::size_t>(to.sources.curves[i]));
     const engine::Curve& a = from.curves[i];
     const engine::Curve& b = to.curves[i];
+    const int item = from.sources.curves[i];
     if (a.kind() != b.kind()) {
-      fail(child(iptr, "type"), std::string("expected \"") + kind_name(from.kind[i]) +
-                                    "\", as /boundaries/" + std::to_string(i) + " is");
+      fail(child(iptr, "type"), std::string("expected \"") + kind_name(from.kind[item]) +
+                                    "\", as /boundaries/" + std::to_string(item) + " is");
     }
     if (a.kind() == engine::Curve::Kind::Polyline && a.points().size() != b.points().size()) {
       fail(child(iptr, "points"), "expected " + std::to_string(a.points().size()) +
-                                      " points, as /boundaries/" + std::to_string(i) +
+                                      " points, as /boundaries/" + std::to_string(item) +
                                       " has (the points move one to one)");
     }
     // Normals are interpolated linearly: opposite ones pass through zero half way.
     if (a.kind() == engine::Curve::Kind::Circle && a.normal().dot(b.normal()) < -1.0 + 1e-12) {
-      fail(child(iptr, "normal"), "opposite to /boundaries/" + std::to_string(i) +
+      fail(child(iptr, "normal"), "opposite to /boundaries/" + std::to_string(item) +
                                       "/normal; a ring cannot be turned over by 180 degrees");
     }
+  }
+  for (std::size_t k = 0; k < to.surfaces.size(); ++k) {
+    const std::string sptr = child(child(to_ptr, static_cast<std::size_t>(to.sources.surfaces[k])), "surface");
+    const engine::Surface& a = from.surfaces[k].surface;
+    const engine::Surface& b = to.surfaces[k].surface;
+    if (a.kind() != b.kind()) {
+      fail(child(sptr, "type"), "expected the same kind of support as /boundaries/" +
+                                    std::to_string(from.sources.surfaces[k]) + " has");
+    }
+    if (a.kind() != engine::Surface::Kind::Sphere && a.axis().dot(b.axis()) < -1.0 + 1e-12) {
+      fail(child(sptr, a.kind() == engine::Surface::Kind::Plane ? "normal" : "axis"),
+           "opposite to /boundaries/" + std::to_string(from.sources.surfaces[k]) +
+               "; a support cannot be turned over by 180 degrees");
+    }
+    out.supports_to.push_back(b);
   }
   out.to = to.curves;
   return out;
@@ -572,9 +637,21 @@ void check_combination(const json& doc, const engine::Problem& p, const Boundari
     }
   }
   if (!b.surfaces.empty()) {
-    if (b.kind.size() != 1) {
-      fail("/boundaries/" + std::to_string(b.sources.surfaces[0]),
-           "an on_surface boundary must be the only boundary");
+    // Contact lines with closed curves: a cap (one loop) or a tube (two loops).
+    if (!b.cables.empty()) {
+      fail("/boundaries/" + std::to_string(b.sources.cables[0]),
+           "a cable cannot join on_surface boundaries: a film spans contact lines and closed "
+           "curves, or one loop of open polylines and cables");
+    }
+    for (std::size_t c = 0; c < b.curves.size(); ++c) {
+      if (!b.curves[c].closed()) {
+        fail("/boundaries/" + std::to_string(b.sources.curves[c]) + "/closed",
+             "an open polyline is only valid as part of a loop closed by cables");
+      }
+    }
+    if (b.kind.size() > 2) {
+      fail("/boundaries", "expected at most 2 loops with on_surface boundaries (one: a cap on "
+                          "the support, two: a tube), got " + std::to_string(b.kind.size()));
     }
     if (!auto_initial) fail("/initial/type", "expected \"auto\" with an on_surface boundary");
     return;
@@ -757,6 +834,14 @@ std::vector<engine::Curve> parse_boundaries(const json& value, const std::string
   return read_boundaries(value, pointer);
 }
 
+std::vector<engine::Curve> parse_moved_boundaries(const json& value, const std::string& pointer,
+                                                  std::vector<engine::Surface>& supports) {
+  Boundaries b = read_moved_items(value, pointer);
+  supports.clear();
+  for (const engine::SurfaceBoundary& s : b.surfaces) supports.push_back(s.surface);
+  return b.curves;
+}
+
 json control_to_json(const engine::Control& control) {
   switch (control.kind) {
     case engine::Control::Kind::T:
@@ -795,10 +880,10 @@ json problem_to_json(const engine::Problem& problem) {
 
   doc["boundaries"] = boundaries_to_json(problem.boundaries);
   for (const engine::SurfaceBoundary& b : problem.surface_boundaries) {
-    doc["boundaries"].push_back({{"type", "on_surface"},
-                                 {"surface", surface_to_json(b.surface)},
-                                 {"center", vec3_json(b.center)},
-                                 {"radius", b.radius}});
+    json item = {{"type", "on_surface"}, {"surface", surface_to_json(b.surface)}};
+    if (b.center) item["center"] = vec3_json(*b.center);
+    if (b.radius) item["radius"] = *b.radius;
+    doc["boundaries"].push_back(std::move(item));
   }
   for (const engine::CableSpec& c : problem.cables) {
     doc["boundaries"].push_back({{"type", "cable"},
@@ -820,8 +905,10 @@ json problem_to_json(const engine::Problem& problem) {
   }
   if (problem.support) doc["support"] = surface_to_json(*problem.support);
   if (problem.process) {
-    doc["process"] = {{"to", boundaries_to_json(problem.process->to)},
-                      {"steps", problem.process->steps}};
+    json to = boundaries_to_json(problem.process->to);
+    for (const engine::Surface& s : problem.process->supports_to)
+      to.push_back({{"type", "on_surface"}, {"surface", surface_to_json(s)}});
+    doc["process"] = {{"to", std::move(to)}, {"steps", problem.process->steps}};
   }
 
   using IKind = engine::InitialSpec::Kind;

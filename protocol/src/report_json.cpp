@@ -111,7 +111,11 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
     contacts.push_back({{"surface", c.surface},
                         {"mean_deg", number(c.mean_deg)},
                         {"min_deg", number(c.min_deg)},
-                        {"max_deg", number(c.max_deg)}});
+                        {"max_deg", number(c.max_deg)},
+                        {"std_deg", number(c.std_deg)},
+                        {"count", c.count},
+                        {"center", {number(c.center.x()), number(c.center.y()), number(c.center.z())}},
+                        {"radius", number(c.radius)}});
   }
   report["contacts"] = std::move(contacts);
   json events = json::array();

@@ -557,8 +557,6 @@ class Session::Impl {
                      : "is a bubble cluster, which has no boundary curves";
     } else if (!control && !problem_.cables.empty()) {
       held = "is held by cables";
-    } else if (!control && !problem_.surface_boundaries.empty()) {
-      held = "rests on a support surface (an on_surface boundary)";
     }
     if (held) {
       throw ApiError(400, protocol::kErrorInvalidInput,
@@ -616,15 +614,36 @@ class Session::Impl {
   void apply(protocol::SetBoundariesMessage& m) {
     require_started("set_boundaries");
     check_changeable("set_boundaries");
+    // Supports move all together or not at all, each staying the same kind of surface.
+    const std::size_t supports = problem_.surface_boundaries.size();
+    if (!m.supports.empty() && m.supports.size() != supports) {
+      throw ApiError(400, protocol::kErrorInvalidInput,
+                     "set_boundaries moves every support of the problem's " +
+                         std::to_string(supports) + " on_surface boundaries or none, got " +
+                         std::to_string(m.supports.size()),
+                     "/boundaries");
+    }
+    for (std::size_t k = 0; k < m.supports.size(); ++k) {
+      if (m.supports[k].kind() != problem_.surface_boundaries[k].surface.kind()) {
+        throw ApiError(400, protocol::kErrorInvalidInput,
+                       "support " + std::to_string(k) + " must stay the same kind of surface",
+                       "/boundaries");
+      }
+    }
     engine::Model moved;
     if (m.warm_start) {
       moved = engine::with_boundaries(current_model(), m.boundaries);
+      if (!m.supports.empty()) moved = engine::with_supports(moved, m.supports);
       problem_.boundaries = m.boundaries;
+      for (std::size_t k = 0; k < m.supports.size(); ++k)
+        problem_.surface_boundaries[k].surface = m.supports[k];
       send_event(protocol::kEventWarmStart, "the surface follows the new boundary",
                  {{"iteration", status_.iteration}});
     } else {
       engine::Problem problem = problem_;
       problem.boundaries = m.boundaries;
+      for (std::size_t k = 0; k < m.supports.size(); ++k)
+        problem.surface_boundaries[k].surface = m.supports[k];
       moved = engine::build_initial_model(problem);
       problem_ = std::move(problem);
     }

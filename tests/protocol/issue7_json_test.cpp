@@ -177,6 +177,8 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
   cable_extra["tension"] = 1;
   const json left = {{"type", "polyline"}, {"closed", false}, {"points", {{0, 0, 0}, {0, 1, 0}}}};
   const json far_left = {{"type", "polyline"}, {"closed", false}, {"points", {{5, 0, 0}, {5, 1, 0}}}};
+  const json sphere_end = {{"type", "on_surface"},
+                           {"surface", {{"type", "sphere"}, {"center", {0, 0, -1}}, {"radius", 1}}}};
   const std::vector<Case> cases = {
       {{{"boundaries", {no_points, cable()}}}, "/boundaries/0/points"},
       {{{"boundaries", {same_ends, cable()}}}, "/boundaries/0/points/2"},
@@ -204,7 +206,8 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
       {{{"boundaries", {sphere_extra}}}, "/boundaries/0/surface/normal"},
       {{{"boundaries", {cyl_radius}}}, "/boundaries/0/surface/radius"},
       {{{"boundaries", {on_radius}}}, "/boundaries/0/radius"},
-      {{{"boundaries", {circle(1), on_surface()}}}, "/boundaries/1"},  // on_surface must be alone
+      {{{"boundaries", {circle(1), on_surface(), on_surface()}}}, "/boundaries"},  // three loops
+      {{{"boundaries", {on_surface(), cable()}}}, "/boundaries/1"},  // a cable beside a contact line
       {{{"boundaries", {on_surface()}}, {"initial", {{"type", "disk"}}}}, "/initial/type"},
       {{{"boundaries", {{{"type", "spline"}}}}}, "/boundaries/0/type"},
       {{{"bodies", json::object()}}, "/bodies"},
@@ -241,7 +244,9 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
       {{{"boundaries", {circle(0)}}, {"process", {{"to", {circle(1, 1.0, {0, 0, -1})}}}}}, "/process/to/0/normal"},
       {{{"boundaries", {circle(0)}}, {"process", {{"to", {on_surface()}}}}}, "/process/to/0/type"},
       {{{"boundaries", {open_sides(), cable()}}, {"process", {{"to", {circle(1), circle(2)}}}}}, "/process"},
-      {{{"boundaries", {on_surface()}}, {"process", {{"to", {circle(1)}}}}}, "/process"},
+      {{{"boundaries", {on_surface()}}, {"process", {{"to", {circle(1)}}}}}, "/process/to/0/type"},
+      {{{"boundaries", {on_surface()}}, {"process", {{"to", {on_surface()}}}}}, "/process/to/0/center"},
+      {{{"boundaries", {on_surface()}}, {"process", {{"to", {sphere_end}}}}}, "/process/to/0/surface/type"},
       {{{"process", {{"to", json::array()}}}}, "/process"},  // nothing to move
       {{{"bodies", {body(0, 1)}}, {"process", {{"to", json::array()}}}}, "/process"},
   };
@@ -486,4 +491,45 @@ TEST_CASE("protocol issue 7: status messages and job records carry orientable an
   CHECK_FALSE(again.status->orientable);
   job.step.reset();
   CHECK_FALSE(pp::job_record_json(job)["status"].contains("step"));
+}
+
+TEST_CASE("protocol: contact lines combine with curves and each other, and their supports move in a process") {
+  const json lower = {{"type", "plane"}, {"point", {0, 0, -0.5}}, {"normal", {0, 0, 1}}};
+  const json upper = {{"type", "plane"}, {"point", {0, 0, 0.5}}, {"normal", {0, 0, -1}}};
+  const json upper_far = {{"type", "plane"}, {"point", {0, 0, 2}}, {"normal", {0, 0, -1}}};
+  // A bridge between two plates, the circles by default: no center, no radius.
+  const json bare_lower = {{"type", "on_surface"}, {"surface", lower}};
+  const json bare_upper = {{"type", "on_surface"}, {"surface", upper}};
+  const json doc = {{"boundaries", {bare_lower, bare_upper}},
+                    {"control", {{"volume", 2}}},
+                    {"process", {{"to", {{{"type", "on_surface"}, {"surface", lower}},
+                                         {{"type", "on_surface"}, {"surface", upper_far}}}},
+                                 {"steps", 4}}}};
+  pp::BoundarySources sources;
+  const Problem p = pp::parse_problem(doc, sources);
+  REQUIRE(p.surface_boundaries.size() == 2);
+  CHECK_FALSE(p.surface_boundaries[0].center.has_value());
+  CHECK_FALSE(p.surface_boundaries[1].radius.has_value());
+  REQUIRE(p.process);
+  REQUIRE(p.process->supports_to.size() == 2);
+  CHECK(p.process->supports_to[1].point() == Vec3(0, 0, 2));
+  CHECK(p.process->to.empty());
+  // The document round-trips, defaults left out.
+  const json back = pp::problem_to_json(p);
+  CHECK_FALSE(back["boundaries"][0].contains("center"));
+  CHECK_FALSE(back["boundaries"][0].contains("radius"));
+  const Problem q = pp::parse_problem(back);
+  REQUIRE(q.process);
+  CHECK(q.process->supports_to.size() == 2);
+  CHECK(q.process->supports_to[1].point() == Vec3(0, 0, 2));
+  // A ring over a table.
+  const Problem ring = pp::parse_problem(json{{"boundaries", {circle(0.6, 1.185465), bare_lower}}});
+  CHECK(ring.boundaries.size() == 1);
+  CHECK(ring.surface_boundaries.size() == 1);
+  // Engine errors about contact line k map to its document item.
+  CHECK(pp::document_pointer("/surface_boundaries/0/radius", sources) == "/boundaries/0/radius");
+  pp::BoundarySources mixed;
+  pp::parse_problem(json{{"boundaries", {bare_lower, circle(0.6)}}}, mixed);
+  CHECK(pp::document_pointer("/surface_boundaries/0/surface", mixed) == "/boundaries/0/surface");
+  CHECK(pp::document_pointer("/boundaries/0", mixed) == "/boundaries/1");
 }

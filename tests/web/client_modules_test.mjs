@@ -25,7 +25,7 @@ const { engineBoundaryLoops, contactCirclePoints, cableLengthsFromMesh, bodyStar
 const { checkProblem } = await load('checks.js');
 const { resultsView } = await load('results.js');
 // The presets of issue 7; the others are issue 6's.
-const ISSUE7_PRESETS = ['bubble_table', 'square_cable', 'double_bubble', 'double_bubble_unequal', 'triple_bubble',
+const ISSUE7_PRESETS = ['bubble_table', 'plates_bridge', 'ring_table', 'square_cable', 'double_bubble', 'double_bubble_unequal', 'triple_bubble',
   'cluster_table', 'moebius'];
 const P = await load('protocol.js');
 const { problemJson, boundaryJson } = P;
@@ -184,7 +184,7 @@ function selfIntersections(positions, indices) {
     expect(`${id} start`, P.startMessage(problem, { frame_format: 'draco', max_frame_rate: 20 }));
     if (ISSUE7_PRESETS.includes(id) && !validateProblem(problem)) bad7.push(`${id} problem: ${why(validateProblem)}`);
     // set_boundaries goes out only for problems a live session can warm-start with new curves.
-    if (P.liveEditable(state)) expect(`${id} set_boundaries`, P.setBoundariesMessage(state.boundaries.map(boundaryJson)));
+    if (P.liveEditable(state)) expect(`${id} set_boundaries`, P.setBoundariesMessage(state.boundaries.map(P.movedBoundaryJson)));
     for (const mode of ['t', 't_auto', 'pressure', 'volume']) {
       expect(`${id} set_control ${mode}`, P.setControlMessage(P.controlJson({ mode, value: 0.5 })));
     }

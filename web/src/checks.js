@@ -60,16 +60,17 @@ export function checkProblem(state) {
     }
   });
 
-  // An on_surface boundary is the only boundary; a loop of open polylines and cables has
+  // On_surface boundaries span one or two loops with closed curves (a cap, or a tube such as a
+  // bridge between two plates or a ring over a table); a loop of open polylines and cables has
   // nothing else beside it.
   const surfaceAt = bs.findIndex((b) => b.type === 'on_surface');
-  if (surfaceAt >= 0 && bs.length > 1) {
-    out.push({ pointer: `/boundaries/${surfaceAt}`, message: 'an on_surface boundary must be the only boundary' });
+  if (surfaceAt >= 0 && bs.length > 2) {
+    out.push({ pointer: '/boundaries', message: `on_surface boundaries span at most 2 loops, got ${bs.length}` });
   }
   const isPiece = (b) => b.type === 'cable' || (b.type === 'polyline' && b.closed === false);
   if (bs.some(isPiece)) {
     bs.forEach((b, i) => {
-      if (!isPiece(b) && b.type !== 'on_surface') {
+      if (!isPiece(b)) {
         out.push({ pointer: `/boundaries/${i}`, message: 'a loop of open polylines and cables takes no other boundary' });
       }
     });

@@ -83,7 +83,7 @@ const sendControl = throttle(() => {
 }, 150);
 
 const sendBoundaries = throttle(() => {
-  if (live() && P.liveEditable(state)) send(P.setBoundariesMessage(state.boundaries.map(P.boundaryJson), true));
+  if (live() && P.liveEditable(state)) send(P.setBoundariesMessage(state.boundaries.map(P.movedBoundaryJson), true));
 }, 150);
 
 /** The client's problem checks beside their fields; true when there is nothing to fix. */

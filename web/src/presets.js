@@ -124,6 +124,37 @@ export const PRESETS = {
       vertices: 1000,
     }),
   },
+  plates_bridge: {
+    label: 'Liquid bridge between two plates',
+    note: 'Free contact lines on the plates z = ±0.5 (normals into the gap) under volume 2: the ' +
+      'cylinder of radius √(2/π) = 0.797885, area 2πr = 5.013257, meeting both plates at 90°. ' +
+      'Drag the plates apart past h = (2π)^(1/3) = 1.845 and the bridge drains onto one plate.',
+    make: () => ({
+      boundaries: [
+        { type: 'on_surface', surface: { type: 'plane', point: [0, 0, -0.5], normal: [0, 0, 1] }, center: [0, 0, -0.5], radius: 0.7 },
+        { type: 'on_surface', surface: { type: 'plane', point: [0, 0, 0.5], normal: [0, 0, -1] }, center: [0, 0, 0.5], radius: 0.7 },
+      ],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 2 },
+      ranges: { t: [-1, 1], pressure: [0.2, 3], volume: [0.2, 6] },
+      vertices: 1000,
+    }),
+  },
+  ring_table: {
+    label: 'Ring over a table (half catenoid)',
+    note: 'A ring of radius cosh 0.6 at z = 0.6 over the table z = 0, t = 0: half the catenoid ' +
+      'r = cosh z, area π(1.2 + sinh 1.2)/2 = 4.256012, its neck the contact circle of radius 1.',
+    make: () => ({
+      boundaries: [
+        ring([0, 0, 0.6], [0, 0, 1], COSH06),
+        { type: 'on_surface', surface: TABLE(), center: [0, 0, 0], radius: 1.1 },
+      ],
+      initial: { type: 'auto' },
+      control: { mode: 't', value: 0 },
+      ranges: { t: [-1, 1], pressure: [-3, 3], volume: [0.5, 6] },
+      vertices: 1000,
+    }),
+  },
   square_cable: {
     label: 'Square frame with a cable',
     note: 'Three sides of the unit square are fixed; the fourth, from (1, 0, 0) to (1, 1, 0), ' +
@@ -355,6 +386,29 @@ export function analyticArea(problem) {
     // Contact angle 90 degrees: the hemisphere of volume V, r = (3V / 2 pi)^(1/3), area 2 pi r².
     const r = Math.cbrt((3 * c.value) / (2 * Math.PI));
     return { area: 2 * Math.PI * r * r, what: 'hemisphere on the table' };
+  }
+  if (bs.length === 2 && bs.every((b) => b.type === 'on_surface' && b.surface.type === 'plane') &&
+      c.mode === 'volume' && c.value > 0) {
+    // Parallel plates facing each other, the gap h: the cylinder pi r² h = V meets both at 90°.
+    const [a, b] = bs.map((x) => x.surface);
+    const na = normalize(a.normal), nb = normalize(b.normal);
+    const h = dot(sub(b.point, a.point), na);
+    if (Math.abs(dot(na, nb) + 1) < 1e-12 && h > 0) {
+      const r = Math.sqrt(c.value / (Math.PI * h));
+      if (h <= Math.PI * r) return { area: 2 * Math.PI * r * h, what: 'cylinder between the plates' };
+    }
+    return null;
+  }
+  if (bs.length === 2 && bs[0].type === 'circle' && bs[1].type === 'on_surface' && bs[1].surface.type === 'plane' &&
+      c.mode === 't' && c.value === 0) {
+    // A ring over a table at height z0 with its axis along the table's normal: half the catenoid
+    // r = a cosh(z / a) with its neck on the table, a cosh(z0 / a) = R (the stable root).
+    const ring = bs[0], table = bs[1].surface, n = normalize(table.normal);
+    const z0 = dot(sub(ring.center, table.point), n);
+    if (!(z0 > 0) || Math.abs(Math.abs(dot(normalize(ring.normal), n)) - 1) > 1e-9) return null;
+    const a = catenoidNeck(z0, ring.radius);
+    if (a === null) return null;
+    return { area: (Math.PI * a * (2 * z0 + a * Math.sinh((2 * z0) / a))) / 2, what: 'half catenoid' };
   }
   if (bs.some((b) => b.type !== 'circle' && b.type !== 'polyline')) return null;
   if (c.mode === 'volume' && (problem.initial.type === 'sphere' || problem.initial.generated === 'cube')) {

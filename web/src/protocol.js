@@ -64,13 +64,21 @@ export function bodyJson(b) {
 }
 
 /**
- * Can a live session take boundary edits by set_boundaries (a warm start)? Only for fixed closed
- * curves: on_surface boundaries, cables, open polylines, clusters and processes are edited
- * before a start, and the edit applies at the next start.
+ * Can a live session take boundary edits by set_boundaries (a warm start)? For fixed closed
+ * curves and the supports of on_surface boundaries (a plate pushed closer: the contact lines
+ * follow it); cables, open polylines, clusters and processes are edited before a start, and the
+ * edit applies at the next start.
  */
 export function liveEditable(state) {
   return !(state.bodies && state.bodies.length) && !state.process &&
-    state.boundaries.every((b) => b.type === 'circle' || (b.type === 'polyline' && b.closed !== false));
+    state.boundaries.every((b) => b.type === 'circle' || b.type === 'on_surface' ||
+      (b.type === 'polyline' && b.closed !== false));
+}
+
+/** A boundary as set_boundaries carries it: curves as in a problem, a contact line by its support. */
+export function movedBoundaryJson(b) {
+  if (b.type === 'on_surface') return { type: 'on_surface', surface: surfaceJson(b.surface) };
+  return boundaryJson(b);
 }
 
 /**

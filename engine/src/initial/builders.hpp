@@ -5,6 +5,7 @@
 #include "plateau/engine/problem.hpp"
 
 #include <random>
+#include <string>
 #include <vector>
 
 namespace plateau::engine::detail {
@@ -46,10 +47,43 @@ Mesh disk_over_loop(const Curve& curve, const LoopSamples& loop, int vertices, S
 /// (cotangent weights of the parameter triangulation uv) of vertices 0 .. fixed_count - 1.
 void harmonic_extension(Mesh& mesh, const std::vector<double>& uv, int fixed_count);
 
+/// One loop of a tube: the curve its samples follow (projected onto `surface` when set: a
+/// contact line), and the constraint of its vertices.
+struct TubeLoop {
+  Curve curve;
+  const Surface* surface = nullptr;
+  VertexConstraint constraint;
+};
+
+/// A tube of about problem.vertices vertices between two loops, normals away from the axis
+/// through the loop centres; its boundary vertices carry the loops' constraints. The caller sets
+/// the model's curves and surfaces. Throws InvalidInput("/boundaries") when the loops coincide or
+/// lie too far apart. initial/initial.cpp.
+Model tube_between(const TubeLoop& a, const TubeLoop& b, const Problem& problem,
+                   std::mt19937_64& rng);
+
+/// Where an engine error about on_surface boundary k points: "/boundaries/k" when the problem
+/// has no curves (the document's index then), else "/surface_boundaries/k" (the protocol maps it).
+std::string surface_field(const Problem& problem, int k);
+
+/// The starting contact circle of each on_surface boundary (centre on the support, radius), the
+/// given values or the defaults (SurfaceBoundary, problem.hpp). Throws InvalidInput naming the
+/// field for non-finite centres and radii <= 0.
+struct ContactStart {
+  Vec3 center;
+  double radius = 1.0;
+};
+std::vector<ContactStart> resolve_contact_circles(const Problem& problem);
+
 /// problem.bodies (two or more, or one on a support): the cluster of spheres about the bodies'
 /// centres, cut where they overlap by their radical planes (the walls) and by the support;
 /// face_bodies set, outward normals, contact-line vertices OnSurface. initial/cluster.cpp.
 Model build_cluster(const Problem& problem);
+
+/// Two loops, at least one of them a contact line (problem.surface_boundaries with closed
+/// problem.boundaries): the tube between them, contact-line vertices OnSurface (surface k for
+/// on_surface boundary k), the curves' OnCurve (or Pinned). initial/free_boundary.cpp.
+Model build_contact_tube(const Problem& problem);
 
 /// problem.surface_boundaries (one): a film over the initial contact circle on the support,
 /// bulged to the volume control when there is one; contact-line vertices OnSurface.

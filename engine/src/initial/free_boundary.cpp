@@ -88,38 +88,101 @@ struct CapMap {
   }
 };
 
+// The circle a contact line of `radius` about the support point `foot` is sampled from: in the
+// tangent plane at the foot, or on a sphere the circle that plane's circle projects to (its
+// points move toward the centre). Checks the radius against a curved support.
+Curve contact_sampling_circle(const Surface& surface, const Vec3& foot, double r,
+                              const std::string& field) {
+  if (surface.kind() == Surface::Kind::Sphere && !(r < surface.radius()))
+    throw InvalidInput(field + "/radius", "must be less than the support sphere's radius " +
+                                              str(surface.radius()) + ", got " + str(r));
+  // Past the cylinder's radius the contact line would wrap more than 45 degrees each way round it.
+  if (surface.kind() == Surface::Kind::Cylinder && !(r < surface.radius()))
+    throw InvalidInput(field + "/radius", "must be less than the support cylinder's radius " +
+                                              str(surface.radius()) + ", got " + str(r));
+  const Vec3 n = surface.normal_at(foot);
+  if (surface.kind() == Surface::Kind::Sphere) {
+    const double big = surface.radius();
+    const double q = std::hypot(big, r);
+    return Curve::circle(surface.point() + (big * big / q) * n, n, r * big / q);
+  }
+  return Curve::circle(foot, n, r);
+}
+
+// Mean distance of a closed curve's points from its centre: the radius a contact circle paired
+// with it starts from.
+double mean_radius(const Curve& curve) {
+  if (curve.kind() == Curve::Kind::Circle) return curve.radius();
+  constexpr int kSamples = 256;
+  double sum = 0.0;
+  for (int k = 0; k < kSamples; ++k)
+    sum += (curve.point_at(static_cast<double>(k) / kSamples) - curve.center()).norm();
+  return sum / kSamples;
+}
+
 }  // namespace
+
+std::string surface_field(const Problem& problem, int k) {
+  return (problem.boundaries.empty() ? "/boundaries/" : "/surface_boundaries/") + std::to_string(k);
+}
+
+std::vector<ContactStart> resolve_contact_circles(const Problem& problem) {
+  const int count = static_cast<int>(problem.surface_boundaries.size());
+  std::vector<ContactStart> out(count);
+  for (int k = 0; k < count; ++k) {
+    const SurfaceBoundary& sb = problem.surface_boundaries[k];
+    Vec3 c = problem.boundaries.empty() ? Vec3::Zero() : problem.boundaries[0].center();
+    if (sb.center) {
+      if (!sb.center->allFinite()) throw InvalidInput(surface_field(problem, k) + "/center", "must be finite");
+      c = *sb.center;
+    }
+    out[k].center = sb.surface.closest_point(c);
+  }
+  const Control& control = problem.control;
+  const bool volume = control.kind == Control::Kind::Volume && std::isfinite(control.value) && control.value > 0.0;
+  const bool pressure = control.kind == Control::Kind::Pressure && std::isfinite(control.value) && control.value > 0.0;
+  const std::size_t loops = problem.boundaries.size() + problem.surface_boundaries.size();
+  for (int k = 0; k < count; ++k) {
+    const SurfaceBoundary& sb = problem.surface_boundaries[k];
+    if (sb.radius) {
+      const double r = *sb.radius;
+      if (!std::isfinite(r) || !(r > 0.0))
+        throw InvalidInput(surface_field(problem, k) + "/radius", "must be a finite number > 0");
+      out[k].radius = r;
+      continue;
+    }
+    double r = 1.0;
+    if (loops == 1) {
+      // The hemisphere of the volume, (2/3) pi r^3 = V; or the one of the pressure, p = 2 / r.
+      if (volume) r = std::cbrt(3.0 * control.value / (2.0 * kPi));
+      else if (pressure) r = 2.0 / control.value;
+    } else if (!problem.boundaries.empty()) {
+      r = mean_radius(problem.boundaries[0]);
+    } else {
+      // Two contact lines: the cylinder between them of the volume (pi r^2 d = V) or of the
+      // pressure (p = 1 / r), else as wide as they are apart.
+      const double d = (out[1 - k].center - out[k].center).norm();
+      if (d > 0.0) r = volume ? std::sqrt(control.value / (kPi * d)) : pressure ? 1.0 / control.value : d;
+    }
+    if (sb.surface.kind() != Surface::Kind::Plane) r = std::min(r, 0.8 * sb.surface.radius());
+    out[k].radius = r;
+  }
+  return out;
+}
 
 Model build_surface_film(const Problem& problem) {
   const SurfaceBoundary& sb = problem.surface_boundaries.at(0);
   const Surface& surface = sb.surface;
-  const double r = sb.radius;
-  if (!sb.center.allFinite()) throw InvalidInput("/boundaries/0/center", "must be finite");
-  if (!std::isfinite(r) || !(r > 0.0)) throw InvalidInput("/boundaries/0/radius", "must be a finite number > 0");
-  if (surface.kind() == Surface::Kind::Sphere && !(r < surface.radius()))
-    throw InvalidInput("/boundaries/0/radius", "must be less than the support sphere's radius " +
-                                                   str(surface.radius()) + ", got " + str(r));
-  // Past the cylinder's radius the contact line would wrap more than 45 degrees each way round it.
-  if (surface.kind() == Surface::Kind::Cylinder && !(r < surface.radius()))
-    throw InvalidInput("/boundaries/0/radius", "must be less than the support cylinder's radius " +
-                                                   str(surface.radius()) + ", got " + str(r));
+  const ContactStart start = resolve_contact_circles(problem).at(0);
   const bool by_volume = problem.control.kind == Control::Kind::Volume;
   if (by_volume && !(std::isfinite(problem.control.value) && problem.control.value > 0.0))
     throw InvalidInput("/control/volume", "must be > 0: the film bulges away from the support");
 
-  const Vec3 foot = surface.closest_point(sb.center);
+  const Vec3 foot = start.center;
   const Vec3 n = surface.normal_at(foot);
-  // The circle the contact line is sampled from: in the tangent plane at the foot, or on a
-  // sphere the circle that plane's circle projects to (its points move toward the centre).
-  Vec3 circle_center = foot;
-  double circle_radius = r;
-  if (surface.kind() == Surface::Kind::Sphere) {
-    const double big = surface.radius();
-    const double q = std::hypot(big, r);
-    circle_center = surface.point() + (big * big / q) * n;
-    circle_radius = r * big / q;
-  }
-  const Curve circle = Curve::circle(circle_center, n, circle_radius);
+  const Curve circle = contact_sampling_circle(surface, foot, start.radius, surface_field(problem, 0));
+  const Vec3 circle_center = circle.center();
+  const double circle_radius = circle.radius();
 
   // The expected cap over the circle: its height a for the volume (cap over the circle's plane,
   // V = pi a (3 r^2 + a^2) / 6; a first guess, refined on the mesh below) or 0.3 r.
@@ -246,6 +309,45 @@ Model build_surface_film(const Problem& problem) {
     }
   }
   map.apply(a, nb, x);
+  return model;
+}
+
+Model build_contact_tube(const Problem& problem) {
+  const std::vector<ContactStart> starts = resolve_contact_circles(problem);
+  std::vector<TubeLoop> loops;
+  std::vector<std::string> fields;
+  for (std::size_t c = 0; c < problem.boundaries.size(); ++c) {
+    VertexConstraint vc;
+    vc.kind = problem.boundary_mode == BoundaryMode::Pin ? VertexKind::Pinned : VertexKind::OnCurve;
+    vc.curve = static_cast<int>(c);
+    loops.push_back({problem.boundaries[c], nullptr, vc});
+    fields.push_back("/boundaries/" + std::to_string(c));
+  }
+  for (std::size_t k = 0; k < problem.surface_boundaries.size(); ++k) {
+    const Surface& surface = problem.surface_boundaries[k].surface;
+    const std::string field = surface_field(problem, static_cast<int>(k));
+    VertexConstraint vc;
+    vc.kind = VertexKind::OnSurface;
+    vc.surface = static_cast<int>(k);
+    loops.push_back({contact_sampling_circle(surface, starts[k].center, starts[k].radius, field),
+                     &surface, vc});
+    fields.push_back(field);
+  }
+  if (loops.size() != 2) throw InvalidInput("/boundaries", "a tube spans exactly two loops");
+  // A film rests on the side of its support that the normal points to: the other loop must lie
+  // there (plates facing each other, a ring above the table).
+  for (int i = 0; i < 2; ++i) {
+    if (!loops[i].surface) continue;
+    const Curve& other = loops[1 - i].curve;
+    if (!(loops[i].surface->signed_distance(other.center()) > 0.0))
+      throw InvalidInput(fields[i] + "/surface",
+                         "the film rests on the side the support's normal points to, and the "
+                         "other loop (centre " + str(other.center()) + ") is not on that side");
+  }
+  std::mt19937_64 rng(problem.seed);
+  Model model = tube_between(loops[0], loops[1], problem, rng);
+  model.curves = problem.boundaries;
+  for (const SurfaceBoundary& sb : problem.surface_boundaries) model.surfaces.push_back(sb.surface);
   return model;
 }
 

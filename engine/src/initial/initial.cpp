@@ -478,9 +478,23 @@ std::pair<int, double> align_loops(const Curve& a, const Curve& b) {
   return {best_dir, phase - std::floor(phase)};
 }
 
-Model build_tube(const Problem& problem, std::mt19937_64& rng) {
-  const Curve& c0 = problem.boundaries[0];
-  const Curve& c1 = problem.boundaries[1];
+}  // namespace
+
+namespace detail {
+
+Model tube_between(const TubeLoop& l0, const TubeLoop& l1, const Problem& problem,
+                   std::mt19937_64& rng) {
+  const Curve& c0 = l0.curve;
+  const Curve& c1 = l1.curve;
+  // A contact line's samples sit on its support: the circle's points projected.
+  const auto at0 = [&](double s) {
+    const Vec3 p = c0.point_at(s);
+    return l0.surface ? l0.surface->closest_point(p) : p;
+  };
+  const auto at1 = [&](double s) {
+    const Vec3 p = c1.point_at(s);
+    return l1.surface ? l1.surface->closest_point(p) : p;
+  };
   const int n = problem.vertices;
   const auto [dir, phase1] = align_loops(c0, c1);
   const double circ = 0.5 * (c0.length() + c1.length());
@@ -492,7 +506,10 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
     const double s = static_cast<double>(k) / kSamples;
     height += (c1.point_at(dir * s + phase1) - c0.point_at(s)).norm();
   }
-  height = std::max(height / kSamples, 0.02 * circ);
+  height /= kSamples;
+  if (!(height > 1e-6 * circ))
+    throw InvalidInput("/boundaries", "the two loops coincide: a tube needs two loops apart");
+  height = std::max(height, 0.02 * circ);
   if (height > kMaxTubeAspect * circ) {
     throw InvalidInput("/boundaries", "the two loops are too far apart for a tube (distance " +
                                           std::to_string(height) + " > " +
@@ -546,11 +563,11 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
     const double s = rect[2 * v] / circ;
     const double w = v < nb[0] ? 0.0 : (v < nbt ? 1.0 : rect[2 * v + 1] / height);
     if (w == 0.0) {
-      points[v] = c0.point_at(s);
+      points[v] = at0(s);
     } else if (w == 1.0) {
-      points[v] = c1.point_at(dir * s + phase1);
+      points[v] = at1(dir * s + phase1);
     } else {
-      points[v] = (1.0 - w) * c0.point_at(s) + w * c1.point_at(dir * s + phase1);
+      points[v] = (1.0 - w) * at0(s) + w * at1(dir * s + phase1);
     }
   }
   Model model;
@@ -573,9 +590,18 @@ Model build_tube(const Problem& problem, std::mt19937_64& rng) {
   if (std::abs(outward) <= 1e-6 * scale) outward = along;
   if (outward < 0.0) detail::flip_all(model.mesh);
   model.constraints.assign(nv, VertexConstraint{});
-  for (int v = 0; v < nbt; ++v) {
-    model.constraints[v] = boundary_constraint(problem.boundary_mode, v < nb[0] ? 0 : 1);
-  }
+  for (int v = 0; v < nbt; ++v) model.constraints[v] = v < nb[0] ? l0.constraint : l1.constraint;
+  return model;
+}
+
+}  // namespace detail
+
+namespace {
+
+Model build_tube(const Problem& problem, std::mt19937_64& rng) {
+  detail::TubeLoop l0{problem.boundaries[0], nullptr, boundary_constraint(problem.boundary_mode, 0)};
+  detail::TubeLoop l1{problem.boundaries[1], nullptr, boundary_constraint(problem.boundary_mode, 1)};
+  Model model = detail::tube_between(l0, l1, problem, rng);
   model.curves = problem.boundaries;
   return model;
 }
@@ -754,9 +780,20 @@ Model build_initial_model(const Problem& problem) {
       return detail::build_cluster(problem);
     }
     if (!problem.surface_boundaries.empty()) {
-      if (problem.surface_boundaries.size() != 1 || !problem.boundaries.empty() || !problem.cables.empty())
-        throw InvalidInput("/boundaries", "an on_surface boundary must be the only boundary");
-      return detail::build_surface_film(problem);
+      if (!problem.cables.empty())
+        throw InvalidInput("/boundaries", "on_surface boundaries and cables in one film: an "
+                                          "automatic initial surface spans contact lines and "
+                                          "closed curves, or one loop of cables");
+      const std::size_t loops = problem.boundaries.size() + problem.surface_boundaries.size();
+      if (loops > 2)
+        throw InvalidInput("/boundaries", "an automatic initial surface spans 1 or 2 loops (a cap "
+                                          "or a tube), got " + std::to_string(loops));
+      for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
+        if (!problem.boundaries[c].closed())
+          throw InvalidInput("/boundaries/" + std::to_string(c) + "/closed",
+                             "an open polyline is only valid as part of a loop closed by cables");
+      if (loops == 1) return detail::build_surface_film(problem);
+      return detail::build_contact_tube(problem);
     }
     return detail::build_cable_film(problem);
   }

@@ -43,6 +43,7 @@ struct EdgeRecord {
 struct Limits {
   DensityOptions::EdgeSet edges = DensityOptions::EdgeSet::All;
   int boundary_curve = -1;
+  int boundary_surface = -1;
   double split_length = 0.0;
   double collapse_length = 0.0;
   double cos_max_turn = 0.0;
@@ -142,6 +143,11 @@ class DensityEditor {
     if (limits_.edges == EdgeSet::Interior) return e.count == 2;
     if (limits_.edges == EdgeSet::Boundary) {
       if (e.count != 1) return false;
+      if (limits_.boundary_surface >= 0)
+        return constraints_[a].kind == VertexKind::OnSurface &&
+               constraints_[b].kind == VertexKind::OnSurface &&
+               constraints_[a].surface == limits_.boundary_surface &&
+               constraints_[b].surface == limits_.boundary_surface;
       return limits_.boundary_curve < 0 || (constraints_[a].curve == limits_.boundary_curve &&
                                             constraints_[b].curve == limits_.boundary_curve);
     }
@@ -501,6 +507,7 @@ DensityReport adjust_density(Model& model, const DensityOptions& options) {
   limits.split_pinned = options.split_pinned_boundary;
   limits.edges = options.edges;
   limits.boundary_curve = options.boundary_curve;
+  limits.boundary_surface = options.boundary_surface;
   const double allowed = std::floor(options.max_change_fraction * report.vertices_before);
   const int budget = static_cast<int>(std::clamp(allowed, 1.0, 1e9));
 

@@ -23,6 +23,8 @@ struct DensityOptions {
   enum class EdgeSet { All, Interior, Boundary };
   EdgeSet edges = EdgeSet::All;
   int boundary_curve = -1;
+  /// With EdgeSet::Boundary: if >= 0, only edges with both ends on this support (a contact line).
+  int boundary_surface = -1;
   bool splits = true;     ///< false: no splits (split_ratio still bounds the edges collapses make)
   bool collapses = true;  ///< false: no collapses
 };

@@ -35,13 +35,20 @@ enum class BoundaryMode { Slide, Pin };
 enum class EnergyForm { Ecvt, SqrtEcvt };  ///< F_ECVT - t F_Vol, or sqrt(F_ECVT) - t F_Vol
 enum class Sampling { Poisson, Random };
 
-/// A free boundary on a support surface (a bubble resting on a table): the film's contact line
-/// slides on `surface`. It starts as the circle of `radius` about the surface point nearest
-/// `center`, in the surface's tangent plane there, projected onto the surface.
+/// A free boundary on a support surface (a bubble resting on a table, one end of a liquid bridge
+/// between plates): the film's contact line slides on `surface`. It starts as the circle of
+/// `radius` about the surface point nearest `center`, in the surface's tangent plane there,
+/// projected onto the surface. Without a center: the point nearest the first fixed curve's
+/// centre, or the origin. Without a radius: from the other loop or the control
+/// (detail::resolve_contact_circles, initial/builders.hpp): a lone contact line takes the
+/// hemisphere of the volume (radius (3 V / 2 pi)^(1/3)), or 2 / p under a pressure, else 1; one
+/// paired with a fixed curve takes that curve's radius; two contact lines take the cylinder of
+/// the volume between them (sqrt(V / (pi d)), d the distance of the two centres), 1 / p under a
+/// pressure, else d. On a sphere or cylinder the radius is kept below 0.8 of the support's.
 struct SurfaceBoundary {
   Surface surface;
-  Vec3 center = Vec3::Zero();
-  double radius = 1.0;
+  std::optional<Vec3> center;
+  std::optional<double> radius;
 };
 
 /// A cable between two fixed points with a prescribed length, free in space. Open polylines in
@@ -65,7 +72,12 @@ struct BodySpec {
 /// interpolated point by point), each step warm-started from the last.
 struct BoundaryProcess {
   std::vector<Curve> to;
+  /// The supports of the on_surface boundaries at the end (same count and kinds as
+  /// Problem::surface_boundaries; empty: they stay). A plane's point and normal, a sphere's
+  /// centre and radius, a cylinder's point, axis and radius move linearly; the contact lines
+  /// follow their supports.
   int steps = 10;
+  std::vector<Surface> supports_to;
 };
 
 struct Problem {

@@ -102,14 +102,19 @@ struct CableResult {
   double tension = 0.0;
 };
 
-/// The contact angle of the film with one support surface, measured inside the film between
-/// the support's tangent plane and the film's tangent at each contact-line vertex, from a
-/// quadratic fit along the film's conormal (2nd order in the edge length).
+/// One contact line (a boundary loop of OnSurface vertices) at the end of a run: the contact
+/// angle, measured inside the film between the support's tangent plane and the film's tangent
+/// at each contact-line vertex, from a quadratic fit along the film's conormal (2nd order in
+/// the edge length), and the loop's size.
 struct ContactResult {
-  int surface = -1;
+  int surface = -1;  ///< the model's support (on_surface boundary) index
   double mean_deg = 0.0;
   double min_deg = 0.0;
   double max_deg = 0.0;
+  double std_deg = 0.0;
+  int count = 0;         ///< vertices where the angle was measured
+  Vec3 center = Vec3::Zero();  ///< centroid of the contact line's vertices
+  double radius = 0.0;   ///< their mean distance from it (a circle's radius)
 };
 
 struct SolveResult {
@@ -128,7 +133,7 @@ struct SolveResult {
   std::optional<PolishResult> polish;
   std::vector<BodyResult> bodies;       ///< clusters: per body
   std::vector<CableResult> cables;      ///< per cable
-  std::vector<ContactResult> contacts;  ///< per support surface that holds a contact line
+  std::vector<ContactResult> contacts;  ///< per contact line, by support index
   /// Clusters: angles between consecutive sheets around the Plateau borders (120 deg at
   /// equilibrium), from each sheet's fitted tangent in the plane normal to the border.
   std::optional<AngleSummary> border_angles;

@@ -2,6 +2,7 @@
 #pragma once
 #include "plateau/engine/model.hpp"
 
+#include <string>
 #include <vector>
 
 namespace plateau::engine {
@@ -13,5 +14,18 @@ namespace plateau::engine {
 /// resized ring drags the film along instead of tearing triangles at the rim). Throws
 /// InvalidInput("/boundaries", ...) when the number of curves differs.
 Model with_boundaries(const Model& model, const std::vector<Curve>& curves);
+
+/// Returns the model with its support surfaces replaced by `surfaces` (same count and order as
+/// model.surfaces): every contact-line vertex moves with its support (by the shift of the
+/// support's reference point, then onto the new surface), and the other vertices follow by the
+/// inverse-distance blend of the contact-line displacements, as in with_boundaries, except that
+/// vertices on a fixed curve stay on it. Throws InvalidInput("/boundaries", ...) when the number
+/// of surfaces differs.
+Model with_supports(const Model& model, const std::vector<Surface>& surfaces);
+
+/// The surface at fraction s between a and b (same kind): points, normals or axes, and radii
+/// moved linearly. Throws InvalidInput(field, ...) for different kinds, and at field + "/normal"
+/// (or "/axis") when the direction passes through zero.
+Surface interpolate_surface(const Surface& a, const Surface& b, double s, const std::string& field);
 
 }  // namespace plateau::engine

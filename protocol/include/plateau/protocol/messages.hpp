@@ -75,6 +75,9 @@ struct SetControlMessage {
 /// initial surface. warm_start is optional, default true.
 struct SetBoundariesMessage {
   std::vector<engine::Curve> boundaries;
+  /// New positions of the on_surface boundaries' supports ({"type": "on_surface", "surface":
+  /// {...}} items, in order; empty: they stay). The contact lines follow their supports.
+  std::vector<engine::Surface> supports;
   bool warm_start = true;
 };
 /// Asks for a new vertex count. JSON: {"vertices": 2000}, within [kMinVertices, kMaxVertices].

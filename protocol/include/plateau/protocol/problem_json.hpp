@@ -97,6 +97,13 @@ engine::Control parse_control(const nlohmann::json& value, const std::string& po
 /// (on_surface boundaries, cables and open polylines are refused: they need a problem).
 std::vector<engine::Curve> parse_boundaries(const nlohmann::json& value,
                                             const std::string& pointer);
+/// An array of boundaries that move (a set_boundaries message): circles and closed polylines,
+/// returned in order, and {"type": "on_surface", "surface": {...}} items giving the new position
+/// of the on_surface boundaries' supports, in order, into `supports`. Throws ProblemError below
+/// `pointer`.
+std::vector<engine::Curve> parse_moved_boundaries(const nlohmann::json& value,
+                                                  const std::string& pointer,
+                                                  std::vector<engine::Surface>& supports);
 /// A support surface {"type": "plane", "point", "normal"} | {"type": "sphere", "center",
 /// "radius"} | {"type": "cylinder", "point", "axis", "radius"} at `pointer`, and its inverse.
 engine::Surface parse_surface(const nlohmann::json& value, const std::string& pointer);
