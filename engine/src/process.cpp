@@ -3,10 +3,13 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/warm_start.hpp"
 
+#include <algorithm>
 #include <string>
 
 namespace plateau::engine {
 namespace {
+
+constexpr int kMovedSupportRoundIterations = 200;
 
 // The curve at fraction s between a and b (same kind; polylines with equal point counts).
 Curve interpolate(const Curve& a, const Curve& b, double s, int index) {
@@ -83,6 +86,11 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
     if (step < steps) p.polish = false;
     SolverOptions so = options;
     if (step > 0) so.initial_from_problem = false;  // a warm start: no coarse level
+    // Moved supports change the contact lines' lengths: short rounds let the density control
+    // give them their vertex counts soon (measured on a bridge pulled from h = 1.2 to 1.4 at 400
+    // vertices: 3803 L-BFGS iterations with the default rounds, 429 with rounds of 200).
+    if (step > 0 && !problem.process->supports_to.empty())
+      so.max_round_iterations = std::min(so.max_round_iterations, kMovedSupportRoundIterations);
     Solver solver(std::move(model), p, so);
     Observer obs;
     if (observer) obs = [&](const Model& m, const IterationStatus& st) { observer(step, m, st); };

@@ -2,6 +2,9 @@
 
 #include "plateau/engine/errors.hpp"
 
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+
 #include <cmath>
 #include <string>
 
@@ -65,26 +68,44 @@ Model with_supports(const Model& model, const std::vector<Surface>& surfaces) {
     shift.push_back(new_p - old_p);
   }
   if (moved.empty()) return out;
-  // Fixed curves keep their vertices; they count as boundary vertices that did not move.
-  for (int v = 0; v < n; ++v) {
-    if (model.constraints[v].curve < 0) continue;
-    moved.push_back(v);
-    shift.push_back(Vec3::Zero());
-  }
+  // The other vertices follow by the discrete harmonic extension of the contact lines' shifts
+  // (uniform edge weights), with vertices on fixed curves held: between two plates pulled apart
+  // that is a uniform stretch, where a blend by distance would crowd the rows at the plates and
+  // leave the CVT a long redistribution to do.
+  std::vector<int> unknown(n, -1);
+  int m = 0;
   for (int v = 0; v < n; ++v) {
     const VertexConstraint& c = model.constraints[v];
-    if (c.kind == VertexKind::OnSurface || c.curve >= 0) continue;
-    const Vec3 p = model.mesh.point(v);
-    Vec3 acc = Vec3::Zero();
-    double wsum = 0.0;
-    for (std::size_t i = 0; i < moved.size(); ++i) {
-      const double d2 = (model.mesh.point(moved[i]) - p).squaredNorm();
-      const double w = 1.0 / (d2 * d2 + 1e-300);
-      acc += w * shift[i];
-      wsum += w;
-    }
-    out.mesh.set_point(v, p + acc / wsum);
+    if (c.kind != VertexKind::OnSurface && c.curve < 0) unknown[v] = m++;
   }
+  if (m == 0) return out;
+  Eigen::VectorXd known = Eigen::VectorXd::Zero(3 * n);
+  for (std::size_t i = 0; i < moved.size(); ++i) known.segment<3>(3 * moved[i]) = shift[i];
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(m, 3);
+  std::vector<double> degree(m, 0.0);
+  const Topology topo = build_topology(model.mesh);
+  for (const auto& e : topo.edges) {
+    const int a = e[0], b = e[1];
+    for (const auto& [i, j] : {std::make_pair(a, b), std::make_pair(b, a)}) {
+      if (unknown[i] < 0) continue;
+      degree[unknown[i]] += 1.0;
+      if (unknown[j] >= 0)
+        entries.emplace_back(unknown[i], unknown[j], -1.0);
+      else
+        rhs.row(unknown[i]) += known.segment<3>(3 * j).transpose();
+    }
+  }
+  // A hair on the diagonal keeps a piece with no moved vertex (a closed drop) where it is.
+  for (int u = 0; u < m; ++u) entries.emplace_back(u, u, degree[u] + 1e-9);
+  Eigen::SparseMatrix<double> lap(m, m);
+  lap.setFromTriplets(entries.begin(), entries.end());
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(lap);
+  if (solver.info() != Eigen::Success) return out;
+  const Eigen::MatrixXd d = solver.solve(rhs);
+  if (!d.allFinite()) return out;
+  for (int v = 0; v < n; ++v)
+    if (unknown[v] >= 0) out.mesh.set_point(v, model.mesh.point(v) + Vec3(d.row(unknown[v]).transpose()));
   return out;
 }
 
