@@ -263,13 +263,14 @@ TEST_CASE("protocol issue 7: every bad new field is reported at its JSON pointer
 }
 
 TEST_CASE("protocol issue 7: a start message carries the new fields and their sources") {
-  const json problem = {{"boundaries", {circle(1.0), on_surface()}}};  // refused: not alone
+  // Refused: three loops have no automatic initial surface.
+  const json problem = {{"boundaries", {circle(1.0), on_surface(), on_surface()}}};
   const json start = {{"protocol", 1}, {"type", "start"}, {"problem", problem}};
   try {
     pp::parse_client_message_json(start);
-    FAIL("accepted an on_surface boundary beside a circle");
+    FAIL("accepted three loops with on_surface boundaries");
   } catch (const pp::ProblemError& e) {
-    CHECK(e.field() == "/problem/boundaries/1");
+    CHECK(e.field() == "/problem/boundaries");
   }
   const json bubble = {{"protocol", 1}, {"type", "start"},
                        {"problem", {{"boundaries", {on_surface()}}, {"control", {{"volume", 2.0}}}}}};
@@ -415,7 +416,8 @@ TEST_CASE("protocol issue 7: reports carry bodies, cables, contacts, orientable 
   CHECK(r["bodies"][1]["pressure"].is_null());
   CHECK(r["cables"] == json::array({{{"length", 1.2}, {"target", 1.2}, {"tension", 0.61}}}));
   CHECK(r["contacts"] ==
-        json::array({{{"surface", 0}, {"mean_deg", 90.2}, {"min_deg", 88.9}, {"max_deg", 91.4}}}));
+        json::array({{{"surface", 0}, {"mean_deg", 90.2}, {"min_deg", 88.9}, {"max_deg", 91.4},
+                      {"std_deg", 0.0}, {"count", 0}, {"center", {0.0, 0.0, 0.0}}, {"radius", 0.0}}}));
   REQUIRE(r["events"].size() == 2);
   CHECK(r["events"][0] == json{{"iteration", 120},
                                {"kind", "topology"},

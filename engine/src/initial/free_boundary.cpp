@@ -334,6 +334,13 @@ Model build_contact_tube(const Problem& problem) {
     fields.push_back(field);
   }
   if (loops.size() != 2) throw InvalidInput("/boundaries", "a tube spans exactly two loops");
+  {
+    const Curve& a = loops[0].curve;
+    const Curve& b = loops[1].curve;
+    const double scale = std::max(a.length(), b.length());
+    if ((a.center() - b.center()).norm() <= 1e-9 * scale && std::abs(a.length() - b.length()) <= 1e-9 * scale)
+      throw InvalidInput("/boundaries", "the two loops coincide: a tube needs two loops apart");
+  }
   // A film rests on the side of its support that the normal points to: the other loop must lie
   // there (plates facing each other, a ring above the table).
   for (int i = 0; i < 2; ++i) {
