@@ -287,6 +287,52 @@ TEST_CASE("session: set_boundaries moving a ring warm-starts from the current me
   CHECK(static_cast<int>(last.positions.size()) == 3 * final_mesh.num_vertices());
 }
 
+TEST_CASE("session: set_boundaries pushing a plate closer warm-starts a liquid bridge") {
+  TempDir dir;
+  TestServer server(test_config(dir.path()));
+  SessionClient c(server.ws_url());
+  const auto plate = [](double z, double nz) {
+    return json{{"type", "plane"}, {"point", {0, 0, z}}, {"normal", {0, 0, nz}}};
+  };
+  const json problem = {{"boundaries", {{{"type", "on_surface"}, {"surface", plate(-0.5, 1)}},
+                                        {{"type", "on_surface"}, {"surface", plate(0.5, -1)}}}},
+                        {"control", {{"volume", 2}}},
+                        {"vertices", 300}};
+  c.start(problem, {{"frame_format", "glb"}});
+  const std::optional<WsMessage> first = c.wait_type("done");
+  REQUIRE(first);
+  REQUIRE(first->doc["reason"] == "converged");
+  const engine::Mesh solved = export_obj(c);
+
+  // Hold the solver, push the top plate down by 0.1: the contact line on it moves with it, the
+  // bottom one stays, the mesh is the same.
+  c.send(msg("pause"));
+  c.send(msg("set_boundaries", {{"boundaries", {{{"type", "on_surface"}, {"surface", plate(-0.5, 1)}},
+                                                {{"type", "on_surface"}, {"surface", plate(0.4, -1)}}}}}));
+  REQUIRE(c.wait_for([](const WsMessage& m) { return m.type() == "event" && m.doc["kind"] == "warm_start"; }));
+  const engine::Mesh moved = export_obj(c);
+  REQUIRE(moved.num_vertices() == solved.num_vertices());
+  CHECK(moved.faces == solved.faces);
+  CHECK(z_max(moved) == doctest::Approx(0.4).epsilon(1e-12));
+  // Supports move all together or not at all.
+  c.send(msg("set_boundaries", {{"boundaries", {{{"type", "on_surface"}, {"surface", plate(0.4, -1)}}}}}));
+  const std::optional<WsMessage> refused = c.wait_type("error");
+  REQUIRE(refused);
+  CHECK(refused->doc["pointer"] == "/boundaries");
+
+  // Resumed, it converges to the cylinder of volume 2 in the gap 0.9: r = sqrt(2 / (0.9 pi)),
+  // area 2 pi r h.
+  c.send(msg("resume"));
+  const std::optional<WsMessage> done = c.wait_type("done");
+  REQUIRE(done);
+  CHECK(done->doc["reason"] == "converged");
+  const double r = std::sqrt(2.0 / (0.9 * 3.14159265358979323846));
+  CHECK(done->doc["report"]["area"].get<double>() == doctest::Approx(2.0 * 3.14159265358979323846 * r * 0.9).epsilon(5e-3));
+  CHECK(done->doc["report"]["volume"].get<double>() == doctest::Approx(2.0).epsilon(1e-9));
+  REQUIRE(done->doc["report"]["contacts"].size() == 2);
+  CHECK(z_max(export_obj(c)) == doctest::Approx(0.4).epsilon(1e-12));
+}
+
 TEST_CASE("session: pause, step, resume, stop, export and set_vertices do what they say") {
   TempDir dir;
   TestServer server(test_config(dir.path()));
