@@ -955,6 +955,10 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
     along[h.from][1] = h.to;
     along[h.to][0] = h.from;
   }
+  // One contact line per boundary loop; a cluster's sheets meet its support in arcs joined at
+  // the borders, one contact network per support, so there the loops of a support are merged.
+  std::vector<std::vector<int>> lines;
+  std::vector<int> line_of_surface(model.surfaces.size(), -1);
   for (const std::vector<int>& loop : topo.boundary_loops) {
     int surface = -1;
     for (int v : loop)
@@ -963,6 +967,28 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
         break;
       }
     if (surface < 0) continue;
+    if (!model.is_cluster()) {
+      lines.push_back(loop);
+      continue;
+    }
+    if (line_of_surface[surface] < 0) {
+      line_of_surface[surface] = static_cast<int>(lines.size());
+      lines.emplace_back();
+    }
+    std::vector<int>& line = lines[line_of_surface[surface]];
+    line.insert(line.end(), loop.begin(), loop.end());
+  }
+  for (std::vector<int>& line : lines) {  // a border's foot may lie on two loops
+    std::sort(line.begin(), line.end());
+    line.erase(std::unique(line.begin(), line.end()), line.end());
+  }
+  for (const std::vector<int>& loop : lines) {
+    int surface = -1;
+    for (int v : loop)
+      if (model.constraints[v].kind == VertexKind::OnSurface) {
+        surface = model.constraints[v].surface;
+        break;
+      }
     std::vector<double> angles;
     Vec3 centroid = Vec3::Zero();
     int on = 0;

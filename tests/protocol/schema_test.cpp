@@ -341,7 +341,7 @@ TEST_CASE("schema: problems the parser rejects are rejected by the schema") {
       with_boundary(json{{"type", "on_surface"},
                          {"surface", {{"type", "plane"}, {"point", {0, 0, 0}}, {"normal", {0, 0, 0}}}},
                          {"center", {0, 0, 0}}, {"radius", 1}}),
-      json{{"boundaries", {circle, on_surface}}},
+      json{{"boundaries", {circle, on_surface, on_surface}}},  // three loops
       json{{"boundaries", {on_surface}}, {"initial", {{"type", "disk"}}}},
       json{{"boundaries", {open_sides}}},                       // no cable closes it
       json{{"boundaries", {open_sides, cable, circle}}},        // a closed curve beside
