@@ -3,10 +3,13 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/warm_start.hpp"
 
+#include <algorithm>
 #include <string>
 
 namespace plateau::engine {
 namespace {
+
+constexpr int kMovedSupportRoundIterations = 200;
 
 // The curve at fraction s between a and b (same kind; polylines with equal point counts).
 Curve interpolate(const Curve& a, const Curve& b, double s, int index) {
@@ -37,6 +40,17 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
       throw InvalidInput("/process/to", "needs " + std::to_string(problem.boundaries.size()) +
                                             " curves, as /boundaries has");
     if (steps < 1 || steps > 10000) throw InvalidInput("/process/steps", "must be between 1 and 10000");
+    const std::vector<Surface>& supports = problem.process->supports_to;
+    if (!supports.empty() && supports.size() != problem.surface_boundaries.size())
+      throw InvalidInput("/process/to", "needs " + std::to_string(problem.surface_boundaries.size()) +
+                                            " supports, as /boundaries has on_surface boundaries");
+    if (problem.boundaries.empty() && supports.empty())
+      throw InvalidInput("/process/to", "moves nothing: the problem has no curves and no supports to move");
+    for (std::size_t k = 0; k < supports.size(); ++k)
+      for (int step = 1; step <= steps; ++step)
+        interpolate_surface(problem.surface_boundaries[k].surface, supports[k],
+                            static_cast<double>(step) / steps,
+                            "/process/supports_to/" + std::to_string(k));
     // Every curve of every step, before anything is solved: a ring turned by 180 degrees fails
     // only halfway, and must not end a long process there.
     for (std::size_t c = 0; c < problem.boundaries.size(); ++c) {
@@ -58,12 +72,25 @@ ProcessResult solve_process(Model initial, const Problem& problem, const SolverO
       for (std::size_t c = 0; c < problem.boundaries.size(); ++c)
         curves.push_back(interpolate(problem.boundaries[c], problem.process->to[c], s, static_cast<int>(c)));
       model = with_boundaries(model, curves);
+      const std::vector<Surface>& supports = problem.process->supports_to;
+      if (!supports.empty()) {
+        std::vector<Surface> now;
+        for (std::size_t k = 0; k < supports.size(); ++k)
+          now.push_back(interpolate_surface(problem.surface_boundaries[k].surface, supports[k], s,
+                                            "/process/supports_to/" + std::to_string(k)));
+        model = with_supports(model, now);
+      }
     }
     Problem p = problem;
     // Intermediate steps are followed, not polished: only the last state is the answer.
     if (step < steps) p.polish = false;
     SolverOptions so = options;
     if (step > 0) so.initial_from_problem = false;  // a warm start: no coarse level
+    // Moved supports change the contact lines' lengths: short rounds let the density control
+    // give them their vertex counts soon (measured on a bridge pulled from h = 1.2 to 1.4 at 400
+    // vertices: 3803 L-BFGS iterations with the default rounds, 429 with rounds of 200).
+    if (step > 0 && !problem.process->supports_to.empty())
+      so.max_round_iterations = std::min(so.max_round_iterations, kMovedSupportRoundIterations);
     Solver solver(std::move(model), p, so);
     Observer obs;
     if (observer) obs = [&](const Model& m, const IterationStatus& st) { observer(step, m, st); };
