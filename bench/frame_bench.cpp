@@ -74,24 +74,36 @@ double time_attributes(const engine::Mesh& mesh, int reps) {
 }
 
 struct Config {
-  const char* name;
+  std::string name;
   protocol::FrameOptions options;
 };
 
 std::vector<Config> configs() {
-  protocol::FrameOptions draco;  // the defaults: 14/10/10 bits, speed 5
-  protocol::FrameOptions compact;
-  compact.position_bits = 11;
-  compact.normal_bits = 8;
-  compact.generic_bits = 6;
-  protocol::FrameOptions fast = draco;
-  fast.encoder_speed = 7;
+  protocol::FrameOptions draco;  // the defaults: auto position bits, no normals, 10-bit curvature
+  std::vector<Config> out = {{"draco default (auto/-/10, s7)", draco}};
+  for (int speed : {5, 6, 8, 9, 10}) {
+    protocol::FrameOptions o = draco;
+    o.encoder_speed = speed;
+    out.push_back({"draco auto/-/10 s" + std::to_string(speed), o});
+  }
+  protocol::FrameOptions h8 = draco;
+  h8.generic_bits = 8;
+  out.push_back({"draco auto/-/8 s7", h8});
+  protocol::FrameOptions old = draco;  // the encoder before: normals, 14-bit positions, speed 5
+  old.normals = true;
+  old.position_bits = 14;
+  old.encoder_speed = 5;
+  out.push_back({"draco 14/10/10 s5 with normals (previous default)", old});
+  protocol::FrameOptions positions = draco;
+  positions.curvature = false;
+  out.push_back({"draco positions only (auto bits, s7)", positions});
   protocol::FrameOptions plain;
   plain.format = protocol::FrameFormat::Glb;
-  return {{"draco 14/10/10 s5 (default)", draco},
-          {"draco 14/10/10 s7", fast},
-          {"draco 11/8/6 s5", compact},
-          {"plain glb", plain}};
+  plain.normals = true;
+  out.push_back({"plain glb with normals", plain});
+  plain.normals = false;
+  out.push_back({"plain glb", plain});
+  return out;
 }
 
 }  // namespace
@@ -103,8 +115,11 @@ int main(int argc, char** argv) {
   const int relax_iterations = quick ? 50 : 300;
 
   std::printf("## Frame encoding (catenoid between rings at z = +-0.6)\n\n");
-  std::printf("Draco columns: position/normal/curvature quantisation bits, encoder speed. "
-              "Times: median (min) of repeated encodes, including normals and curvature.\n\n");
+  std::printf("Draco columns: position/normal/curvature quantisation bits (auto: from the mesh's "
+              "extent and mean edge, protocol/frame.hpp; -: no normals), encoder speed. Times: "
+              "median (min) of repeated encodes, including the curvature (and normals when "
+              "sent). 'vs plain' is against the plain glb with normals (what a client without "
+              "Draco got before).\n\n");
   std::printf("| mesh | vertices | faces | format | bytes | bytes/vertex | encode ms | "
               "vs plain |\n");
   std::printf("|---|---:|---:|---|---:|---:|---:|---:|\n");
@@ -130,7 +145,9 @@ int main(int argc, char** argv) {
       std::size_t plain_bytes = 1;
       for (const Config& c : configs()) {
         const Sample s = time_encode(mesh, c.options, extras, reps);
-        if (c.options.format == protocol::FrameFormat::Glb) plain_bytes = s.bytes;
+        if (c.options.format == protocol::FrameFormat::Glb && c.options.normals) {
+          plain_bytes = s.bytes;
+        }
         rows.emplace_back(c.name, s);
       }
       for (const auto& [name, s] : rows) {
@@ -141,6 +158,8 @@ int main(int argc, char** argv) {
       }
       std::printf("| %s | %d | %d | (normals + curvature alone) | | | %.2f | |\n", label,
                   mesh.num_vertices(), mesh.num_faces(), time_attributes(mesh, reps));
+      std::printf("| %s | %d | %d | (auto position bits: %d) | | | | |\n", label,
+                  mesh.num_vertices(), mesh.num_faces(), protocol::auto_position_bits(mesh));
     }
   }
   return 0;

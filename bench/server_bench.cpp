@@ -1,8 +1,14 @@
-// Server benchmark (issue 5): frames per second and frame latency per live session with 1, 4 and
-// 16 concurrent sessions at 2k vertices, and batch jobs per minute for 50 small problems, all
-// against a real in-process `plateau serve` on ephemeral ports. Prints a table; no asserts.
+// Server benchmark: frames per second and frame latency per live session with 1, 4 and 16
+// concurrent sessions at 2k vertices, then 16 sessions with a batch of jobs running beside them,
+// and batch jobs per minute for 50 small problems, all against a real in-process `plateau serve`
+// on ephemeral ports, its sessions opened on /ws of the HTTP port (the public path). Prints a
+// table; no asserts.
 //
 //   plateau_bench_server [--seconds S] [--vertices N] [--jobs J] [--workers W]
+//                        [--mixed-only 1] [--direct 1] [--slots N]
+//
+// --mixed-only runs only the 16 sessions with the jobs beside them; --direct opens sessions on
+// the WebSocket port instead of /ws; --slots sets the engine slots (default: the cores).
 //
 // Latency is from the engine posting a frame (the frame's extras.posted_us, Unix microseconds)
 // to the client receiving the whole binary message: mailbox wait, Draco encoding, the socket.
@@ -110,11 +116,51 @@ double scrape(int port, const std::string& name) {
 
 struct SessionRow {
   int sessions = 0;
+  int jobs_beside = 0;
+  int jobs_done = 0;  // of jobs_beside, finished inside the window
   double fps_mean = 0, fps_min = 0, p50 = 0, p95 = 0, max = 0, kb = 0, its = 0;
   int finished = 0;
 };
 
-SessionRow bench_sessions(srv::Server& server, int count, int vertices, double seconds) {
+std::string session_url(srv::Server& server, bool direct) {
+  return direct ? server.ws_url() : "ws://127.0.0.1:" + std::to_string(server.http_port()) + "/ws";
+}
+
+// Submits `jobs` small problems (the batch of the jobs benchmark); their ids.
+std::vector<std::string> submit_jobs(int port, int jobs, int vertices, std::uint64_t seed0) {
+  httplib::Client client("127.0.0.1", port);
+  client.set_read_timeout(30, 0);
+  std::vector<std::string> ids;
+  for (int i = 0; i < jobs; ++i) {
+    const httplib::Result r = client.Post(
+        "/api/v1/jobs", problem(vertices, seed0 + static_cast<std::uint64_t>(i), 1e-7).dump(),
+        "application/json");
+    if (!r || r->status != 202) {
+      std::fprintf(stderr, "job %d: submit failed (%d)\n", i, r ? r->status : 0);
+      std::exit(1);
+    }
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  return ids;
+}
+
+int jobs_finished(int port) {
+  httplib::Client client("127.0.0.1", port);
+  client.set_read_timeout(30, 0);
+  const httplib::Result r = client.Get("/api/v1/jobs?limit=1000");
+  const json list = r && r->status == 200 ? json::parse(r->body, nullptr, false) : json();
+  int finished = 0;
+  if (list.is_object() && list.contains("jobs")) {
+    for (const json& j : list["jobs"]) {
+      const std::string s = j["state"];
+      if (s == "done" || s == "failed" || s == "cancelled") ++finished;
+    }
+  }
+  return finished;
+}
+
+SessionRow bench_sessions(srv::Server& server, int count, int vertices, double seconds,
+                          bool direct, int jobs_beside) {
   std::vector<std::unique_ptr<Probe>> probes;
   std::vector<std::unique_ptr<srv::WsClient>> clients;
   for (int i = 0; i < count; ++i) {
@@ -135,7 +181,7 @@ SessionRow bench_sessions(srv::Server& server, int count, int vertices, double s
       const std::int64_t posted = posted_us(m.data);
       if (posted > 0) probe->latencies_ms.push_back((now - posted) / 1000.0);
     });
-    if (!client->connect(server.ws_url(), "", std::chrono::seconds(10))) {
+    if (!client->connect(session_url(server, direct), "", std::chrono::seconds(10))) {
       std::fprintf(stderr, "session %d: connect failed\n", i);
       std::exit(1);
     }
@@ -155,6 +201,8 @@ SessionRow bench_sessions(srv::Server& server, int count, int vertices, double s
     if (all || Clock::now() > warm_deadline) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
+  const int finished_before = jobs_beside > 0 ? jobs_finished(server.http_port()) : 0;
+  if (jobs_beside > 0) submit_jobs(server.http_port(), jobs_beside, 200, 5000);
   const double it0 = scrape(server.http_port(), "plateau_solver_iterations_total");
   for (auto& p : probes) {
     std::lock_guard<std::mutex> lock(p->mutex);
@@ -171,6 +219,8 @@ SessionRow bench_sessions(srv::Server& server, int count, int vertices, double s
 
   SessionRow row;
   row.sessions = count;
+  row.jobs_beside = jobs_beside;
+  if (jobs_beside > 0) row.jobs_done = jobs_finished(server.http_port()) - finished_before;
   std::vector<double> latencies;
   std::size_t bytes = 0;
   int frames = 0;
@@ -249,8 +299,14 @@ int main(int argc, char** argv) {
   int vertices = 2000;
   int jobs = 50;
   int workers = 2;
+  bool mixed_only = false;
+  bool direct = false;
+  int slots = 0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
+    if (a == "--mixed-only") mixed_only = std::atoi(argv[i + 1]) != 0;
+    if (a == "--direct") direct = std::atoi(argv[i + 1]) != 0;
+    if (a == "--slots") slots = std::atoi(argv[i + 1]);
     if (a == "--seconds")
       seconds = std::atof(argv[i + 1]);
     else if (a == "--vertices")
@@ -274,13 +330,19 @@ int main(int argc, char** argv) {
   config.max_queued_jobs = std::max(64, jobs);
   config.workers = workers;
   config.job_omp_threads = 1;
+  config.engine_slots = slots;
   std::vector<SessionRow> rows;
   JobsRow job_row;
   {
     srv::Server server(config);
     server.start();
-    for (int n : {1, 4, 16}) rows.push_back(bench_sessions(server, n, vertices, seconds));
-    job_row = bench_jobs(server, jobs, 200);
+    if (!mixed_only) {
+      for (int n : {1, 4, 16}) {
+        rows.push_back(bench_sessions(server, n, vertices, seconds, direct, 0));
+      }
+    }
+    rows.push_back(bench_sessions(server, 16, vertices, seconds, direct, jobs));
+    if (!mixed_only) job_row = bench_jobs(server, jobs, 200);
     server.stop();
   }
   std::error_code ignored;
@@ -288,16 +350,20 @@ int main(int argc, char** argv) {
 
   std::printf(
       "Live sessions: %d-vertex catenoid films, frame rate cap %.0f/s, %.0f s window, "
-      "%u hardware threads\n\n",
-      vertices, config.frame_rate, seconds, std::thread::hardware_concurrency());
+      "%u hardware threads, engine slots %s, sessions on %s\n\n",
+      vertices, config.frame_rate, seconds, std::thread::hardware_concurrency(),
+      slots > 0 ? std::to_string(slots).c_str() : "= cores",
+      direct ? "the WebSocket port" : "/ws of the HTTP port");
   std::printf(
-      "| sessions | frames/s per session (mean) | (min) | latency p50 ms | p95 ms | max ms "
-      "| KB/frame | solver it/s (all) | converged early |\n");
-  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+      "| sessions | jobs beside (done in window) | frames/s per session (mean) | (min) | "
+      "latency p50 ms | p95 ms | max ms | KB/frame | solver it/s (all) | converged early |\n");
+  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const SessionRow& r : rows) {
-    std::printf("| %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f | %d |\n", r.sessions,
-                r.fps_mean, r.fps_min, r.p50, r.p95, r.max, r.kb, r.its, r.finished);
+    std::printf("| %d | %d (%d) | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f | %d |\n",
+                r.sessions, r.jobs_beside, r.jobs_done, r.fps_mean, r.fps_min, r.p50, r.p95,
+                r.max, r.kb, r.its, r.finished);
   }
+  if (mixed_only) return 0;
   std::printf("\nBatch jobs: %d problems of %d vertices, %d workers x 1 thread\n\n", job_row.jobs,
               job_row.vertices, workers);
   std::printf("| jobs | done | wall s | jobs/min |\n|---:|---:|---:|---:|\n");

@@ -27,6 +27,7 @@ add_library(plateau_server
   src/cli_serve.cpp
   src/api_error.cpp
   src/metrics.cpp
+  src/engine_scheduler.cpp
   src/origin.cpp
   src/job_store.cpp
   src/jobs.cpp
@@ -36,6 +37,7 @@ add_library(plateau_server
   src/openapi.cpp
   src/http_server.cpp
   src/ws_server.cpp
+  src/ws_tunnel.cpp
   src/ws_client.cpp
   src/server.cpp
   "${PLATEAU_SCHEMAS_CPP}"

@@ -51,6 +51,8 @@ add_executable(plateau_tests
   server/jobs_test.cpp
   server/http_test.cpp
   server/session_test.cpp
+  server/scheduling_test.cpp
+  server/ws_path_test.cpp
   server/process_test.cpp
   server/issue7_e2e_test.cpp
   abuse/abuse_test.cpp

@@ -35,7 +35,7 @@ void check_options(const FrameOptions& options) {
                                  "expected an integer between 1 and 30");
     }
   };
-  check_bits(options.position_bits, "position_bits");
+  if (options.position_bits != 0) check_bits(options.position_bits, "position_bits");
   check_bits(options.normal_bits, "normal_bits");
   check_bits(options.generic_bits, "generic_bits");
   if (options.encoder_speed < 0 || options.encoder_speed > 10) {
@@ -57,7 +57,7 @@ struct FrameGeometry {
   int num_faces = 0;
 };
 
-FrameGeometry prepare(const engine::Mesh& source) {
+FrameGeometry prepare(const engine::Mesh& source, bool with_normals, bool with_curvature = true) {
   if (source.num_vertices() == 0 || source.num_faces() == 0) {
     invalid("empty mesh (" + std::to_string(source.num_vertices()) + " vertices, " +
             std::to_string(source.num_faces()) + " faces); a frame needs at least one triangle");
@@ -109,9 +109,26 @@ FrameGeometry prepare(const engine::Mesh& source) {
   for (const engine::Face& f : mesh.faces) {
     for (int v : f) g.indices.push_back(static_cast<std::uint32_t>(v));
   }
-  g.normals = vertex_normals(mesh);
-  g.curvature = frame_curvature(mesh);
+  if (with_normals) g.normals = vertex_normals(mesh);
+  if (with_curvature) g.curvature = frame_curvature(mesh);
   return g;
+}
+
+// The mean length of the faces' edges (each interior edge counted twice, which weighs nothing
+// differently on a triangle mesh's mean), in the stored float positions.
+double mean_edge_length(const FrameGeometry& g) {
+  double total = 0.0;
+  const std::size_t m = g.indices.size() / 3;
+  if (m == 0) return 0.0;
+  for (std::size_t f = 0; f < m; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const float* a = &g.positions[3 * static_cast<std::size_t>(g.indices[3 * f + k])];
+      const float* b = &g.positions[3 * static_cast<std::size_t>(g.indices[3 * f + (k + 1) % 3])];
+      const double dx = double(a[0]) - b[0], dy = double(a[1]) - b[1], dz = double(a[2]) - b[2];
+      total += std::sqrt(dx * dx + dy * dy + dz * dz);
+    }
+  }
+  return total / (3.0 * static_cast<double>(m));
 }
 
 // nlohmann -> tinygltf::Value. Integers that fit in int stay integers (iteration counts);
@@ -246,14 +263,18 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
   tinygltf::Buffer buffer;
   // Every view starts on a 4-byte boundary (glTF requires alignment to the component size).
   const auto aligned = [](std::size_t x) { return (x + 3) & ~std::size_t{3}; };
+  const bool normals = !g.normals.empty();
+  const std::size_t nrm_bytes = normals ? 12 * n : 0;
   const std::size_t pos_offset = 0;
   const std::size_t nrm_offset = pos_offset + 12 * n;
-  const std::size_t crv_offset = nrm_offset + 12 * n;
-  const std::size_t idx_offset = aligned(crv_offset + 4 * n);
+  const std::size_t crv_offset = nrm_offset + nrm_bytes;
+  const bool curvature = !g.curvature.empty();
+  const std::size_t crv_bytes = curvature ? 4 * n : 0;
+  const std::size_t idx_offset = aligned(crv_offset + crv_bytes);
   buffer.data.assign(idx_offset + index_bytes, 0);
   std::memcpy(buffer.data.data() + pos_offset, g.positions.data(), 12 * n);
-  std::memcpy(buffer.data.data() + nrm_offset, g.normals.data(), 12 * n);
-  std::memcpy(buffer.data.data() + crv_offset, g.curvature.data(), 4 * n);
+  if (normals) std::memcpy(buffer.data.data() + nrm_offset, g.normals.data(), nrm_bytes);
+  if (curvature) std::memcpy(buffer.data.data() + crv_offset, g.curvature.data(), crv_bytes);
   if (short_indices) {
     std::vector<std::uint16_t> small(g.indices.begin(), g.indices.end());
     std::memcpy(buffer.data.data() + idx_offset, small.data(), index_bytes);
@@ -272,25 +293,30 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
     return static_cast<int>(model.bufferViews.size() - 1);
   };
   const int pos_view = view(pos_offset, 12 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
-  const int nrm_view = view(nrm_offset, 12 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
-  const int crv_view = view(crv_offset, 4 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const int nrm_view = normals ? view(nrm_offset, nrm_bytes, TINYGLTF_TARGET_ARRAY_BUFFER) : -1;
+  const int crv_view = curvature ? view(crv_offset, crv_bytes, TINYGLTF_TARGET_ARRAY_BUFFER) : -1;
   const int idx_view = view(idx_offset, index_bytes, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
 
+  tinygltf::Primitive prim = primitive_base();
   tinygltf::Accessor pos =
       accessor(pos_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n);
   pos.minValues = {g.min[0], g.min[1], g.min[2]};
   pos.maxValues = {g.max[0], g.max[1], g.max[2]};
+  prim.attributes["POSITION"] = static_cast<int>(model.accessors.size());
   model.accessors.push_back(pos);
-  model.accessors.push_back(
-      accessor(nrm_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n));
-  model.accessors.push_back(
-      accessor(crv_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, n));
+  if (normals) {
+    prim.attributes["NORMAL"] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(nrm_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n));
+  }
+  if (curvature) {
+    prim.attributes[kCurvatureAttribute] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(crv_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, n));
+  }
+  prim.indices = static_cast<int>(model.accessors.size());
   model.accessors.push_back(accessor(idx_view, index_component_type(g.num_vertices),
                                      TINYGLTF_TYPE_SCALAR, g.indices.size()));
-
-  tinygltf::Primitive prim = primitive_base();
-  prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
-  prim.indices = 3;
   tinygltf::Mesh mesh;
   mesh.name = "surface";
   mesh.primitives.push_back(std::move(prim));
@@ -314,7 +340,8 @@ int add_attribute(draco::Mesh* mesh, draco::GeometryAttribute::Type type, int co
   return id;
 }
 
-std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, const json& extras) {
+std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, int position_bits,
+                         const json& extras) {
   draco::Mesh dm;
   dm.set_num_points(static_cast<draco::PointIndex::ValueType>(g.num_vertices));
   dm.SetNumFaces(static_cast<std::size_t>(g.num_faces));
@@ -323,20 +350,26 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
     for (int c = 0; c < 3; ++c) face[c] = draco::PointIndex(g.indices[3 * f + c]);
     dm.SetFace(draco::FaceIndex(static_cast<std::uint32_t>(f)), face);
   }
+  const bool normals = !g.normals.empty();
   const int pos_id = add_attribute(&dm, draco::GeometryAttribute::POSITION, 3, g.positions);
-  const int nrm_id = add_attribute(&dm, draco::GeometryAttribute::NORMAL, 3, g.normals);
-  const int crv_id = add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.curvature);
+  const int nrm_id =
+      normals ? add_attribute(&dm, draco::GeometryAttribute::NORMAL, 3, g.normals) : -1;
+  const bool curvature = !g.curvature.empty();
+  const int crv_id =
+      curvature ? add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.curvature) : -1;
 
   draco::Encoder encoder;
-  encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.position_bits);
-  encoder.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, options.normal_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, position_bits);
+  if (normals) {
+    encoder.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, options.normal_bits);
+  }
   encoder.SetAttributeQuantization(draco::GeometryAttribute::GENERIC, options.generic_bits);
   encoder.SetSpeedOptions(options.encoder_speed, options.encoder_speed);
   // Our normals are area-weighted vertex normals, which is what Draco's geometric normal
   // predictor computes from the decoded positions: the residuals nearly vanish (about 5 KB
   // instead of 11 KB at 10k vertices). Draco picks it by itself only below speed 4, and
   // speed 10 (sequential encoding) has no mesh predictors at all.
-  if (options.encoder_speed < 10) {
+  if (normals && options.encoder_speed < 10) {
     const draco::Status normal_status = encoder.SetAttributePredictionScheme(
         draco::GeometryAttribute::NORMAL, draco::MESH_PREDICTION_GEOMETRIC_NORMAL);
     if (!normal_status.ok()) {
@@ -370,25 +403,32 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
       accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, points);
   pos.minValues = {g.min[0], g.min[1], g.min[2]};
   pos.maxValues = {g.max[0], g.max[1], g.max[2]};
+  tinygltf::Primitive prim = primitive_base();
+  tinygltf::Value::Object attributes;
+  prim.attributes["POSITION"] = static_cast<int>(model.accessors.size());
   model.accessors.push_back(pos);
-  model.accessors.push_back(accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, points));
-  model.accessors.push_back(
-      accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, points));
+  attributes.emplace("POSITION", tinygltf::Value(static_cast<int>(dm.attribute(pos_id)->unique_id())));
+  if (normals) {
+    prim.attributes["NORMAL"] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, points));
+    attributes.emplace("NORMAL",
+                       tinygltf::Value(static_cast<int>(dm.attribute(nrm_id)->unique_id())));
+  }
+  if (curvature) {
+    prim.attributes[kCurvatureAttribute] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, points));
+    attributes.emplace(kCurvatureAttribute,
+                       tinygltf::Value(static_cast<int>(dm.attribute(crv_id)->unique_id())));
+  }
+  prim.indices = static_cast<int>(model.accessors.size());
   model.accessors.push_back(
       accessor(-1, index_component_type(points_int), TINYGLTF_TYPE_SCALAR, 3 * faces));
-
-  tinygltf::Value::Object attributes;
-  attributes.emplace("POSITION", tinygltf::Value(static_cast<int>(dm.attribute(pos_id)->unique_id())));
-  attributes.emplace("NORMAL", tinygltf::Value(static_cast<int>(dm.attribute(nrm_id)->unique_id())));
-  attributes.emplace(kCurvatureAttribute,
-                     tinygltf::Value(static_cast<int>(dm.attribute(crv_id)->unique_id())));
   tinygltf::Value::Object draco_ext;
   draco_ext.emplace("bufferView", tinygltf::Value(0));
   draco_ext.emplace("attributes", tinygltf::Value(std::move(attributes)));
 
-  tinygltf::Primitive prim = primitive_base();
-  prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
-  prim.indices = 3;
   prim.extensions.emplace(kDracoExtension, tinygltf::Value(std::move(draco_ext)));
   tinygltf::Mesh mesh;
   mesh.name = "surface";
@@ -497,9 +537,34 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
 std::string encode_mesh_glb(const engine::Mesh& mesh, const FrameOptions& options,
                             const json& extras) {
   check_options(options);
-  const FrameGeometry g = prepare(mesh);
-  return options.format == FrameFormat::Draco ? encode_draco(g, options, extras)
-                                              : encode_plain(g, extras);
+  const FrameGeometry g = prepare(mesh, options.normals, options.curvature);
+  if (options.format != FrameFormat::Draco) return encode_plain(g, extras);
+  int bits = options.position_bits;
+  if (bits == 0) {
+    const double extent = std::max({double(g.max[0]) - g.min[0], double(g.max[1]) - g.min[1],
+                                    double(g.max[2]) - g.min[2]});
+    bits = auto_position_bits(extent, mean_edge_length(g));
+  }
+  return encode_draco(g, options, bits, extras);
+}
+
+int auto_position_bits(double extent, double mean_edge) {
+  constexpr int kMin = 8;
+  constexpr int kMax = 24;
+  if (!(extent > 0.0) || !(mean_edge > 0.0) || !std::isfinite(extent) || !std::isfinite(mean_edge)) {
+    return kMin;
+  }
+  const double steps = extent / (mean_edge / kPositionStepsPerEdge);  // 2^bits - 1 >= steps
+  int bits = kMin;
+  while (bits < kMax && std::ldexp(1.0, bits) - 1.0 < steps) ++bits;
+  return bits;
+}
+
+int auto_position_bits(const engine::Mesh& mesh) {
+  const FrameGeometry g = prepare(mesh, false, false);
+  const double extent = std::max({double(g.max[0]) - g.min[0], double(g.max[1]) - g.min[1],
+                                  double(g.max[2]) - g.min[2]});
+  return auto_position_bits(extent, mean_edge_length(g));
 }
 
 json frame_extras(const engine::IterationStatus& status) {

@@ -55,7 +55,7 @@ std::string read_envelope(const json& doc) {
 
 SessionOptions read_options(const json& value, const std::string& ptr) {
   const json& options = require_object(value, ptr);
-  check_fields(options, ptr, {"frame_format", "max_frame_rate"});
+  check_fields(options, ptr, {"frame_format", "max_frame_rate", "normals"});
   SessionOptions out;
   if (options.contains("frame_format")) {
     out.frame_format = parse_frame_format(options["frame_format"], child(ptr, "frame_format"));
@@ -64,6 +64,10 @@ SessionOptions read_options(const json& value, const std::string& ptr) {
     const std::string rptr = child(ptr, "max_frame_rate");
     out.max_frame_rate = read_positive(options["max_frame_rate"], rptr);
     if (out.max_frame_rate > kMaxFrameRate) fail(rptr, "expected a positive number up to 240");
+  }
+  if (options.contains("normals")) {
+    if (!options["normals"].is_boolean()) fail(child(ptr, "normals"), "expected true or false");
+    out.normals = options["normals"].get<bool>();
   }
   return out;
 }
@@ -234,7 +238,8 @@ json message_json(const StartMessage& m) {
   json doc = envelope("start");
   doc["problem"] = problem_to_json(m.problem);
   doc["options"] = {{"frame_format", to_string(m.options.frame_format)},
-                    {"max_frame_rate", m.options.max_frame_rate}};
+                    {"max_frame_rate", m.options.max_frame_rate},
+                    {"normals", m.options.normals}};
   return doc;
 }
 json message_json(const SetControlMessage& m) {

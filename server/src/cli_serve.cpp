@@ -40,6 +40,9 @@ const char* const kServeUsage =
     "  --idle-timeout S        close a silent session whose solver is idle (default 600)\n"
     "  --workers N             batch-job worker threads (default 1)\n"
     "  --frame-rate F          frames per second per session, at most (default 30)\n"
+    "  --engine-slots N        solver threads iterating at once, OpenMP threads included\n"
+    "                          (default: the cores)\n"
+    "  --slice-ms MS           a session's turn on an engine slot while others wait (default 5)\n"
     "  --allow-origin ORIGIN   also accept pages (and the Host) of ORIGIN (repeatable; * = any)\n"
     "  --public-url URL        the URL users reach the server by (a proxy in front): its\n"
     "                          origin is allowed as Origin and its host as Host\n"
@@ -120,6 +123,10 @@ ServeArgs parse_args(const std::vector<std::string>& args) {
       c.idle_timeout_seconds = parse_number<double>(arg, value(), 0.0, 1e7);
     } else if (arg == "--workers") {
       c.workers = parse_number<int>(arg, value(), 1, 256);
+    } else if (arg == "--engine-slots") {
+      c.engine_slots = parse_number<int>(arg, value(), 1, 1024);
+    } else if (arg == "--slice-ms") {
+      c.slice_ms = parse_number<double>(arg, value(), 0.1, 10000.0);
     } else if (arg == "--frame-rate") {
       c.frame_rate = parse_number<double>(arg, value(), 0.1, 240.0);
     } else if (arg == "--allow-origin") {

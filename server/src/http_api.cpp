@@ -194,7 +194,7 @@ HttpResponse Api::route(const HttpRequest& request) const {
   throw ApiError(404, protocol::kErrorNotFound, "no such resource: " + path);
 }
 
-std::string Api::ws_url(const HttpRequest& request) const {
+std::string Api::ws_direct_url(const HttpRequest& request) const {
   // The host the browser used (Host header) reaches the WebSocket port too; the bind address
   // may be 0.0.0.0, which no browser can connect to.
   std::string host = config_.host == "0.0.0.0" || config_.host == "::" ? "localhost" : config_.host;
@@ -210,6 +210,24 @@ std::string Api::ws_url(const HttpRequest& request) const {
     host = "[" + host + "]";
   }
   return "ws://" + host + ":" + std::to_string(endpoints_.ws_port) + "/";
+}
+
+std::string Api::ws_url(const HttpRequest& request) const {
+  if (!config_.public_url.empty()) {
+    // The proxy's URL: https pages get wss, and a path prefix (a sub-directory) is kept.
+    std::string base = config_.public_url;
+    const std::size_t scheme_end = base.find("://");
+    const std::string scheme = base.substr(0, scheme_end);
+    std::string rest = base.substr(scheme_end + 3);
+    while (!rest.empty() && rest.back() == '/') rest.pop_back();
+    return (scheme == "https" ? "wss://" : "ws://") + rest + kWsPath;
+  }
+  // The page's own origin: the HTTP port tunnels /ws to the WebSocket listener.
+  const auto it = request.headers.find("host");
+  if (it != request.headers.end() && !it->second.empty()) return "ws://" + it->second + kWsPath;
+  std::string host = config_.host == "0.0.0.0" || config_.host == "::" ? "localhost" : config_.host;
+  if (host.find(':') != std::string::npos) host = "[" + host + "]";
+  return "ws://" + host + ":" + std::to_string(endpoints_.http_port) + kWsPath;
 }
 
 HttpResponse Api::index(const HttpRequest& request) const {
@@ -281,6 +299,8 @@ HttpResponse Api::config(const HttpRequest& request) const {
       {"version", version()},
       {"protocol", protocol::kProtocolVersion},
       {"websocket_url", ws_url(request)},
+      {"websocket_path", kWsPath},
+      {"websocket_direct_url", ws_direct_url(request)},
       {"http_port", endpoints_.http_port},
       {"ws_port", endpoints_.ws_port},
       {"frame_formats", {"draco", "glb"}},
@@ -308,6 +328,17 @@ HttpResponse Api::metrics() const {
   const StoreHealth h = jobs_.store_health();
   g.orphan_results = h.orphan_results;
   g.unsaved_jobs = h.unsaved_jobs;
+  g.session_rates = sessions_.rates(std::chrono::steady_clock::now());
+  if (scheduler_) {
+    const EngineScheduler::Stats s = scheduler_->stats();
+    g.scheduler.present = true;
+    g.scheduler.slots = s.slots;
+    g.scheduler.threads_in_use = s.threads_in_use;
+    g.scheduler.threads_peak = s.threads_peak;
+    g.scheduler.waiting_interactive = s.waiting_interactive;
+    g.scheduler.waiting_batch = s.waiting_batch;
+    g.scheduler.handoffs = s.handoffs;
+  }
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4; charset=utf-8";
   r.body = render_prometheus(metrics_, g, version());

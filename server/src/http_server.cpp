@@ -1,5 +1,7 @@
 #include "http_server.hpp"
 
+#include "ws_tunnel.hpp"
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <httplib.h>
@@ -264,7 +266,8 @@ struct FrontError {
 // that run them through httplib.
 class HttpServer::Front {
  public:
-  Front(const ServerConfig& config, Routes& routes) : config_(config), routes_(routes) {}
+  Front(const ServerConfig& config, Routes& routes, WsTunnels& tunnels)
+      : config_(config), routes_(routes), tunnels_(tunnels) {}
   ~Front() { stop(); }
 
   int bind();
@@ -314,9 +317,12 @@ class HttpServer::Front {
   void worker_main();
   void serve(Conn& c);
   void wake();
+  // Hands the connection to a WebSocket tunnel (its request is an Upgrade on /ws).
+  void tunnel(Conn& c);
 
   const ServerConfig& config_;
   Routes& routes_;
+  WsTunnels& tunnels_;
   int listen_fd_ = -1;
   int epoll_fd_ = -1;
   int wake_fd_ = -1;
@@ -558,6 +564,11 @@ bool HttpServer::Front::advance(Conn& c) {
         return false;
       }
       return true;
+    }
+    if (tunnels_.enabled() && is_ws_upgrade(c.in.substr(0, end + 2))) {
+      // Host and Origin are checked by the WebSocket listener's own validation.
+      tunnel(c);
+      return false;
     }
     if (std::optional<FrontError> e = parse_head(c, end)) {
       refuse(c, *e);
@@ -860,6 +871,15 @@ void HttpServer::Front::dispatch(Conn& c) {
   work_cv_.notify_one();
 }
 
+void HttpServer::Front::tunnel(Conn& c) {
+  const int fd = c.fd;
+  std::string received = std::move(c.in);
+  const std::string peer = c.peer;
+  ::epoll_ctl(epoll_fd_, EPOLL_CTL_DEL, fd, nullptr);
+  conns_.erase(fd);  // the descriptor stays open: the tunnel owns it now
+  tunnels_.open(fd, std::move(received), peer);
+}
+
 void HttpServer::Front::close_conn(int fd) {
   const auto it = conns_.find(fd);
   if (it != conns_.end() && it->second->state == State::Writing) {
@@ -1112,10 +1132,24 @@ HttpServer::HttpServer(const ServerConfig& config, const Api& api)
                  res.status, res.body.size(), timing.empty() ? "" : " ", timing);
   });
   routes_ = std::move(routes);
-  front_ = std::make_unique<Front>(config_, svr);
+  tunnels_ = std::make_unique<WsTunnels>();
+  front_ = std::make_unique<Front>(config_, svr, *tunnels_);
 }
 
-HttpServer::~HttpServer() { stop(); }
+HttpServer::~HttpServer() {
+  stop();
+  close_tunnels();
+}
+
+void HttpServer::set_ws_target(const std::string& host, int port) {
+  tunnels_->set_target(host, port);
+}
+
+void HttpServer::close_tunnels() {
+  if (tunnels_) tunnels_->close_all();
+}
+
+int HttpServer::open_tunnels() const { return tunnels_ ? tunnels_->open_count() : 0; }
 
 int HttpServer::bind() { return front_->bind(); }
 

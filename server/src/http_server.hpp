@@ -14,6 +14,7 @@
 
 #include <atomic>
 #include <memory>
+#include <string>
 #include <thread>
 
 namespace httplib {
@@ -21,6 +22,8 @@ class Server;
 }
 
 namespace plateau::server {
+
+class WsTunnels;
 
 class HttpServer {
  public:
@@ -37,8 +40,16 @@ class HttpServer {
   void set_policy(const OriginPolicy* policy) { policy_ = policy; }
   /// Starts the front and worker threads.
   void start();
-  /// Stops accepting, finishes requests in flight and joins. Idempotent.
+  /// Stops accepting, finishes requests in flight and joins. Idempotent. WebSocket tunnels
+  /// stay open (the sessions' going-away close frames still pass): close_tunnels() ends them.
   void stop();
+  /// Where GET /ws with Upgrade: websocket goes (the WebSocket listener); before start().
+  /// Without it, /ws is an ordinary (404) route.
+  void set_ws_target(const std::string& host, int port);
+  /// Ends every /ws tunnel and joins its thread. Idempotent.
+  void close_tunnels();
+  /// /ws tunnels open now.
+  int open_tunnels() const;
 
  private:
   class Front;
@@ -46,6 +57,7 @@ class HttpServer {
   const Api& api_;
   const OriginPolicy* policy_ = nullptr;
   std::unique_ptr<httplib::Server> routes_;  // outlives front_, whose workers use it
+  std::unique_ptr<WsTunnels> tunnels_;        // outlives front_, which hands connections to it
   std::unique_ptr<Front> front_;
   std::atomic<std::uint64_t> next_request_{1};
 };

@@ -527,15 +527,21 @@ void JobManager::run_job(const std::string& id, Running& running) {
     solver_options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
     try {
       engine::Model initial = engine::build_initial_model(problem);
+      // Iterations run on an engine slot that no live session wants (engine_scheduler.hpp).
+      EngineLease lease(limits_.scheduler, EngineScheduler::Priority::Batch, &running.cancel,
+                        limits_.omp_threads);
       if (problem.process) {
         // A boundary process (engine/process.hpp): each step's status carries its step.
         const engine::ProcessObserver observer =
             [&](int step, const engine::Model&, const engine::IterationStatus& s) {
               metrics_.add_iteration();
-              std::lock_guard<std::mutex> lock(running.mutex);
-              running.status = s;
-              running.step = step;
-              running.has_status = true;
+              {
+                std::lock_guard<std::mutex> lock(running.mutex);
+                running.status = s;
+                running.step = step;
+                running.has_status = true;
+              }
+              lease.checkpoint();
             };
         process = engine::solve_process(std::move(initial), problem, solver_options, observer,
                                         &running.cancel);
@@ -547,9 +553,12 @@ void JobManager::run_job(const std::string& id, Running& running) {
         const engine::Observer observer = [&](const engine::Model&,
                                               const engine::IterationStatus& s) {
           metrics_.add_iteration();
-          std::lock_guard<std::mutex> lock(running.mutex);
-          running.status = s;
-          running.has_status = true;
+          {
+            std::lock_guard<std::mutex> lock(running.mutex);
+            running.status = s;
+            running.has_status = true;
+          }
+          lease.checkpoint();
         };
         result = solver.run(observer, &running.cancel);
         job.progress = progress_of(result.status, problem.max_iterations);

@@ -25,7 +25,34 @@ double Metrics::iterations_per_second(Clock::time_point now) const {
   return static_cast<double>(total - s.iterations) / dt;
 }
 
+void RateWindow::sample(Clock::time_point now, std::uint64_t value) {
+  samples_[next_] = {now, value};
+  next_ = (next_ + 1) % kSamples;
+  if (count_ < kSamples) ++count_;
+}
+
+double RateWindow::rate(Clock::time_point now, std::uint64_t value) const {
+  if (count_ == 0) return 0.0;
+  const auto& [time, old] = samples_[count_ < kSamples ? 0 : next_];
+  const double dt = std::chrono::duration<double>(now - time).count();
+  if (!(dt > 0.0) || value < old) return 0.0;
+  return static_cast<double>(value - old) / dt;
+}
+
 namespace {
+
+std::string label_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out;
+}
 
 void metric(std::ostringstream& os, const char* name, const char* type, const char* help) {
   os << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n';
@@ -92,6 +119,43 @@ std::string render_prometheus(const Metrics& m, const MetricsGauges& g,
   gauge("plateau_solver_iterations_per_second",
         "Solver iterations per second over all sessions and jobs, last ~10 s.",
         m.iterations_per_second(Metrics::Clock::now()));
+  metric(os, "plateau_session_iterations_per_second", "gauge",
+         "Solver iterations per second of each live session, last ~5 s.");
+  for (const SessionRate& r : g.session_rates) {
+    os << "plateau_session_iterations_per_second{session=\"" << label_escape(r.id) << "\"} "
+       << number(r.iterations_per_second) << '\n';
+  }
+  metric(os, "plateau_session_frames_per_second", "gauge",
+         "Frames sent per second to each live session's client, last ~5 s.");
+  for (const SessionRate& r : g.session_rates) {
+    os << "plateau_session_frames_per_second{session=\"" << label_escape(r.id) << "\"} "
+       << number(r.frames_per_second) << '\n';
+  }
+  metric(os, "plateau_session_iterations_total", "counter", "Solver iterations of each live session.");
+  for (const SessionRate& r : g.session_rates) {
+    os << "plateau_session_iterations_total{session=\"" << label_escape(r.id) << "\"} "
+       << r.iterations << '\n';
+  }
+  metric(os, "plateau_session_frames_total", "counter", "Frames sent to each live session's client.");
+  for (const SessionRate& r : g.session_rates) {
+    os << "plateau_session_frames_total{session=\"" << label_escape(r.id) << "\"} " << r.frames
+       << '\n';
+  }
+  if (g.scheduler.present) {
+    gauge("plateau_engine_slots", "Engine slots: solver threads that may iterate at once (cores).",
+          g.scheduler.slots);
+    gauge("plateau_engine_threads", "Solver threads iterating now, extra OpenMP threads included.",
+          g.scheduler.threads_in_use);
+    gauge("plateau_engine_threads_peak", "The most solver threads ever iterating at once.",
+          g.scheduler.threads_peak);
+    metric(os, "plateau_engine_waiting", "gauge", "Solver threads waiting for an engine slot.");
+    os << "plateau_engine_waiting{priority=\"interactive\"} " << g.scheduler.waiting_interactive
+       << '\n';
+    os << "plateau_engine_waiting{priority=\"batch\"} " << g.scheduler.waiting_batch << '\n';
+    metric(os, "plateau_engine_handoffs_total", "counter",
+           "Engine slots passed on to a waiting solver at the end of a time slice.");
+    os << "plateau_engine_handoffs_total " << g.scheduler.handoffs << '\n';
+  }
   counter("plateau_http_requests_total", "HTTP requests answered.", m.http_requests);
   return os.str();
 }

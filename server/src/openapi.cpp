@@ -290,7 +290,16 @@ json components() {
         {"protocol", {{"const", 1}}},
         {"websocket_url",
          {{"type", "string"},
-          {"description", "Where live sessions connect (ws://host:ws_port/)."}}},
+          {"description",
+           "Where live sessions connect: /ws on the page's own origin (ws://HOST/ws, the HTTP "
+           "port tunnels it to the WebSocket listener), or on --public-url (wss:// for https)."}}},
+        {"websocket_path",
+         {{"type", "string"},
+          {"description", "The path of websocket_url on the page's origin (/ws): a page "
+                          "builds its WebSocket URL from its own location with it."}}},
+        {"websocket_direct_url",
+         {{"type", "string"},
+          {"description", "The WebSocket listener's own port (ws://host:ws_port/)."}}},
         {"http_port", {{"type", "integer"}}},
         {"ws_port", {{"type", "integer"}}},
         {"frame_formats", {{"type", "array"}, {"items", {{"enum", {"draco", "glb"}}}}}},

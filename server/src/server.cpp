@@ -1,6 +1,7 @@
 #include "plateau/server/server.hpp"
 
 #include "http_server.hpp"
+#include "plateau/server/engine_scheduler.hpp"
 #include "plateau/server/http_api.hpp"
 #include "plateau/server/jobs.hpp"
 #include "plateau/server/origin.hpp"
@@ -47,6 +48,10 @@ Server::~Server() { stop(); }
 void Server::start() {
   try {
     const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const int slots = config_.engine_slots > 0 ? config_.engine_slots : cores;
+    scheduler_ = std::make_unique<EngineScheduler>(
+        slots, std::chrono::duration_cast<EngineScheduler::Clock::duration>(
+                   std::chrono::duration<double, std::milli>(config_.slice_ms)));
     JobLimits job_limits;
     job_limits.workers = std::max(1, config_.workers);
     job_limits.max_queued = config_.max_queued_jobs;
@@ -54,6 +59,7 @@ void Server::start() {
     job_limits.omp_threads = config_.job_omp_threads > 0
                                  ? config_.job_omp_threads
                                  : std::max(1, cores / job_limits.workers);
+    job_limits.scheduler = scheduler_.get();
     jobs_ = std::make_unique<JobManager>(config_.data_dir, job_limits, metrics_);
 
     SessionLimits session_limits;
@@ -61,13 +67,16 @@ void Server::start() {
     session_limits.max_frame_rate = config_.frame_rate;
     // Sessions run side by side: one core each, so many sessions do not fight over teams.
     session_limits.omp_threads = 1;
+    session_limits.scheduler = scheduler_.get();
     sessions_ = std::make_unique<SessionRegistry>(config_.max_sessions, session_limits, metrics_);
 
     api_ = std::make_unique<Api>(config_, *jobs_, *sessions_, metrics_);
+    api_->set_scheduler(scheduler_.get());
     http_ = std::make_unique<HttpServer>(config_, *api_);
     http_port_ = http_->bind();
     ws_ = std::make_unique<WsServer>(config_, *sessions_, metrics_);
     ws_port_ = ws_->bind(http_port_);
+    http_->set_ws_target(config_.host, ws_port_);  // /ws on the HTTP port reaches it too
     api_->set_endpoints({http_port_, ws_port_});
     policy_ = std::make_unique<OriginPolicy>(config_, http_port_);
     http_->set_policy(policy_.get());
@@ -100,6 +109,7 @@ void Server::stop() {
   // Outside in: no new requests or connections, then the sessions, then the jobs.
   if (http_) http_->stop();
   if (ws_) ws_->stop();
+  if (http_) http_->close_tunnels();  // after the WebSocket closes went through them
   if (sessions_) sessions_->stop_all();
   if (jobs_) jobs_->stop();
   spdlog::info("plateau: stopped");
@@ -123,6 +133,7 @@ void Server::housekeeping_main() {
     sessions_->reap(now, idle);
     if (now >= next_sample) {
       metrics_.sample(now);
+      sessions_->sample(now);
       next_sample = now + kMetricsSampleInterval;
     }
     lock.lock();

@@ -60,6 +60,7 @@ struct FrameSnapshot {
   SessionState state = SessionState::Running;
   int step = -1;  // a boundary process's step, else -1
   protocol::FrameFormat format = protocol::FrameFormat::Draco;
+  bool normals = false;
   std::int64_t posted_us = 0;
 };
 
@@ -222,6 +223,8 @@ class Session::Impl {
   }
 
   bool solving() const { return solving_.load(std::memory_order_relaxed); }
+  std::uint64_t iterations() const { return iterations_.load(std::memory_order_relaxed); }
+  std::uint64_t frames() const { return frames_.load(std::memory_order_relaxed); }
 
  private:
   void touch() {
@@ -298,6 +301,14 @@ class Session::Impl {
     engine::SolveResult result;
     std::optional<engine::ProcessResult> process;
     solving_.store(true);
+    // The solver iterates only on an engine slot (taken here, passed on between iterations
+    // by on_iteration, given back while paused and when the run ends).
+    EngineLease lease(limits_.scheduler, EngineScheduler::Priority::Interactive, &cancel_run_);
+    lease_ = &lease;
+    struct LeaseReset {
+      EngineLease*& ref;
+      ~LeaseReset() { ref = nullptr; }
+    } lease_reset{lease_};
     try {
       // A small edge_length must not grow the mesh past this server's vertex limit.
       engine::SolverOptions solver_options;
@@ -411,6 +422,7 @@ class Session::Impl {
 
   void on_iteration(const engine::Model& model, const engine::IterationStatus& s) {
     metrics_.add_iteration();
+    iterations_.fetch_add(1, std::memory_order_relaxed);
     live_ = &model;
     update_status(s);
     if (s.topology_events > run_surgeries_) {
@@ -445,13 +457,18 @@ class Session::Impl {
       solving_.store(false);
       post_frame(model, SessionState::Paused, true);
       spdlog::info("session {}: paused at iteration {}", id_, status_.iteration);
+      if (lease_) lease_->suspend();  // a paused session holds no engine slot
       while (paused_ && !restart_ && !stop_run_ && !stop_.load()) {
         wait_for_messages();
         drain();
       }
       solving_.store(true);
+      if (restart_ || stop_run_ || stop_.load()) cancel_run_.store(true);
+      if (lease_) lease_->resume();
     }
     if (restart_ || stop_run_ || stop_.load()) cancel_run_.store(true);
+    // The frame of this iteration is posted: a good moment to let the next session in.
+    if (lease_ && !cancel_run_.load()) lease_->checkpoint();
   }
 
   void update_status(const engine::IterationStatus& s) {
@@ -477,6 +494,7 @@ class Session::Impl {
     // A process shows its step (0 before it starts); after it ended, problem_ has none.
     frame.step = problem_.process ? std::max(step_, 0) : -1;
     frame.format = options_.frame_format;
+    frame.normals = options_.normals;
     frame.posted_us = unix_micros();
     outbox_.post_frame(std::move(frame), metrics_);
   }
@@ -717,6 +735,7 @@ class Session::Impl {
         status.step = f.step;
         protocol::FrameOptions options;
         options.format = f.format;
+        options.normals = f.normals;
         nlohmann::json extras = protocol::frame_extras(f.status);
         // When the engine posted the frame (Unix microseconds): clients measure latency.
         extras["posted_us"] = f.posted_us;
@@ -730,6 +749,7 @@ class Session::Impl {
         }
         if (!sink_->send_text(encode(status)) || !sink_->send_binary(glb)) continue;
         metrics_.frames_sent.fetch_add(1, std::memory_order_relaxed);
+        frames_.fetch_add(1, std::memory_order_relaxed);
         metrics_.frame_bytes_sent.fetch_add(glb.size(), std::memory_order_relaxed);
       }
     } catch (const std::exception& e) {
@@ -753,6 +773,8 @@ class Session::Impl {
   std::atomic<bool> solving_{false};
   std::atomic<bool> overflowed_{false};
   std::atomic<Clock::rep> last_activity_{0};
+  std::atomic<std::uint64_t> iterations_{0};
+  std::atomic<std::uint64_t> frames_{0};
   Outbox outbox_;
 
   // Engine thread only.
@@ -761,6 +783,7 @@ class Session::Impl {
   engine::Model model_;
   bool has_model_ = false;
   const engine::Model* live_ = nullptr;  // the running solver's model, during on_iteration
+  EngineLease* lease_ = nullptr;          // the run's engine slot, during run_solver
   engine::IterationStatus status_;
   protocol::SessionOptions options_;
   Clock::duration frame_interval_ = std::chrono::milliseconds(33);
@@ -801,5 +824,7 @@ void Session::join() { impl_->join(); }
 bool Session::stop_requested() const { return impl_->stop_requested(); }
 Session::Clock::time_point Session::last_activity() const { return impl_->last_activity(); }
 bool Session::solving() const { return impl_->solving(); }
+std::uint64_t Session::iterations() const { return impl_->iterations(); }
+std::uint64_t Session::frames() const { return impl_->frames(); }
 
 }  // namespace plateau::server

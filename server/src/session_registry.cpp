@@ -22,7 +22,7 @@ std::shared_ptr<Session> SessionRegistry::create(std::shared_ptr<SessionSink> si
   }
   const std::string id = "s" + std::to_string(next_id_++);
   auto session = std::make_shared<Session>(id, sink, limits_, metrics_);
-  live_[id] = {session, std::move(sink)};
+  live_[id] = Entry{session, std::move(sink), {}, {}};
   metrics_.sessions_opened.fetch_add(1, std::memory_order_relaxed);
   return session;
 }
@@ -95,6 +95,30 @@ void SessionRegistry::stop_all() {
   }
   for (Entry& e : all) e.session->request_stop();
   for (Entry& e : all) e.session->join();
+}
+
+void SessionRegistry::sample(std::chrono::steady_clock::time_point now) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (auto& [id, e] : live_) {
+    e.iterations.sample(now, e.session->iterations());
+    e.frames.sample(now, e.session->frames());
+  }
+}
+
+std::vector<SessionRate> SessionRegistry::rates(std::chrono::steady_clock::time_point now) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<SessionRate> out;
+  out.reserve(live_.size());
+  for (const auto& [id, e] : live_) {
+    SessionRate r;
+    r.id = id;
+    r.iterations = e.session->iterations();
+    r.frames = e.session->frames();
+    r.iterations_per_second = e.iterations.rate(now, r.iterations);
+    r.frames_per_second = e.frames.rate(now, r.frames);
+    out.push_back(std::move(r));
+  }
+  return out;
 }
 
 int SessionRegistry::active() const {

@@ -25,6 +25,9 @@ constexpr auto kShutdownGrace = std::chrono::seconds(2);
 // A connection a session closed is dropped this long after its close frame was queued
 // (websocketpp's close handshake timeout is 1 s).
 constexpr long kHardCloseMs = 1500;
+// SO_SNDBUF of each connection (Linux doubles it): 128 KiB in flight is 2.5 MB/s at a 50 ms
+// round trip, some 300 Draco frames a second.
+constexpr int kSendBuffer = 64 * 1024;
 
 std::string error_text(const char* code, const std::string& message) {
   return dump_json(
@@ -189,6 +192,13 @@ class WsServer::Impl {
     websocketpp::lib::error_code ec;
     const Endpoint::connection_ptr con = endpoint_.get_con_from_hdl(hdl, ec);
     if (ec) return;
+    {
+      // A fixed send buffer (Linux autotunes it up to megabytes otherwise): a client that
+      // reads slowly then holds the transport's queue, and the session skips frames instead
+      // of the kernel queueing seconds of them. (The socket is open only from here on.)
+      asio::error_code ignored;
+      con->get_raw_socket().set_option(asio::socket_base::send_buffer_size(kSendBuffer), ignored);
+    }
     const std::shared_ptr<Session> session =
         sessions_.create(std::make_shared<ConnectionSink>(endpoint_, hdl));
     if (!session) {

@@ -121,7 +121,7 @@ void check_draco_frame(const Mesh& mesh, const pp::DecodedFrame& frame, int posi
   REQUIRE(frame.draco);
   REQUIRE(frame.positions.size() == static_cast<std::size_t>(3 * mesh.num_vertices()));
   REQUIRE(frame.indices.size() == static_cast<std::size_t>(3 * mesh.num_faces()));
-  REQUIRE(frame.normals.size() == frame.positions.size());
+  REQUIRE((frame.normals.empty() || frame.normals.size() == frame.positions.size()));
   REQUIRE(frame.curvature.size() == frame.positions.size() / 3);
   const double half_step = 0.5 * quantisation_step(mesh, position_bits);
   // Float rounding of the input and of the dequantised output adds a few ulps.
@@ -156,8 +156,10 @@ void check_draco_frame(const Mesh& mesh, const pp::DecodedFrame& frame, int posi
   CHECK(missing == 0);
 
   for (std::size_t j = 0; j < frame.curvature.size(); ++j) {
-    const Vec3 n(frame.normals[3 * j], frame.normals[3 * j + 1], frame.normals[3 * j + 2]);
-    CHECK(std::abs(n.norm() - 1.0) < 1e-3);
+    if (!frame.normals.empty()) {
+      const Vec3 n(frame.normals[3 * j], frame.normals[3 * j + 1], frame.normals[3 * j + 2]);
+      CHECK(std::abs(n.norm() - 1.0) < 1e-3);
+    }
     CHECK(std::isfinite(frame.curvature[j]));
   }
 }
@@ -191,6 +193,7 @@ TEST_CASE("frame: Draco frames decode with positions within half a quantisation 
       CAPTURE(bits);
       pp::FrameOptions options;
       options.position_bits = bits;
+      options.normals = bits == 11;  // with and without normals
       const std::string glb = pp::encode_mesh_glb(mesh, options, json{{"iteration", 3}});
       check_draco_frame(mesh, pp::decode_frame_glb(glb), bits);
     }
@@ -200,7 +203,10 @@ TEST_CASE("frame: Draco frames decode with positions within half a quantisation 
 TEST_CASE("frame: Draco normals and curvature follow the mesh") {
   // On a sphere of radius 2 with outward normals every normal is radial and H = 1/2.
   const Mesh sphere = plateau::test::icosphere(3, 2.0);
-  const pp::DecodedFrame frame = pp::decode_frame_glb(pp::encode_mesh_glb(sphere, {}));
+  pp::FrameOptions with_normals;
+  with_normals.normals = true;
+  const pp::DecodedFrame frame = pp::decode_frame_glb(pp::encode_mesh_glb(sphere, with_normals));
+  REQUIRE(frame.normals.size() == frame.positions.size());
   for (std::size_t j = 0; j < frame.curvature.size(); ++j) {
     const Vec3 p(frame.positions[3 * j], frame.positions[3 * j + 1], frame.positions[3 * j + 2]);
     const Vec3 n(frame.normals[3 * j], frame.normals[3 * j + 1], frame.normals[3 * j + 2]);
@@ -213,6 +219,7 @@ TEST_CASE("frame: plain .glb frames keep every float and the vertex order") {
   const Mesh mesh = catenoid_mesh(1500);
   pp::FrameOptions options;
   options.format = pp::FrameFormat::Glb;
+  options.normals = true;
   const pp::DecodedFrame frame = pp::decode_frame_glb(pp::encode_mesh_glb(mesh, options));
   CHECK_FALSE(frame.draco);
   REQUIRE(frame.positions.size() == static_cast<std::size_t>(3 * mesh.num_vertices()));
@@ -393,7 +400,8 @@ TEST_CASE("frame: draco_decoder reads the Draco buffer of a frame") {
   for (Eigen::Index i = 0; i < decoded.x.size(); ++i) {
     positions[static_cast<std::size_t>(i)] = static_cast<float>(decoded.x[i]);
   }
-  const double half_step = 0.5 * quantisation_step(mesh, 14);
+  // The default frame's positions use the mesh's own bits (auto_position_bits).
+  const double half_step = 0.5 * quantisation_step(mesh, pp::auto_position_bits(mesh));
   const std::vector<int> match = match_vertices(mesh, positions, 8.0 * half_step);
   double worst = 0.0;
   for (int i = 0; i < mesh.num_vertices(); ++i) {
@@ -443,4 +451,113 @@ TEST_CASE("frame: both kinds of frame pass the Khronos glTF validator with 0 err
     ++reports;
   }
   CHECK(reports == static_cast<int>(files.size()));
+}
+
+TEST_CASE("frame: normals are left out unless asked for, in both formats") {
+  const Mesh mesh = catenoid_mesh(800);
+  for (pp::FrameFormat format : {pp::FrameFormat::Draco, pp::FrameFormat::Glb}) {
+    CAPTURE(static_cast<int>(format));
+    pp::FrameOptions off;
+    off.format = format;
+    const std::string without = pp::encode_mesh_glb(mesh, off);
+    const pp::DecodedFrame a = pp::decode_frame_glb(without);
+    CHECK(a.normals.empty());
+    const json& attributes = a.gltf["meshes"][0]["primitives"][0]["attributes"];
+    CHECK_FALSE(attributes.contains("NORMAL"));
+    CHECK(attributes.contains("POSITION"));
+    CHECK(attributes.contains("_CURVATURE"));
+    CHECK(a.curvature.size() == a.positions.size() / 3);
+
+    pp::FrameOptions on = off;
+    on.normals = true;
+    const std::string with = pp::encode_mesh_glb(mesh, on);
+    const pp::DecodedFrame b = pp::decode_frame_glb(with);
+    REQUIRE(b.normals.size() == b.positions.size());
+    CHECK(b.gltf["meshes"][0]["primitives"][0]["attributes"].contains("NORMAL"));
+    for (std::size_t j = 0; j < b.normals.size() / 3; ++j) {
+      const Vec3 n(b.normals[3 * j], b.normals[3 * j + 1], b.normals[3 * j + 2]);
+      CHECK(std::abs(n.norm() - 1.0) < 1e-3);
+    }
+    CHECK(without.size() < with.size());
+  }
+}
+
+TEST_CASE("frame: position bits follow the mesh's extent and edge length") {
+  // steps = extent / (mean_edge / 32): 2.4 / (0.03 / 32) = 2560, and 2^11 - 1 = 2047 < 2560 <=
+  // 4095 = 2^12 - 1, so 12 bits.
+  CHECK(pp::auto_position_bits(2.4, 0.03) == 12);
+  // 1 / (1 / 32) = 32 steps need 6 bits; 8 is the floor.
+  CHECK(pp::auto_position_bits(1.0, 1.0) == 8);
+  // 1 / (1e-3 / 32) = 32000 steps: 2^15 - 1 = 32767 >= 32000 > 16383.
+  CHECK(pp::auto_position_bits(1.0, 1e-3) == 15);
+  CHECK(pp::auto_position_bits(1e9, 1e-9) == 24);  // the ceiling
+  CHECK(pp::auto_position_bits(0.0, 1.0) == 8);    // degenerate: the floor
+  CHECK(pp::auto_position_bits(1.0, 0.0) == 8);
+  // Scaling the mesh changes nothing; refining it adds about a bit per halved edge.
+  const Mesh coarse = catenoid_mesh(1000);
+  const Mesh fine = catenoid_mesh(16000);
+  Mesh scaled = coarse;
+  scaled.x *= 1000.0;
+  CHECK(pp::auto_position_bits(scaled) == pp::auto_position_bits(coarse));
+  CHECK(pp::auto_position_bits(fine) >= pp::auto_position_bits(coarse) + 1);
+  // A default frame decodes within half a step of those bits, and that half step is at most
+  // 1/64 of the mean edge.
+  for (const Mesh* m : {&coarse, &fine}) {
+    const int bits = pp::auto_position_bits(*m);
+    CAPTURE(bits);
+    check_draco_frame(*m, pp::decode_frame_glb(pp::encode_mesh_glb(*m, {})), bits);
+    double edges = 0.0;
+    for (const auto& f : m->faces) {
+      for (int k = 0; k < 3; ++k) edges += (m->point(f[k]) - m->point(f[(k + 1) % 3])).norm();
+    }
+    const double mean_edge = edges / (3.0 * m->num_faces());
+    CHECK(0.5 * quantisation_step(*m, bits) <= mean_edge / 64.0 * (1.0 + 1e-9));
+  }
+}
+
+TEST_CASE("frame: curvature decodes within half a step of generic_bits over its range") {
+  const Mesh mesh = catenoid_mesh(2000);
+  const std::vector<float> h = pp::frame_curvature(mesh);
+  const auto [lo, hi] = std::minmax_element(h.begin(), h.end());
+  const double range = static_cast<double>(*hi) - *lo;
+  REQUIRE(range > 0.0);
+  double largest = 0.0;
+  for (float v : h) largest = std::max(largest, std::abs(static_cast<double>(v)));
+  for (int bits : {8, 10}) {
+    CAPTURE(bits);
+    pp::FrameOptions options;
+    options.generic_bits = bits;
+    options.position_bits = 14;  // fine positions: the vertex match below is unambiguous
+    const pp::DecodedFrame frame = pp::decode_frame_glb(pp::encode_mesh_glb(mesh, options));
+    const double half_pos = 0.5 * quantisation_step(mesh, 14);
+    const std::vector<int> match = match_vertices(mesh, frame.positions, 8.0 * half_pos);
+    // Draco: (2^bits - 1) steps over [min, max]; rounding to the nearest step errs by at most
+    // half a step, plus float rounding of the values.
+    const double half_step = 0.5 * range / (std::pow(2.0, bits) - 1.0);
+    const double tolerance =
+        half_step * (1.0 + 1e-6) + 8.0 * std::numeric_limits<float>::epsilon() * largest;
+    double worst = 0.0;
+    for (int i = 0; i < mesh.num_vertices(); ++i) {
+      const int j = match[static_cast<std::size_t>(i)];
+      REQUIRE(j >= 0);
+      worst = std::max(worst, std::abs(static_cast<double>(frame.curvature[j]) -
+                                       h[static_cast<std::size_t>(i)]));
+    }
+    CAPTURE(worst);
+    CAPTURE(half_step);
+    CHECK(worst <= tolerance);
+    // And the error is not far below the bound either: the bits are what is used.
+    CHECK(worst > 0.25 * half_step);
+  }
+}
+
+TEST_CASE("frame: a positions-only frame has no attribute but POSITION") {
+  const Mesh mesh = catenoid_mesh(500);
+  pp::FrameOptions options;
+  options.curvature = false;
+  const pp::DecodedFrame frame = pp::decode_frame_glb(pp::encode_mesh_glb(mesh, options));
+  CHECK(frame.curvature.empty());
+  CHECK(frame.normals.empty());
+  CHECK(frame.gltf["meshes"][0]["primitives"][0]["attributes"].size() == 1);
+  CHECK(frame.positions.size() == static_cast<std::size_t>(3 * mesh.num_vertices()));
 }

@@ -92,6 +92,7 @@ TEST_CASE("protocol: every client message type round-trips") {
   start.problem.seed = 7;
   start.options.frame_format = pp::FrameFormat::Glb;
   start.options.max_frame_rate = 12.5;
+  start.options.normals = true;
   check_client_round_trip(start);
   {
     const auto back = std::get<pp::StartMessage>(pp::parse_client_message(pp::to_json(start).dump()));
@@ -101,6 +102,7 @@ TEST_CASE("protocol: every client message type round-trips") {
     CHECK(back.problem.control.value == -0.75);
     CHECK(back.options.frame_format == pp::FrameFormat::Glb);
     CHECK(back.options.max_frame_rate == 12.5);
+    CHECK(back.options.normals);
   }
 
   for (const Control& c : {Control{Control::Kind::T, 0.25}, Control{Control::Kind::TAuto, 0.0},
@@ -146,6 +148,7 @@ TEST_CASE("protocol: optional client fields take their defaults") {
       pp::parse_client_message(with_envelope("start", R"("problem": {})")));
   CHECK(start.options.frame_format == pp::FrameFormat::Draco);
   CHECK(start.options.max_frame_rate == pp::kDefaultFrameRate);
+  CHECK_FALSE(start.options.normals);  // the client computes normals unless it asks
   CHECK(start.problem.vertices == 1000);
   CHECK(std::get<pp::StepMessage>(pp::parse_client_message(with_envelope("step", ""))).count == 1);
   CHECK(std::get<pp::SetBoundariesMessage>(
@@ -259,6 +262,8 @@ TEST_CASE("protocol: every malformed client message is reported at its JSON poin
        "/options/max_frame_rate", "expected a positive number"},
       {with_envelope("start", R"("problem": {}, "options": {"max_frame_rate": 1000})"),
        "/options/max_frame_rate", "up to 240"},
+      {with_envelope("start", R"("problem": {}, "options": {"normals": "yes"})"),
+       "/options/normals", "expected true or false"},
       // set_control: the problem file's control parser, below /control
       {with_envelope("set_control", ""), "/control", "missing"},
       {with_envelope("set_control", R"("control": {"volume": -1})"), "/control/volume",

@@ -60,7 +60,8 @@ TEST_CASE("http: /healthz and /api/v1/config describe the running server") {
   CHECK(c["http_port"] == server.http_port());
   CHECK(c["ws_port"] == server.server().ws_port());
   // The client is told where to open its session: the host it used, the WebSocket port.
-  CHECK(c["websocket_url"] == "ws://127.0.0.1:" + std::to_string(server.server().ws_port()) + "/");
+  CHECK(c["websocket_url"] == "ws://127.0.0.1:" + std::to_string(server.server().http_port()) + "/ws");
+  CHECK(c["websocket_direct_url"] == "ws://127.0.0.1:" + std::to_string(server.server().ws_port()) + "/");
   CHECK(c["limits"]["max_sessions"] == 7);
   CHECK(c["limits"]["max_queued_jobs"] == 11);
   CHECK(c["limits"]["max_vertices"] == 4321);

@@ -316,9 +316,12 @@ std::vector<json> SessionClient::texts(const std::string& type, std::size_t from
 
 // ---------------------------------------------------------------------------------------------
 
-RawWs::RawWs(int port) {
+RawWs::RawWs(int port, int receive_buffer) {
   fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
   REQUIRE(fd_ >= 0);
+  if (receive_buffer > 0) {
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
+  }
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
   addr.sin_port = htons(static_cast<std::uint16_t>(port));
@@ -363,9 +366,10 @@ bool RawWs::read_exact(std::string& out, std::size_t n, Clock::time_point deadli
   return true;
 }
 
-int RawWs::handshake(const std::string& origin) {
+int RawWs::handshake(const std::string& origin, const std::string& path) {
   std::string request =
-      "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+      "GET " + path +
+      " HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
       "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n";
   if (!origin.empty()) request += "Origin: " + origin + "\r\n";
   request += "\r\n";
@@ -459,7 +463,7 @@ int check_frame(const std::string& glb) {
   const std::size_t n = frame.positions.size() / 3;
   REQUIRE(n > 0);
   REQUIRE(frame.positions.size() == 3 * n);
-  REQUIRE(frame.normals.size() == 3 * n);
+  REQUIRE((frame.normals.empty() || frame.normals.size() == 3 * n));  // normals only on request
   REQUIRE(frame.curvature.size() == n);
   REQUIRE(frame.indices.size() % 3 == 0);
   REQUIRE(frame.indices.size() > 0);

@@ -150,8 +150,10 @@ class SessionClient {
 /// frames, stop mid-handshake, vanish without a close handshake.
 class RawWs {
  public:
-  /// Connects to 127.0.0.1:port (fails the test when it cannot).
-  explicit RawWs(int port);
+  /// Connects to 127.0.0.1:port (fails the test when it cannot). A `receive_buffer` > 0 fixes
+  /// the socket's SO_RCVBUF (no autotuning): a client whose kernel takes little while it does
+  /// not read.
+  explicit RawWs(int port, int receive_buffer = 0);
   ~RawWs();
   RawWs(const RawWs&) = delete;
   RawWs& operator=(const RawWs&) = delete;
@@ -160,7 +162,7 @@ class RawWs {
   bool send_raw(const std::string& bytes);
   /// Sends a valid client handshake and reads the response head; returns its status code
   /// (101 on success, 0 when none arrived).
-  int handshake(const std::string& origin = "");
+  int handshake(const std::string& origin = "", const std::string& path = "/");
   /// Sends one frame (masked unless `mask` is false).
   bool send_frame(int opcode, const std::string& payload, bool fin = true, bool mask = true);
   bool send_text(const std::string& text) { return send_frame(0x1, text); }

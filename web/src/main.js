@@ -713,6 +713,20 @@ function setConn(stateName, text) {
   el.textContent = text;
 }
 
+/**
+ * Where the live session connects: /ws relative to this page on its own origin (the server's
+ * HTTP port, or the proxy in front of it, passes it to the WebSocket listener), so the page
+ * needs one origin and one port. A server without websocket_path gives its websocket_url.
+ */
+function sessionUrl(config) {
+  if (!config.websocket_path) return config.websocket_url;
+  const url = new URL(config.websocket_path.replace(/^\//, ''), window.location.href);
+  url.protocol = url.protocol === 'https:' ? 'wss:' : 'ws:';
+  url.search = '';
+  url.hash = '';
+  return url.href;
+}
+
 async function connect() {
   let config;
   try {
@@ -724,7 +738,7 @@ async function connect() {
     return;
   }
   window.plateau.config = config;
-  connection = new Connection(config.websocket_url, {
+  connection = new Connection(sessionUrl(config), {
     open: (reconnected) => {
       setConn('open', reconnected ? 'reconnected' : 'connected');
       if (!reconnected) return;

@@ -1,8 +1,8 @@
 // Frames (issue 4): a mesh as binary glTF 2.0 (.glb), Draco-compressed for live streaming or
 // plain for clients without a Draco decoder, and the inverse for tests and C++ clients.
 //
-// A frame holds one triangle primitive with POSITION, NORMAL (area-weighted vertex normals) and
-// _CURVATURE (per-vertex mean curvature H, METHOD.md sign: a sphere with outward normals has
+// A frame holds one triangle primitive with POSITION, NORMAL (area-weighted vertex normals, only
+// when FrameOptions::normals asks for them: clients compute their own) and _CURVATURE (per-vertex mean curvature H, METHOD.md sign: a sphere with outward normals has
 // H = 1/R; boundary vertices get the mean of their finite neighbours, never NaN). The iteration
 // and metrics go into the scene's "extras". Draco's Edgebreaker reorders vertices: never rely on
 // vertex order across frames or against the engine's mesh.
@@ -20,14 +20,30 @@
 namespace plateau::protocol {
 
 /// Frame encoding settings. Quantisation bits follow Draco's meaning: positions are snapped to a
-/// grid of (2^bits - 1) steps over the largest extent of the bounding box.
+/// grid of (2^bits - 1) steps over the largest extent of the bounding box (error at most half
+/// a step per coordinate), and _CURVATURE to (2^bits - 1) steps over its range (max - min).
 struct FrameOptions {
   FrameFormat format = FrameFormat::Draco;
-  int position_bits = 14;  ///< in [1, 30]
+  bool normals = false;    ///< add NORMAL (area-weighted vertex normals)
+  bool curvature = true;   ///< add _CURVATURE (false: positions only, as a size baseline)
+  int position_bits = 0;   ///< in [1, 30]; 0: auto_position_bits of the mesh
   int normal_bits = 10;    ///< in [1, 30]
   int generic_bits = 10;   ///< _CURVATURE, in [1, 30]
-  int encoder_speed = 5;   ///< Draco speed 0 (smallest) .. 10 (fastest); decoder speed the same
+  int encoder_speed = kDefaultEncoderSpeed;  ///< Draco speed 0 (smallest) .. 10 (fastest)
+  static constexpr int kDefaultEncoderSpeed = 7;
 };
+
+/// Position quantisation steps per mean edge length: a vertex moves at most 1/(2*32) of an edge
+/// per coordinate, so a triangle's shape (and a client's normals) change by about 3 percent of
+/// an edge at worst.
+inline constexpr double kPositionStepsPerEdge = 32.0;
+
+/// The position bits for a mesh whose bounding box's largest extent is `extent` and whose mean
+/// edge length is `mean_edge`: the fewest bits whose step extent / (2^bits - 1) is at most
+/// mean_edge / kPositionStepsPerEdge, within [8, 24] (8 for a degenerate mesh).
+int auto_position_bits(double extent, double mean_edge);
+/// auto_position_bits of the mesh's used vertices and its faces' edges.
+int auto_position_bits(const engine::Mesh& mesh);
 
 /// Encodes the mesh as a .glb. extras (an object, may be empty) is stored as the scene's extras;
 /// null members and empty objects are left out there (tinygltf cannot write them).

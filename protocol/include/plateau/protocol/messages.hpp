@@ -55,6 +55,7 @@ SessionState parse_session_state(const nlohmann::json& value, const std::string&
 struct SessionOptions {
   FrameFormat frame_format = FrameFormat::Draco;
   double max_frame_rate = kDefaultFrameRate;  ///< frames per second, in (0, kMaxFrameRate]
+  bool normals = false;  ///< frames carry NORMAL (otherwise the client computes normals)
 };
 
 /// Starts (or restarts) the session's solver on a problem. JSON: {"problem": {...problem file},

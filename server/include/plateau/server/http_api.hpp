@@ -40,12 +40,17 @@ struct Endpoints {
 /// GET /api/v1/config, GET /api/v1/openapi.json, GET /metrics, POST/GET /api/v1/jobs,
 /// GET/DELETE /api/v1/jobs/{id}, GET /api/v1/jobs/{id}/result. Errors are the protocol's
 /// {code, message, pointer} with the HTTP status.
+/// Where live sessions open on the HTTP port (and behind a proxy on the public URL).
+inline constexpr const char* kWsPath = "/ws";
+
 class Api {
  public:
   Api(const ServerConfig& config, JobManager& jobs, SessionRegistry& sessions, Metrics& metrics);
 
   /// Records the bound ports (for /api/v1/config and the index page).
   void set_endpoints(Endpoints endpoints) { endpoints_ = endpoints; }
+  /// The engine scheduler /metrics reports on (may stay null).
+  void set_scheduler(const EngineScheduler* scheduler) { scheduler_ = scheduler; }
 
   /// Answers one request. Never throws: failures become 4xx/5xx error bodies.
   HttpResponse handle(const HttpRequest& request) const;
@@ -61,13 +66,17 @@ class Api {
   HttpResponse get_job(const std::string& id) const;
   HttpResponse delete_job(const HttpRequest& request, const std::string& id) const;
   HttpResponse job_result(const HttpRequest& request, const std::string& id) const;
+  // The page's own origin (or --public-url) with kWsPath: sessions through the HTTP port.
   std::string ws_url(const HttpRequest& request) const;
+  // The WebSocket listener's own port (--ws-port).
+  std::string ws_direct_url(const HttpRequest& request) const;
 
   const ServerConfig& config_;
   JobManager& jobs_;
   SessionRegistry& sessions_;
   Metrics& metrics_;
   Endpoints endpoints_;
+  const EngineScheduler* scheduler_ = nullptr;
 };
 
 /// The JSON of a job as GET returns it: the protocol's job record (job_record_json) plus

@@ -1,6 +1,7 @@
 // Batch jobs: a bounded FIFO queue, a fixed pool of worker threads, SQLite records and result
 // files under the data directory, so jobs and results survive a restart.
 #pragma once
+#include "plateau/server/engine_scheduler.hpp"
 #include "plateau/engine/problem.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/protocol/messages.hpp"
@@ -28,6 +29,9 @@ struct JobLimits {
   int max_queued = 64;       ///< queued (not yet running) jobs; one more gives 429
   int max_vertices = 200000; ///< per problem (check_vertex_limit)
   int omp_threads = 1;       ///< OpenMP threads per worker (the engine's face loops)
+  /// The process's engine slots: a job iterates only on a slot no live session wants, with
+  /// the OpenMP team the scheduler grants. Null: unscheduled, omp_threads threads.
+  EngineScheduler* scheduler = nullptr;
 };
 
 /// A job as GET shows it: the stored row, plus the solver's latest metrics while it runs.

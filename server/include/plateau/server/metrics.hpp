@@ -7,6 +7,8 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace plateau::server {
 
@@ -48,6 +50,42 @@ class Metrics {
   std::size_t count_ = 0;
 };
 
+/// A rate over the last few samples of a monotonic counter (one sample a second, a window of
+/// kSamples - 1 seconds). Not thread-safe: its owner locks.
+class RateWindow {
+ public:
+  using Clock = std::chrono::steady_clock;
+  void sample(Clock::time_point now, std::uint64_t value);
+  /// (value - oldest sample) / elapsed; 0 before the first sample.
+  double rate(Clock::time_point now, std::uint64_t value) const;
+
+ private:
+  static constexpr std::size_t kSamples = 6;
+  std::array<std::pair<Clock::time_point, std::uint64_t>, kSamples> samples_{};
+  std::size_t next_ = 0;
+  std::size_t count_ = 0;
+};
+
+/// One live session as /metrics shows it.
+struct SessionRate {
+  std::string id;
+  double iterations_per_second = 0.0;
+  double frames_per_second = 0.0;
+  std::uint64_t iterations = 0;
+  std::uint64_t frames = 0;
+};
+
+/// The engine scheduler as /metrics shows it (engine_scheduler.hpp).
+struct SchedulerGauges {
+  bool present = false;
+  int slots = 0;
+  int threads_in_use = 0;
+  int threads_peak = 0;
+  int waiting_interactive = 0;
+  int waiting_batch = 0;
+  std::uint64_t handoffs = 0;
+};
+
 /// Gauges that are not counters: measured by the caller when /metrics is scraped.
 struct MetricsGauges {
   int sessions = 0;           ///< sessions holding threads (active and stopping)
@@ -58,6 +96,8 @@ struct MetricsGauges {
   int workers = 0;
   int orphan_results = 0;  ///< result files of no job, found at start
   int unsaved_jobs = 0;    ///< finished jobs the database could not record yet
+  std::vector<SessionRate> session_rates;  ///< live sessions, by id
+  SchedulerGauges scheduler;
 };
 
 /// The Prometheus text exposition (version 0.0.4) of the counters and gauges.

@@ -13,6 +13,7 @@
 namespace plateau::server {
 
 class Api;
+class EngineScheduler;
 class HttpServer;
 class JobManager;
 class OriginPolicy;
@@ -48,6 +49,7 @@ class Server {
 
   ServerConfig config_;
   Metrics metrics_;
+  std::unique_ptr<EngineScheduler> scheduler_;  // outlives the sessions and jobs that use it
   std::unique_ptr<JobManager> jobs_;
   std::unique_ptr<SessionRegistry> sessions_;
   std::unique_ptr<Api> api_;

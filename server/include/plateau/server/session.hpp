@@ -2,6 +2,7 @@
 // one sender thread that streams frames from a latest-frame-wins mailbox to the client.
 #pragma once
 #include "plateau/protocol/messages.hpp"
+#include "plateau/server/engine_scheduler.hpp"
 #include "plateau/server/metrics.hpp"
 
 #include <chrono>
@@ -32,7 +33,10 @@ struct SessionLimits {
   int max_vertices = 200000;            ///< per problem (start, set_vertices)
   double max_frame_rate = 30.0;         ///< frames per second; a client may ask for fewer
   std::size_t max_pending_messages = 64;  ///< client messages not yet handled; more are refused
-  int omp_threads = 1;                  ///< OpenMP threads of the engine thread
+  int omp_threads = 1;                  ///< OpenMP threads of the engine thread (no scheduler)
+  /// The process's engine slots: the solver iterates only while it holds one, and its OpenMP
+  /// team is what the scheduler grants. Null: unscheduled, omp_threads threads.
+  EngineScheduler* scheduler = nullptr;
   /// Text messages (status, events, exports) waiting for a client that does not read; beyond
   /// this the connection is closed with 1008.
   std::size_t max_outbox_bytes = std::size_t{64} << 20;
@@ -71,6 +75,10 @@ class Session {
   Clock::time_point last_activity() const;
   /// True while a solver iterates (not waiting for start, paused or finished).
   bool solving() const;
+  /// Solver iterations of this session so far (all runs).
+  std::uint64_t iterations() const;
+  /// Frames handed to the transport so far.
+  std::uint64_t frames() const;
 
  private:
   class Impl;

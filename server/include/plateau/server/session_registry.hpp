@@ -42,11 +42,17 @@ class SessionRegistry {
   /// Sessions stopping whose threads have not been joined yet.
   int stopping() const;
   int max_sessions() const { return max_sessions_; }
+  /// Records every live session's iteration and frame counters (about once a second).
+  void sample(std::chrono::steady_clock::time_point now);
+  /// Each live session's iteration and frame rates over the last samples, by id.
+  std::vector<SessionRate> rates(std::chrono::steady_clock::time_point now) const;
 
  private:
   struct Entry {
     std::shared_ptr<Session> session;
     std::shared_ptr<SessionSink> sink;
+    RateWindow iterations;
+    RateWindow frames;
   };
 
   const int max_sessions_;
