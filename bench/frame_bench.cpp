@@ -78,31 +78,42 @@ struct Config {
   protocol::FrameOptions options;
 };
 
+std::string config_label(const protocol::FrameOptions& o) {
+  if (o.format == protocol::FrameFormat::Glb) {
+    return o.normals ? "plain glb with normals" : "plain glb";
+  }
+  const std::string pos = o.position_bits == 0 ? "auto" : std::to_string(o.position_bits);
+  if (!o.curvature) return "draco positions only (" + pos + " bits, s" + std::to_string(o.encoder_speed) + ")";
+  return "draco " + pos + "/" + (o.normals ? std::to_string(o.normal_bits) : "-") + "/" +
+         std::to_string(o.generic_bits) + " s" + std::to_string(o.encoder_speed);
+}
+
 std::vector<Config> configs() {
-  protocol::FrameOptions draco;  // the defaults: auto position bits, no normals, 10-bit curvature
-  std::vector<Config> out = {{"draco default (auto/-/10, s7)", draco}};
-  for (int speed : {5, 6, 8, 9, 10}) {
+  const protocol::FrameOptions draco;  // the defaults
+  std::vector<Config> out = {{config_label(draco) + " (default)", draco}};
+  for (int speed : {5, 6, 8, 10}) {
     protocol::FrameOptions o = draco;
     o.encoder_speed = speed;
-    out.push_back({"draco auto/-/10 s" + std::to_string(speed), o});
+    out.push_back({config_label(o), o});
   }
-  protocol::FrameOptions h8 = draco;
-  h8.generic_bits = 8;
-  out.push_back({"draco auto/-/8 s7", h8});
+  protocol::FrameOptions h10 = draco;
+  h10.generic_bits = 10;
+  out.push_back({config_label(h10), h10});
   protocol::FrameOptions old = draco;  // the encoder before: normals, 14-bit positions, speed 5
   old.normals = true;
   old.position_bits = 14;
+  old.generic_bits = 10;
   old.encoder_speed = 5;
-  out.push_back({"draco 14/10/10 s5 with normals (previous default)", old});
+  out.push_back({config_label(old) + " (previous default)", old});
   protocol::FrameOptions positions = draco;
   positions.curvature = false;
-  out.push_back({"draco positions only (auto bits, s7)", positions});
+  out.push_back({config_label(positions), positions});
   protocol::FrameOptions plain;
   plain.format = protocol::FrameFormat::Glb;
   plain.normals = true;
-  out.push_back({"plain glb with normals", plain});
+  out.push_back({config_label(plain), plain});
   plain.normals = false;
-  out.push_back({"plain glb", plain});
+  out.push_back({config_label(plain), plain});
   return out;
 }
 
@@ -143,7 +154,11 @@ int main(int argc, char** argv) {
       const char* label = stage == 0 ? "initial" : "relaxed";
       std::vector<std::pair<std::string, Sample>> rows;
       std::size_t plain_bytes = 1;
-      for (const Config& c : configs()) {
+      std::vector<Config> all = configs();
+      protocol::FrameOptions coarser;  // one bit below auto: a step of 1/8 of the mean edge
+      coarser.position_bits = protocol::auto_position_bits(mesh) - 1;
+      all.push_back({config_label(coarser) + " (auto - 1)", coarser});
+      for (const Config& c : all) {
         const Sample s = time_encode(mesh, c.options, extras, reps);
         if (c.options.format == protocol::FrameFormat::Glb && c.options.normals) {
           plain_bytes = s.bytes;

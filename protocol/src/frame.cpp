@@ -10,6 +10,7 @@
 #include <tiny_gltf.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -379,6 +380,17 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, in
   }
   // Edgebreaker may split non-manifold vertices into several points; the accessor counts must
   // be what the decoder produces, so the encoder reports them.
+  // The discrete curvature is noisy from vertex to vertex: the difference from the previous
+  // value codes it in fewer bytes than parallelogram prediction (bench/results/frame.md: about
+  // 0.8 KB less at 10k vertices) and faster.
+  if (curvature) {
+    const draco::Status generic_status = encoder.SetAttributePredictionScheme(
+        draco::GeometryAttribute::GENERIC, draco::PREDICTION_DIFFERENCE);
+    if (!generic_status.ok()) {
+      throw engine::Error("frame: Draco rejected the curvature predictor: " +
+                          generic_status.error_msg_string());
+    }
+  }
   encoder.SetTrackEncodedProperties(true);
   draco::EncoderBuffer out;
   const draco::Status status = encoder.EncodeMeshToBuffer(dm, &out);
@@ -472,20 +484,95 @@ std::vector<float> vertex_normals(const engine::Mesh& mesh) {
 }
 
 std::vector<float> frame_curvature(const engine::Mesh& mesh) {
-  const engine::Topology topo = engine::build_topology(mesh);
-  std::vector<double> h = engine::mean_curvature(mesh, topo);
-  const std::size_t n = h.size();
-  std::vector<std::vector<int>> neighbours(n);
-  for (const auto& e : topo.edges) {
-    neighbours[static_cast<std::size_t>(e[0])].push_back(e[1]);
-    neighbours[static_cast<std::size_t>(e[1])].push_back(e[0]);
+  // engine::mean_curvature with the same arithmetic in the same order (so the same values), but
+  // without the full topology (edges sorted, loops, components) it does not need: each vertex
+  // finds its boundary and Plateau-border edges among its own faces' corners. About half the
+  // cost of a frame otherwise.
+  const int n = mesh.num_vertices();
+  const int m = mesh.num_faces();
+  std::vector<int> offsets(static_cast<std::size_t>(n) + 1, 0);
+  for (const engine::Face& t : mesh.faces) {
+    for (int v : t) ++offsets[static_cast<std::size_t>(v) + 1];
   }
+  for (int v = 0; v < n; ++v) offsets[v + 1] += offsets[v];
+  std::vector<std::array<int, 2>> corners(3 * static_cast<std::size_t>(m));  // (face, corner)
+  {
+    std::vector<int> fill(offsets.begin(), offsets.end() - 1);
+    for (int f = 0; f < m; ++f) {
+      for (int k = 0; k < 3; ++k) corners[fill[mesh.faces[f][k]]++] = {f, k};
+    }
+  }
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> h(static_cast<std::size_t>(n), kNaN);
+  // Each vertex's neighbours, sorted and unique (the order build_topology's sorted edges give).
+  std::vector<std::vector<int>> neighbours(static_cast<std::size_t>(n));
+  std::vector<int> around;
+  for (int v = 0; v < n; ++v) {
+    const int begin = offsets[v], end = offsets[v + 1];
+    around.clear();
+    for (int s = begin; s < end; ++s) {
+      const engine::Face& t = mesh.faces[corners[s][0]];
+      around.push_back(t[(corners[s][1] + 1) % 3]);
+      around.push_back(t[(corners[s][1] + 2) % 3]);
+    }
+    std::sort(around.begin(), around.end());
+    // An edge in one face is a boundary, in more than two a Plateau border: the cotangent
+    // formula does not hold at either end (engine::mean_curvature gives NaN there).
+    bool excluded = false;
+    std::vector<int>& unique = neighbours[static_cast<std::size_t>(v)];
+    for (std::size_t i = 0; i < around.size();) {
+      std::size_t j = i;
+      while (j < around.size() && around[j] == around[i]) ++j;
+      if (j - i != 2) excluded = true;
+      unique.push_back(around[i]);
+      i = j;
+    }
+    if (excluded || begin == end) continue;
+    engine::Vec3 laplace = engine::Vec3::Zero();
+    engine::Vec3 normal = engine::Vec3::Zero();
+    double area = 0.0;
+    bool degenerate = false;
+    for (int s = begin; s < end; ++s) {
+      const int f = corners[s][0];
+      const int corner = corners[s][1];
+      const engine::Face& t = mesh.faces[f];
+      const engine::Vec3 pi = mesh.point(v);
+      const engine::Vec3 pj = mesh.point(t[(corner + 1) % 3]);
+      const engine::Vec3 pk = mesh.point(t[(corner + 2) % 3]);
+      const engine::Vec3 eij = pj - pi, eik = pk - pi, ejk = pk - pj;
+      const engine::Vec3 cross = eij.cross(eik);
+      const double twice_area = cross.norm();
+      if (!(twice_area > 0.0)) {
+        degenerate = true;
+        break;
+      }
+      const double dot_i = eij.dot(eik);
+      const double dot_j = -eij.dot(ejk);
+      const double dot_k = eik.dot(ejk);
+      const double cot_j = dot_j / twice_area;
+      const double cot_k = dot_k / twice_area;
+      laplace -= cot_k * eij + cot_j * eik;
+      normal += cross;
+      const double face_area = 0.5 * twice_area;
+      if (dot_i < 0.0) {
+        area += 0.5 * face_area;
+      } else if (dot_j < 0.0 || dot_k < 0.0) {
+        area += 0.25 * face_area;
+      } else {
+        area += 0.125 * (eij.squaredNorm() * cot_k + eik.squaredNorm() * cot_j);
+      }
+    }
+    const double normal_length = normal.norm();
+    if (degenerate || !(area > 0.0) || !(normal_length > 0.0)) continue;
+    h[static_cast<std::size_t>(v)] = laplace.dot(normal / normal_length) / (4.0 * area);
+  }
+  const std::size_t nv = h.size();
   // Breadth-first from the finite values, one ring per layer, so each missing value is the mean
   // of neighbours known before its layer (never of values filled in the same pass).
-  std::vector<char> known(n, 0);
-  for (std::size_t i = 0; i < n; ++i) known[i] = std::isfinite(h[i]) ? 1 : 0;
+  std::vector<char> known(nv, 0);
+  for (std::size_t i = 0; i < nv; ++i) known[i] = std::isfinite(h[i]) ? 1 : 0;
   std::vector<int> frontier;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < nv; ++i) {
     if (known[i]) continue;
     for (int j : neighbours[i]) {
       if (known[static_cast<std::size_t>(j)]) {
@@ -494,7 +581,7 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
       }
     }
   }
-  std::vector<char> queued(n, 0);
+  std::vector<char> queued(nv, 0);
   for (int v : frontier) queued[static_cast<std::size_t>(v)] = 1;
   while (!frontier.empty()) {
     std::vector<double> values(frontier.size(), 0.0);
@@ -526,8 +613,8 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
     }
     frontier = std::move(next);
   }
-  std::vector<float> out(n);
-  for (std::size_t i = 0; i < n; ++i) {
+  std::vector<float> out(nv);
+  for (std::size_t i = 0; i < nv; ++i) {
     const float x = known[i] ? static_cast<float>(h[i]) : 0.0f;
     out[i] = std::isfinite(x) ? x : 0.0f;  // a huge double may overflow float
   }

@@ -28,15 +28,15 @@ struct FrameOptions {
   bool curvature = true;   ///< add _CURVATURE (false: positions only, as a size baseline)
   int position_bits = 0;   ///< in [1, 30]; 0: auto_position_bits of the mesh
   int normal_bits = 10;    ///< in [1, 30]
-  int generic_bits = 10;   ///< _CURVATURE, in [1, 30]
+  int generic_bits = 8;    ///< _CURVATURE, in [1, 30]: 256 levels over its range, a colour map's
   int encoder_speed = kDefaultEncoderSpeed;  ///< Draco speed 0 (smallest) .. 10 (fastest)
   static constexpr int kDefaultEncoderSpeed = 7;
 };
 
-/// Position quantisation steps per mean edge length: a vertex moves at most 1/(2*32) of an edge
-/// per coordinate, so a triangle's shape (and a client's normals) change by about 3 percent of
-/// an edge at worst.
-inline constexpr double kPositionStepsPerEdge = 32.0;
+/// Position quantisation steps per mean edge length: a vertex moves at most 1/(2*16) of an edge
+/// per coordinate, so a triangle's shape (and a client's normals) change by a few percent of an
+/// edge at worst. (11 bits for a 10k-vertex catenoid, Draco's own default there.)
+inline constexpr double kPositionStepsPerEdge = 16.0;
 
 /// The position bits for a mesh whose bounding box's largest extent is `extent` and whose mean
 /// edge length is `mean_edge`: the fewest bits whose step extent / (2^bits - 1) is at most
