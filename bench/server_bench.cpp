@@ -5,7 +5,7 @@
 // table; no asserts.
 //
 //   plateau_bench_server [--seconds S] [--vertices N] [--jobs J] [--workers W]
-//                        [--mixed-only 1] [--direct 1] [--slots N]
+//                        [--mixed-only 1] [--direct 1] [--slots N] [--slice-ms MS]
 //
 // --mixed-only runs only the 16 sessions with the jobs beside them; --direct opens sessions on
 // the WebSocket port instead of /ws; --slots sets the engine slots (default: the cores).
@@ -302,11 +302,13 @@ int main(int argc, char** argv) {
   bool mixed_only = false;
   bool direct = false;
   int slots = 0;
+  double slice_ms = srv::ServerConfig{}.slice_ms;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--mixed-only") mixed_only = std::atoi(argv[i + 1]) != 0;
     if (a == "--direct") direct = std::atoi(argv[i + 1]) != 0;
     if (a == "--slots") slots = std::atoi(argv[i + 1]);
+    if (a == "--slice-ms") slice_ms = std::atof(argv[i + 1]);
     if (a == "--seconds")
       seconds = std::atof(argv[i + 1]);
     else if (a == "--vertices")
@@ -331,6 +333,7 @@ int main(int argc, char** argv) {
   config.workers = workers;
   config.job_omp_threads = 1;
   config.engine_slots = slots;
+  config.slice_ms = slice_ms;
   std::vector<SessionRow> rows;
   JobsRow job_row;
   {
@@ -350,9 +353,9 @@ int main(int argc, char** argv) {
 
   std::printf(
       "Live sessions: %d-vertex catenoid films, frame rate cap %.0f/s, %.0f s window, "
-      "%u hardware threads, engine slots %s, sessions on %s\n\n",
+      "%u hardware threads, engine slots %s, slice %.1f ms, sessions on %s\n\n",
       vertices, config.frame_rate, seconds, std::thread::hardware_concurrency(),
-      slots > 0 ? std::to_string(slots).c_str() : "= cores",
+      slots > 0 ? std::to_string(slots).c_str() : "= cores", slice_ms,
       direct ? "the WebSocket port" : "/ws of the HTTP port");
   std::printf(
       "| sessions | jobs beside (done in window) | frames/s per session (mean) | (min) | "

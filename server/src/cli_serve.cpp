@@ -42,7 +42,7 @@ const char* const kServeUsage =
     "  --frame-rate F          frames per second per session, at most (default 30)\n"
     "  --engine-slots N        solver threads iterating at once, OpenMP threads included\n"
     "                          (default: the cores)\n"
-    "  --slice-ms MS           a session's turn on an engine slot while others wait (default 5)\n"
+    "  --slice-ms MS           a session's turn on an engine slot while others wait (default 2)\n"
     "  --allow-origin ORIGIN   also accept pages (and the Host) of ORIGIN (repeatable; * = any)\n"
     "  --public-url URL        the URL users reach the server by (a proxy in front): its\n"
     "                          origin is allowed as Origin and its host as Host\n"

@@ -24,6 +24,7 @@ EngineScheduler::Stats EngineScheduler::stats() const {
   s.threads_in_use = in_use_;
   s.threads_peak = peak_;
   s.holders = holders_;
+  s.waiting_frames = static_cast<int>(frames_.size());
   s.waiting_interactive = static_cast<int>(interactive_.size());
   s.waiting_batch = static_cast<int>(batch_.size());
   s.handoffs = handoffs_;
@@ -33,7 +34,9 @@ EngineScheduler::Stats EngineScheduler::stats() const {
 void EngineScheduler::dispatch_locked() {
   bool granted = false;
   while (in_use_ < slots_) {
-    std::deque<Waiter*>& queue = !interactive_.empty() ? interactive_ : batch_;
+    std::deque<Waiter*>& queue = !frames_.empty()        ? frames_
+                                 : !interactive_.empty() ? interactive_
+                                                         : batch_;
     if (queue.empty()) break;
     Waiter* w = queue.front();
     queue.pop_front();
@@ -47,13 +50,31 @@ void EngineScheduler::dispatch_locked() {
 }
 
 bool EngineScheduler::others_waiting_locked(Priority priority) const {
-  // A session's slice ends only for another session: jobs wait until no session does.
-  if (priority == Priority::Interactive) return !interactive_.empty();
-  return !interactive_.empty() || !batch_.empty();
+  // A session's slice ends only for another session or a frame: jobs wait until no session
+  // does.
+  if (priority == Priority::Frame) return !frames_.empty();
+  if (priority == Priority::Interactive) return !frames_.empty() || !interactive_.empty();
+  return !frames_.empty() || !interactive_.empty() || !batch_.empty();
+}
+
+std::deque<EngineScheduler::Waiter*>& EngineScheduler::queue_of(Priority priority) {
+  return priority == Priority::Frame         ? frames_
+         : priority == Priority::Interactive ? interactive_
+                                             : batch_;
+}
+
+bool EngineScheduler::anyone_waiting_locked() const {
+  return !frames_.empty() || !interactive_.empty() || !batch_.empty();
+}
+
+bool EngineScheduler::ahead_locked(Priority priority) const {
+  if (priority == Priority::Frame) return !frames_.empty();
+  if (priority == Priority::Interactive) return !frames_.empty() || !interactive_.empty();
+  return anyone_waiting_locked();
 }
 
 int EngineScheduler::take_extras_locked(int team, int cap) {
-  if (!interactive_.empty() || !batch_.empty()) return team;
+  if (anyone_waiting_locked()) return team;
   const int limit = cap > 0 ? std::min(cap, max_team_) : max_team_;
   const int extra = std::min(slots_ - in_use_, limit - team);
   if (extra <= 0) return team;
@@ -64,10 +85,8 @@ int EngineScheduler::take_extras_locked(int team, int cap) {
 
 bool EngineScheduler::acquire(Priority priority, const std::atomic<bool>* cancel) {
   std::unique_lock<std::mutex> lock(mutex_);
-  std::deque<Waiter*>& queue = priority == Priority::Interactive ? interactive_ : batch_;
-  const bool ahead = priority == Priority::Interactive ? !interactive_.empty()
-                                                       : !interactive_.empty() || !batch_.empty();
-  if (in_use_ < slots_ && !ahead) {
+  std::deque<Waiter*>& queue = queue_of(priority);
+  if (in_use_ < slots_ && !ahead_locked(priority)) {
     ++in_use_;
     ++holders_;
     peak_ = std::max(peak_, in_use_);
@@ -96,19 +115,20 @@ void EngineScheduler::release(int threads) {
 int EngineScheduler::checkpoint(Priority priority, int team, int cap,
                                 Clock::time_point& slice_start, const std::atomic<bool>* cancel) {
   std::unique_lock<std::mutex> lock(mutex_);
-  if (team > 1 && (!interactive_.empty() || !batch_.empty())) {
+  if (team > 1 && anyone_waiting_locked()) {
     // Someone waits: extra OpenMP threads go back first, at once.
     in_use_ -= team - 1;
     team = 1;
     dispatch_locked();
   }
   const Clock::time_point now = Clock::now();
-  const bool yield = (priority == Priority::Batch && !interactive_.empty()) ||
-                     (now - slice_start >= slice_ && others_waiting_locked(priority));
+  const bool yield =
+      (priority == Priority::Batch && (!interactive_.empty() || !frames_.empty())) ||
+      (now - slice_start >= slice_ && others_waiting_locked(priority));
   if (!yield) return take_extras_locked(team, cap);
 
   // End of the turn: to the back of the queue, the slot to the first waiter.
-  std::deque<Waiter*>& queue = priority == Priority::Interactive ? interactive_ : batch_;
+  std::deque<Waiter*>& queue = queue_of(priority);
   in_use_ -= team;
   --holders_;
   ++handoffs_;

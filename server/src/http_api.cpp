@@ -335,6 +335,7 @@ HttpResponse Api::metrics() const {
     g.scheduler.slots = s.slots;
     g.scheduler.threads_in_use = s.threads_in_use;
     g.scheduler.threads_peak = s.threads_peak;
+    g.scheduler.waiting_frames = s.waiting_frames;
     g.scheduler.waiting_interactive = s.waiting_interactive;
     g.scheduler.waiting_batch = s.waiting_batch;
     g.scheduler.handoffs = s.handoffs;

@@ -149,6 +149,7 @@ std::string render_prometheus(const Metrics& m, const MetricsGauges& g,
     gauge("plateau_engine_threads_peak", "The most solver threads ever iterating at once.",
           g.scheduler.threads_peak);
     metric(os, "plateau_engine_waiting", "gauge", "Solver threads waiting for an engine slot.");
+    os << "plateau_engine_waiting{priority=\"frame\"} " << g.scheduler.waiting_frames << '\n';
     os << "plateau_engine_waiting{priority=\"interactive\"} " << g.scheduler.waiting_interactive
        << '\n';
     os << "plateau_engine_waiting{priority=\"batch\"} " << g.scheduler.waiting_batch << '\n';

@@ -742,6 +742,9 @@ class Session::Impl {
         if (f.step >= 0) extras["step"] = f.step;  // a boundary process's step
         std::string glb;
         try {
+          // Encoding takes a core as an iteration does: it runs on an engine slot (ahead of
+          // the solvers waiting), so solvers and encoders together never exceed the cores.
+          EngineLease lease(limits_.scheduler, EngineScheduler::Priority::Frame, &stop_, 1);
           glb = protocol::encode_mesh_glb(f.mesh, options, extras);
         } catch (const std::exception& e) {
           spdlog::warn("session {}: frame not encodable: {}", id_, e.what());

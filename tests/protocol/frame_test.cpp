@@ -357,7 +357,7 @@ TEST_CASE("frame: unused and non-manifold vertices keep accessor counts honest")
   CHECK(frame.positions.size() >= 15);
 }
 
-TEST_CASE("frame: coarser quantisation gives smaller frames, and Draco beats plain glb fivefold at 10k vertices") {
+TEST_CASE("frame: coarser quantisation gives smaller frames, and Draco beats plain glb sevenfold at 10k vertices") {
   const Mesh mesh = catenoid_mesh(10000);
   std::size_t previous = std::numeric_limits<std::size_t>::max();
   for (int bits : {16, 14, 11}) {
@@ -375,11 +375,11 @@ TEST_CASE("frame: coarser quantisation gives smaller frames, and Draco beats pla
   const std::size_t raw = pp::encode_mesh_glb(mesh, plain).size();
   CAPTURE(compressed);
   CAPTURE(raw);
-  // Measured at 10k vertices (bench/results/frame.md): 49-55 KB Draco against 397 KB plain, about
-  // 7x. Issue 4 aimed at under 25 KB and 10x; that aim is not met (see the bench), so this checks
-  // what the encoder does give, with margin: at least 5x, and under 64 KB.
-  CHECK(compressed < 64 * 1024);
-  CHECK(raw > 5 * compressed);
+  // Measured at 10k vertices (bench/results/frame.md) on this initial mesh: 34 KB Draco (11-bit
+  // positions, no normals, 8-bit curvature) against 278 KB plain (no normals), 8.2x; 55 KB
+  // before normals were left out. Checked with margin: under 40 KB and at least 7x.
+  CHECK(compressed < 40 * 1024);
+  CHECK(raw > 7 * compressed);
 }
 
 TEST_CASE("frame: draco_decoder reads the Draco buffer of a frame") {
@@ -483,13 +483,13 @@ TEST_CASE("frame: normals are left out unless asked for, in both formats") {
 }
 
 TEST_CASE("frame: position bits follow the mesh's extent and edge length") {
-  // steps = extent / (mean_edge / 32): 2.4 / (0.03 / 32) = 2560, and 2^11 - 1 = 2047 < 2560 <=
-  // 4095 = 2^12 - 1, so 12 bits.
-  CHECK(pp::auto_position_bits(2.4, 0.03) == 12);
-  // 1 / (1 / 32) = 32 steps need 6 bits; 8 is the floor.
+  // steps = extent / (mean_edge / 16): 2.4 / (0.03 / 16) = 1280, and 2^10 - 1 = 1023 < 1280 <=
+  // 2047 = 2^11 - 1, so 11 bits.
+  CHECK(pp::auto_position_bits(2.4, 0.03) == 11);
+  // 1 / (1 / 16) = 16 steps need 5 bits; 8 is the floor.
   CHECK(pp::auto_position_bits(1.0, 1.0) == 8);
-  // 1 / (1e-3 / 32) = 32000 steps: 2^15 - 1 = 32767 >= 32000 > 16383.
-  CHECK(pp::auto_position_bits(1.0, 1e-3) == 15);
+  // 1 / (1e-3 / 16) = 16000 steps: 2^14 - 1 = 16383 >= 16000 > 8191.
+  CHECK(pp::auto_position_bits(1.0, 1e-3) == 14);
   CHECK(pp::auto_position_bits(1e9, 1e-9) == 24);  // the ceiling
   CHECK(pp::auto_position_bits(0.0, 1.0) == 8);    // degenerate: the floor
   CHECK(pp::auto_position_bits(1.0, 0.0) == 8);
@@ -501,7 +501,7 @@ TEST_CASE("frame: position bits follow the mesh's extent and edge length") {
   CHECK(pp::auto_position_bits(scaled) == pp::auto_position_bits(coarse));
   CHECK(pp::auto_position_bits(fine) >= pp::auto_position_bits(coarse) + 1);
   // A default frame decodes within half a step of those bits, and that half step is at most
-  // 1/64 of the mean edge.
+  // 1/32 of the mean edge.
   for (const Mesh* m : {&coarse, &fine}) {
     const int bits = pp::auto_position_bits(*m);
     CAPTURE(bits);
@@ -511,7 +511,7 @@ TEST_CASE("frame: position bits follow the mesh's extent and edge length") {
       for (int k = 0; k < 3; ++k) edges += (m->point(f[k]) - m->point(f[(k + 1) % 3])).norm();
     }
     const double mean_edge = edges / (3.0 * m->num_faces());
-    CHECK(0.5 * quantisation_step(*m, bits) <= mean_edge / 64.0 * (1.0 + 1e-9));
+    CHECK(0.5 * quantisation_step(*m, bits) <= mean_edge / 32.0 * (1.0 + 1e-9));
   }
 }
 

@@ -37,7 +37,7 @@ struct ServerConfig {
   int job_omp_threads = 0;          ///< OpenMP threads per job worker; 0: cores / workers
   /// Engine slots (solver threads iterating at once, OpenMP threads included); 0: the cores.
   int engine_slots = 0;
-  double slice_ms = 5;              ///< a session's turn on a slot while others wait
+  double slice_ms = 2;              ///< a session's turn on a slot while others wait
 };
 
 /// The static web client directory to serve when --web is not given: the installed

@@ -11,24 +11,28 @@
 
 namespace plateau::server {
 
-/// A fixed number of engine slots (one core each) shared by every solver thread of the
-/// process. Thread-safe. A thread iterates only while it holds a slot; between iterations it
+/// A fixed number of engine slots (one core each) shared by every solver thread and frame
+/// encoder of the process. Thread-safe. A thread iterates only while it holds a slot; between iterations it
 /// calls EngineLease::checkpoint(), which hands the slot to the next waiter in turn when its
 /// slice is over (first come, first served within a priority). Interactive waiters (live
 /// sessions) always go before batch waiters (job workers), and a batch holder gives its slot
 /// up at its next iteration as soon as a session waits. A holder with nobody waiting takes the
 /// idle slots as extra OpenMP threads, and gives them back at its next checkpoint once
-/// someone waits; so the threads in use never exceed the slots.
+/// someone waits; so the threads in use never exceed the slots. Frame encoders (a session's
+/// sender) go before both: a frame waits at most for the slices running now.
 class EngineScheduler {
  public:
   using Clock = std::chrono::steady_clock;
-  enum class Priority { Interactive, Batch };
+  /// Frame: a session's sender encoding a frame (first, one encode per turn, never sliced);
+  /// Interactive: a session's solver; Batch: a job's solver.
+  enum class Priority { Frame, Interactive, Batch };
 
   struct Stats {
     int slots = 0;
     int threads_in_use = 0;       ///< slots held, extra OpenMP threads included
     int threads_peak = 0;         ///< the most ever in use at once (never above slots)
     int holders = 0;              ///< solver threads holding a slot
+    int waiting_frames = 0;       ///< frame encoders waiting for a slot
     int waiting_interactive = 0;  ///< sessions waiting for a slot
     int waiting_batch = 0;        ///< job workers waiting for a slot
     std::uint64_t handoffs = 0;   ///< slots passed to a waiter at the end of a slice
@@ -58,6 +62,9 @@ class EngineScheduler {
                  const std::atomic<bool>* cancel);
   void dispatch_locked();
   bool others_waiting_locked(Priority priority) const;
+  bool anyone_waiting_locked() const;
+  bool ahead_locked(Priority priority) const;
+  std::deque<Waiter*>& queue_of(Priority priority);
   int take_extras_locked(int team, int cap);
 
   const int slots_;
@@ -65,6 +72,7 @@ class EngineScheduler {
   const int max_team_;
   mutable std::mutex mutex_;
   std::condition_variable cv_;
+  std::deque<Waiter*> frames_;
   std::deque<Waiter*> interactive_;
   std::deque<Waiter*> batch_;
   int in_use_ = 0;

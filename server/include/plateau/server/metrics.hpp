@@ -81,6 +81,7 @@ struct SchedulerGauges {
   int slots = 0;
   int threads_in_use = 0;
   int threads_peak = 0;
+  int waiting_frames = 0;
   int waiting_interactive = 0;
   int waiting_batch = 0;
   std::uint64_t handoffs = 0;
