@@ -192,12 +192,13 @@ class Client:
 
     def session(self, problem: Optional[ProblemLike] = None, *, frame_format: str = "glb",
                 max_frame_rate: Optional[float] = None, timeout: float = 60.0,
-                raise_errors: bool = True) -> "Session":
+                raise_errors: bool = True, normals: bool = False) -> "Session":
         """A live session over WebSocket (a context manager; iterate it for messages and frames).
 
         problem         -- started at once when given (else call session.start(problem))
         frame_format    -- "glb" (decodable here) or "draco"
         max_frame_rate  -- frames per second at most (the server caps it too)
+        normals         -- frames carry vertex normals (else Frame.normals is None)
         timeout         -- seconds to wait for a message before TimeoutError
         raise_errors    -- an error message raises SessionError from the iterator (else yielded)
         """
@@ -206,13 +207,14 @@ class Client:
         session = Session(url, timeout=timeout, raise_errors=raise_errors)
         if problem is not None:
             try:
-                session.start(problem, frame_format=frame_format, max_frame_rate=max_frame_rate)
+                session.start(problem, frame_format=frame_format, max_frame_rate=max_frame_rate,
+                              normals=normals)
             except BaseException:
                 session.close()
                 raise
         else:
             session.default_options = {"frame_format": frame_format,
-                                       "max_frame_rate": max_frame_rate}
+                                       "max_frame_rate": max_frame_rate, "normals": normals}
         return session
 
 

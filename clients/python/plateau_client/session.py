@@ -238,8 +238,9 @@ class Session:
     # -- commands ----------------------------------------------------------------------------
 
     def start(self, problem: ProblemLike, *, frame_format: Optional[str] = None,
-              max_frame_rate: Optional[float] = None) -> None:
-        """Starts (or restarts) the solver on a problem."""
+              max_frame_rate: Optional[float] = None, normals: Optional[bool] = None) -> None:
+        """Starts (or restarts) the solver on a problem. normals=True asks for vertex normals in
+        the frames (the server leaves them out otherwise)."""
         options: Dict[str, Any] = {}
         frame_format = frame_format or self.default_options.get("frame_format") or "glb"
         if frame_format not in ("glb", "draco"):
@@ -248,6 +249,10 @@ class Session:
         rate = max_frame_rate if max_frame_rate is not None else self.default_options.get("max_frame_rate")
         if rate is not None:
             options["max_frame_rate"] = rate
+        if normals is None:
+            normals = self.default_options.get("normals")
+        if normals:
+            options["normals"] = True
         self.send({"type": "start", "problem": load_problem(problem), "options": options})
 
     def set_control(self, control: Optional[Dict[str, Any]] = None, *, t: Any = None,

@@ -92,12 +92,18 @@ def test_both_decoders_agree_on_a_servers_frame(client):
         frame = s.wait_for("frame", timeout=30)
     plain = decode_glb(frame.data, use_numpy=False)
     assert plain.vertex_count == frame.status["vertices"]
-    assert len(plain.curvature) == plain.vertex_count and plain.normals is not None
+    # Frames leave normals out unless the session asks for them.
+    assert len(plain.curvature) == plain.vertex_count and plain.normals is None
     if numpy_available():
         fast = decode_glb(frame.data, use_numpy=True)
         assert fast.positions.tolist() == [list(p) for p in plain.positions]
         assert fast.faces.tolist() == [list(f) for f in plain.faces]
         assert fast.curvature.tolist() == plain.curvature
+    with client.session(catenoid(vertices=300), normals=True) as s:
+        frame = s.wait_for("frame", timeout=30)
+    with_normals = decode_glb(frame.data, use_numpy=False)
+    assert with_normals.normals is not None
+    assert len(with_normals.normals) == with_normals.vertex_count
 
 
 def test_the_installed_package_is_under_test():
