@@ -29,6 +29,7 @@ add_library(plateau_server
   src/cli_serve.cpp
   src/api_error.cpp
   src/metrics.cpp
+  src/engine_scheduler.cpp
   src/origin.cpp
   src/job_store.cpp
   src/pg_job_store.cpp
@@ -39,6 +40,7 @@ add_library(plateau_server
   src/openapi.cpp
   src/http_server.cpp
   src/ws_server.cpp
+  src/ws_tunnel.cpp
   src/ws_client.cpp
   src/server.cpp
   "${PLATEAU_SCHEMAS_CPP}"

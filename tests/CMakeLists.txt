@@ -52,6 +52,8 @@ add_executable(plateau_tests
   server/jobs_test.cpp
   server/http_test.cpp
   server/session_test.cpp
+  server/scheduling_test.cpp
+  server/ws_path_test.cpp
   server/process_test.cpp
   server/free_boundary_e2e_test.cpp
   abuse/abuse_test.cpp

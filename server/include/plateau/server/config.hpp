@@ -41,6 +41,9 @@ struct ServerConfig {
   double job_lease_seconds = 30;    ///< a claimed job's lease (renewed at a third of it)
   double drain_seconds = 30;        ///< SIGTERM: running jobs get this long to finish
   int store_connect_attempts = 10;  ///< tries to reach a PostgreSQL store at start
+  /// Engine slots (solver threads iterating at once, OpenMP threads included); 0: the cores.
+  int engine_slots = 0;
+  double slice_ms = 2;              ///< a session's turn on a slot while others wait
 };
 
 /// The static web client directory to serve when --web is not given: the installed

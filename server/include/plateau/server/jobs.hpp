@@ -2,6 +2,7 @@
 // a fixed pool of worker threads that claim jobs under a lease, and result files, so jobs and
 // results survive a restart or the loss of a replica.
 #pragma once
+#include "plateau/server/engine_scheduler.hpp"
 #include "plateau/engine/problem.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/protocol/messages.hpp"
@@ -36,6 +37,10 @@ struct JobLimits {
   double lease_seconds = 30.0;  ///< a claimed job's lease; a heartbeat renews it at a third
   double poll_seconds = 0.25;   ///< how often an idle worker looks for work in a shared store
   int connect_attempts = 10;    ///< tries to reach a PostgreSQL store at start
+
+  /// The process's engine slots: a job iterates only on a slot no live session wants, with
+  /// the OpenMP team the scheduler grants. Null: unscheduled, omp_threads threads.
+  EngineScheduler* scheduler = nullptr;
 };
 
 /// A job as GET shows it: the stored row, plus the solver's latest metrics while it runs.
