@@ -19,6 +19,8 @@ find_package(OpenMesh REQUIRED)          # no version file: never ask for a vers
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+# Spectra (libspectra-dev) installs its config under /usr/share/spectra/cmake
+find_package(Spectra 1.0 REQUIRED PATHS /usr/share/spectra/cmake)
 
 # Warnings for our own targets only (third-party headers are included as SYSTEM).
 add_library(plateau_warnings INTERFACE)

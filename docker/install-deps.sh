@@ -13,6 +13,7 @@ BUILD_PACKAGES=(
   evolver-nox
   chromium fonts-dejavu-core  # the browser tests/web drives through playwright-core, and a font
   zlib1g-dev  # PNG plots of bench/
+  libspectra-dev  # the stability analysis: sparse shift-invert eigensolver (engine/src/stability.cpp)
   # clients/python (plateau_client) and its tests: installed into a venv made by Debian's
   # python3 with --system-site-packages (PEP 668), built offline by pip --no-build-isolation
   # with setuptools and wheel; websockets 10.4 (asyncio) for sessions, numpy for frame arrays,

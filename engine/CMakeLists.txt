@@ -23,6 +23,8 @@ add_library(plateau_engine
   src/warm_start.cpp
   src/process.cpp
   src/polish.cpp
+  src/stability.cpp
+  src/forces.cpp
   src/io.cpp
   src/quality.cpp
   src/initial/delaunay2d.cpp
@@ -35,5 +37,5 @@ add_library(plateau::engine ALIAS plateau_engine)
 target_include_directories(plateau_engine PUBLIC include PRIVATE src)
 target_link_libraries(plateau_engine
   PUBLIC Eigen3::Eigen
-  PRIVATE plateau_warnings OpenMP::OpenMP_CXX)
+  PRIVATE plateau_warnings OpenMP::OpenMP_CXX Spectra::Spectra)
 target_compile_definitions(plateau_engine PRIVATE _USE_MATH_DEFINES)

@@ -24,6 +24,9 @@ add_executable(plateau_tests
   engine/remesh_density_test.cpp
   engine/polish_test.cpp
   engine/polish_newton_test.cpp
+  engine/stability_test.cpp
+  engine/forces_test.cpp
+  engine/sweep_test.cpp
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/optim_preconditioner_test.cpp

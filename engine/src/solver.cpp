@@ -1684,6 +1684,21 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     }
     result.contacts = measure_contacts(model_);
     result.border_angles = measure_borders(model_);
+    try {
+      result.forces = measure_forces(model_, mult.pressure, mult.body_pressures, mult.cable_tensions,
+                                     problem_.units);
+    } catch (const Error& e) {
+      message += std::string("; forces not measured: ") + e.what();
+    }
+  }
+  if (problem_.stability && reason == StopReason::Converged) {
+    try {
+      result.stability = analyse_stability(model_, problem_.control);
+      message += "; " + result.stability->message;
+    } catch (const Error& e) {
+      result.stability_error = e.what();
+      message += std::string("; stability not analysed: ") + e.what();
+    }
   }
   result.model = model_;
   result.status = status;

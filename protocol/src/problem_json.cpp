@@ -498,6 +498,50 @@ std::vector<engine::BodySpec> read_bodies(const json& value, const std::string& 
   return out;
 }
 
+engine::Sweep read_sweep(const json& value, const std::string& ptr) {
+  const json& doc = require_object(value, ptr);
+  check_fields(doc, ptr, {"control", "from", "to", "steps", "at_branch_end"});
+  engine::Sweep out;
+  const std::size_t kind = read_enum(require_member(doc, ptr, "control", "\"t\", \"pressure\" or \"volume\""),
+                                     child(ptr, "control"), {"t", "pressure", "volume"});
+  out.control = kind == 0 ? engine::Sweep::Kind::T
+                          : kind == 1 ? engine::Sweep::Kind::Pressure : engine::Sweep::Kind::Volume;
+  const auto bounded = [&](const char* key) {
+    const std::string kptr = child(ptr, key);
+    const double v = read_finite(require_member(doc, ptr, key, "a number"), kptr);
+    if (std::abs(v) > kMaxCoordinate) fail(kptr, "must be at most 1e9 in magnitude");
+    if (kind == 2 && !(v > 0.0)) fail(kptr, "a volume must be positive");
+    return v;
+  };
+  out.from = bounded("from");
+  out.to = bounded("to");
+  if (out.from == out.to) fail(child(ptr, "to"), "must differ from /sweep/from");
+  out.steps = read_int(require_member(doc, ptr, "steps", "an integer"), child(ptr, "steps"), 1,
+                       kMaxProcessSteps);
+  if (doc.contains("at_branch_end")) {
+    out.at_branch_end = read_enum(doc["at_branch_end"], child(ptr, "at_branch_end"), {"stop", "continue"}) == 0
+                            ? engine::AtBranchEnd::Stop
+                            : engine::AtBranchEnd::Continue;
+  }
+  return out;
+}
+
+engine::Units read_units(const json& value, const std::string& ptr) {
+  const json& doc = require_object(value, ptr);
+  check_fields(doc, ptr, {"length", "tension"});
+  engine::Units out;
+  if (doc.contains("length")) {
+    out.length = read_enum(doc["length"], child(ptr, "length"), {"m", "mm"}) == 0
+                     ? engine::Units::Length::Metre
+                     : engine::Units::Length::Millimetre;
+  }
+  if (doc.contains("tension")) {
+    out.tension = read_positive(doc["tension"], child(ptr, "tension"));
+    if (out.tension > kMaxCoordinate) fail(child(ptr, "tension"), "must be at most 1e9");
+  }
+  return out;
+}
+
 const char* kind_name(int kind) {
   static const char* const kNames[] = {"circle", "polyline", "on_surface", "cable"};
   return kNames[kind];
@@ -506,8 +550,13 @@ const char* kind_name(int kind) {
 engine::BoundaryProcess read_process(const json& value, const std::string& ptr,
                                      const Boundaries& from, bool has_bodies) {
   const json& doc = require_object(value, ptr);
-  check_fields(doc, ptr, {"to", "steps"});
+  check_fields(doc, ptr, {"to", "steps", "at_branch_end"});
   engine::BoundaryProcess out;
+  if (doc.contains("at_branch_end")) {
+    out.at_branch_end = read_enum(doc["at_branch_end"], child(ptr, "at_branch_end"), {"stop", "continue"}) == 0
+                            ? engine::AtBranchEnd::Stop
+                            : engine::AtBranchEnd::Continue;
+  }
   const std::string to_ptr = child(ptr, "to");
   const Boundaries to = read_boundary_items(
       require_member(doc, ptr, "to", "an array of circles and polylines"), to_ptr, false);
@@ -606,7 +655,8 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   check_fields(doc, "",
                {"boundaries", "initial", "vertices", "edge_length", "control", "boundary_mode",
                 "energy", "sampling", "max_iterations", "time_limit", "tolerance",
-                "centroid_tolerance", "normal_tolerance", "seed", "polish", "bodies", "support", "process"});
+                "centroid_tolerance", "normal_tolerance", "seed", "polish", "bodies", "support", "process",
+                "stability", "units", "sweep"});
   engine::Problem p;
   Boundaries b;
   if (doc.contains("boundaries")) b = read_boundary_items(doc["boundaries"], "/boundaries", true);
@@ -659,6 +709,13 @@ engine::Problem parse_problem_impl(const json& doc, BoundarySources& sources) {
   if (doc.contains("polish")) p.polish = read_bool(doc["polish"], "/polish");
   if (doc.contains("process")) {
     p.process = read_process(doc["process"], "/process", b, !p.bodies.empty());
+  }
+  if (doc.contains("stability")) p.stability = read_bool(doc["stability"], "/stability");
+  if (doc.contains("units")) p.units = read_units(doc["units"], "/units");
+  if (doc.contains("sweep")) {
+    p.sweep = read_sweep(doc["sweep"], "/sweep");
+    if (p.process) fail("/sweep", "cannot be combined with \"process\"");
+    if (!p.bodies.empty()) fail("/sweep", "is not available for bubble clusters (\"bodies\")");
   }
   check_combination(doc, p, b);
   sources = std::move(b.sources);
@@ -821,7 +878,22 @@ json problem_to_json(const engine::Problem& problem) {
   if (problem.support) doc["support"] = surface_to_json(*problem.support);
   if (problem.process) {
     doc["process"] = {{"to", boundaries_to_json(problem.process->to)},
-                      {"steps", problem.process->steps}};
+                      {"steps", problem.process->steps},
+                      {"at_branch_end", problem.process->at_branch_end == engine::AtBranchEnd::Stop ? "stop" : "continue"}};
+  }
+  if (problem.sweep) {
+    const engine::Sweep& sw = *problem.sweep;
+    doc["sweep"] = {{"control", sw.control == engine::Sweep::Kind::T          ? "t"
+                                : sw.control == engine::Sweep::Kind::Pressure ? "pressure"
+                                                                              : "volume"},
+                    {"from", sw.from},
+                    {"to", sw.to},
+                    {"steps", sw.steps},
+                    {"at_branch_end", sw.at_branch_end == engine::AtBranchEnd::Stop ? "stop" : "continue"}};
+  }
+  if (problem.units) {
+    doc["units"] = {{"length", problem.units->length == engine::Units::Length::Metre ? "m" : "mm"},
+                    {"tension", problem.units->tension}};
   }
 
   using IKind = engine::InitialSpec::Kind;
@@ -866,6 +938,7 @@ json problem_to_json(const engine::Problem& problem) {
   doc["normal_tolerance"] = problem.normal_tolerance;
   doc["seed"] = problem.seed;
   doc["polish"] = problem.polish;
+  doc["stability"] = problem.stability;
   return doc;
 }
 

@@ -20,7 +20,9 @@ json number(double x) {
 
 json event_json(const engine::SolverEvent& e) {
   return {{"iteration", e.iteration},
-          {"kind", e.kind == engine::SolverEvent::Kind::Topology ? "topology" : "vertex_count"},
+          {"kind", e.kind == engine::SolverEvent::Kind::Topology    ? "topology"
+                   : e.kind == engine::SolverEvent::Kind::BranchEnd ? "branch_end"
+                                                                    : "vertex_count"},
           {"description", e.description},
           {"vertices_before", e.vertices_before},
           {"vertices_after", e.vertices_after}};
@@ -45,7 +47,94 @@ json step_json(int step, const engine::IterationStatus& s) {
           {"seconds", number(s.seconds)}};
 }
 
+json vec_json(const engine::Vec3& v) {
+  return json::array({number(v.x()), number(v.y()), number(v.z())});
+}
+
+json wrench_json(const engine::Wrench& w) {
+  return {{"force", vec_json(w.force)}, {"moment", vec_json(w.moment)}};
+}
+
+json support_json(const engine::SupportForce& f) {
+  json j = wrench_json(f.total);
+  j["pull"] = wrench_json(f.pull);
+  j["pressure_load"] = wrench_json(f.pressure);
+  j["normal"] = number(f.normal);
+  j["tangential"] = number(f.tangential);
+  return j;
+}
+
+json count_json(const engine::StabilityCount& c) {
+  json lowest = json::array();
+  for (double l : c.lowest) lowest.push_back(number(l));
+  return {{"index", c.index},
+          {"nullity", c.nullity},
+          {"rigid", c.rigid},
+          {"lowest", std::move(lowest)},
+          {"lowest_nonrigid", number(c.lowest_nonrigid)},
+          {"complete", c.complete}};
+}
+
 }  // namespace
+
+json stability_json(const engine::StabilityResult& s) {
+  json j = {{"stable", s.stable},
+            {"judged_under", s.judged_under},
+            {"pressure", number(s.pressure)},
+            {"unknowns", s.unknowns},
+            {"constraints", s.constraints},
+            {"message", s.message},
+            {"fixed_pressure", count_json(s.fixed_pressure)}};
+  if (s.fixed_volume) j["fixed_volume"] = count_json(*s.fixed_volume);
+  return j;
+}
+
+static json forces_json(const engine::ForcesResult& f, const std::optional<BoundarySources>& given,
+                 std::size_t curves, std::size_t surfaces, std::size_t cables, bool cluster) {
+  json units = {{"length", f.metres_per_unit == 1.0 ? "m" : "mm"},
+                {"tension", number(f.tension)},
+                {"physical", f.physical}};
+  // Document order: the sources when they cover the engine's boundaries, else the canonical one.
+  BoundarySources src;
+  if (given && given->curves.size() == f.curves.size() && given->cables.size() == f.cables.size() &&
+      (cluster || given->surfaces.size() == f.surfaces.size())) {
+    src = *given;
+  } else {
+    int next = 0;
+    for (std::size_t i = 0; i < curves; ++i) src.curves.push_back(next++);
+    if (!cluster)
+      for (std::size_t i = 0; i < surfaces; ++i) src.surfaces.push_back(next++);
+    for (std::size_t i = 0; i < cables; ++i) src.cables.push_back(next++);
+  }
+  const std::size_t total = src.curves.size() + src.surfaces.size() + src.cables.size();
+  json boundaries = json::array();
+  for (std::size_t i = 0; i < total; ++i) boundaries.push_back(nullptr);
+  const auto place = [&](int at, json value) {
+    if (at >= 0 && static_cast<std::size_t>(at) < total) boundaries[at] = std::move(value);
+  };
+  for (std::size_t i = 0; i < src.curves.size() && i < f.curves.size(); ++i) {
+    json j = wrench_json(f.curves[i]);
+    j["kind"] = "curve";
+    place(src.curves[i], std::move(j));
+  }
+  if (!cluster)
+    for (std::size_t i = 0; i < src.surfaces.size() && i < f.surfaces.size(); ++i) {
+      json j = support_json(f.surfaces[i]);
+      j["kind"] = "on_surface";
+      place(src.surfaces[i], std::move(j));
+    }
+  for (std::size_t i = 0; i < src.cables.size() && i < f.cables.size(); ++i) {
+    json j = wrench_json(f.cables[i]);
+    j["kind"] = "cable";
+    j["tension"] = i < f.cable_tensions.size() ? number(f.cable_tensions[i]) : json(nullptr);
+    place(src.cables[i], std::move(j));
+  }
+  json out = {{"units", std::move(units)},
+              {"pressure_pa", number(f.pressure_pa)},
+              {"boundaries", std::move(boundaries)}};
+  if (cluster && !f.surfaces.empty()) out["support"] = support_json(f.surfaces[0]);
+  return out;
+}
 
 json make_report(const engine::SolveResult& result, const ReportExtras& extras) {
   const engine::Mesh& mesh = result.model.mesh;
@@ -137,6 +226,17 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
         {"message", p.message},
     };
   }
+  if (result.forces) {
+    report["forces"] = forces_json(*result.forces, extras.sources, result.model.curves.size(),
+                                   result.model.surfaces.size(), result.model.cables.size(),
+                                   result.model.is_cluster());
+    report["pressure_pa"] = number(result.forces->pressure_pa);
+  }
+  if (result.stability) {
+    report["stability"] = stability_json(*result.stability);
+  } else if (!result.stability_error.empty()) {
+    report["stability"] = {{"error", result.stability_error}};
+  }
   if (!extras.version.empty()) report["version"] = extras.version;
   if (!extras.mesh_file.empty()) report["mesh_file"] = extras.mesh_file;
   if (extras.vertex_mean_curvature) {
@@ -161,6 +261,58 @@ json make_report(const engine::ProcessResult& result, int planned_steps,
   report["process"] = {{"steps", planned_steps},
                        {"steps_done", result.steps_done},
                        {"per_step", std::move(per_step)}};
+  add_branch(report["process"], result);
+  return report;
+}
+
+void add_branch(json& out, const engine::ProcessResult& result) {
+  json& per_step = out["per_step"];
+  for (std::size_t k = 0; k < per_step.size(); ++k) {
+    if (k < result.per_step_parameter.size()) per_step[k]["parameter"] = number(result.per_step_parameter[k]);
+    if (k < result.per_step_converged.size()) per_step[k]["converged"] = static_cast<bool>(result.per_step_converged[k]);
+    if (k < result.per_step_stability.size() && result.per_step_stability[k]) {
+      const engine::StabilityResult& s = *result.per_step_stability[k];
+      const engine::StabilityCount& c =
+          s.judged_under == "fixed_volume" && s.fixed_volume ? *s.fixed_volume : s.fixed_pressure;
+      per_step[k]["stability"] = {{"stable", s.stable},
+                                  {"judged_under", s.judged_under},
+                                  {"index", c.index},
+                                  {"lowest", number(c.lowest_nonrigid)},
+                                  {"pressure", number(s.pressure)}};
+    }
+  }
+  out["parameter"] = result.parameter;
+  out["branch_end"] = result.branch_end;
+  if (result.branch_end) {
+    out["branch_end_step"] = result.branch_end_step;
+    out["last_stable_parameter"] = number(result.last_stable_parameter);
+    out["branch_message"] = result.branch_message;
+    out["stopped_at_branch_end"] = result.stopped_at_branch_end;
+  }
+  if (result.branch_end_estimate) out["branch_end_estimate"] = number(*result.branch_end_estimate);
+}
+
+json make_sweep_report(const engine::ProcessResult& result, const engine::Sweep& sweep,
+                       const ReportExtras& extras) {
+  json report = make_report(result.result, extras);
+  json& events = report["events"];
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    events[i]["step"] = i < result.step_of_event.size() ? result.step_of_event[i] : 0;
+  }
+  json per_step = json::array();
+  for (std::size_t k = 0; k < result.per_step.size(); ++k) {
+    per_step.push_back(step_json(static_cast<int>(k), result.per_step[k]));
+  }
+  report["sweep"] = {{"control", sweep.control == engine::Sweep::Kind::T          ? "t"
+                                 : sweep.control == engine::Sweep::Kind::Pressure ? "pressure"
+                                                                                  : "volume"},
+                     {"from", number(sweep.from)},
+                     {"to", number(sweep.to)},
+                     {"steps", sweep.steps},
+                     {"steps_done", result.steps_done},
+                     {"at_branch_end", sweep.at_branch_end == engine::AtBranchEnd::Stop ? "stop" : "continue"},
+                     {"per_step", std::move(per_step)}};
+  add_branch(report["sweep"], result);
   return report;
 }
 

@@ -381,11 +381,12 @@ int solve(const SolveArgs& args, std::ostream& err) {
     engine::SolverOptions options;
     options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
     options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
-    if (problem.process) {
-      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp).
+    if (problem.process || problem.sweep) {
+      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp);
+      // a sweep steps the control the same way.
       // The last good state the CLI holds is the start of the step being solved, kept when the
       // step changes (a copy per step, not per iteration).
-      const int steps = problem.process->steps;
+      const int steps = problem.process ? problem.process->steps : problem.sweep->steps;
       int current = -1;
       engine::Model held = initial;
       const engine::ProcessObserver step_observer =
@@ -398,8 +399,10 @@ int solve(const SolveArgs& args, std::ostream& err) {
             observer(m, s);
           };
       try {
-        process = engine::solve_process(std::move(initial), problem, options, step_observer,
-                                        &g_cancel_requested);
+        process = problem.sweep ? engine::solve_sweep(std::move(initial), problem, options,
+                                                      step_observer, &g_cancel_requested)
+                                : engine::solve_process(std::move(initial), problem, options,
+                                                        step_observer, &g_cancel_requested);
         result = process->result;
       } catch (const engine::InvalidInput& e) {
         progress.finish();
@@ -439,8 +442,10 @@ int solve(const SolveArgs& args, std::ostream& err) {
       extras.version = version();
       extras.mesh_file = args.output_path;
       extras.vertex_mean_curvature = args.vertex_curvature;
-      write_report(process ? protocol::make_report(*process, problem.process->steps, extras)
-                           : protocol::make_report(result, extras),
+      extras.sources = sources;
+      write_report(process && problem.sweep ? protocol::make_sweep_report(*process, *problem.sweep, extras)
+                   : process ? protocol::make_report(*process, problem.process->steps, extras)
+                             : protocol::make_report(result, extras),
                    args.report_path);
     }
   } catch (const std::exception& e) {
@@ -449,8 +454,10 @@ int solve(const SolveArgs& args, std::ostream& err) {
   }
   std::string summary = summary_line(result);
   if (process) {
-    summary += "; process: " + std::to_string(process->steps_done) + " of " +
-               std::to_string(problem.process->steps) + " steps";
+    summary += std::string(problem.sweep ? "; sweep: " : "; process: ") +
+               std::to_string(process->steps_done) + " of " +
+               std::to_string(problem.sweep ? problem.sweep->steps : problem.process->steps) + " steps";
+    if (process->branch_end) summary += "; " + process->branch_message;
   }
   err << "plateau: " << summary << "\n";
   return code;

@@ -1,6 +1,7 @@
 // A form-finding problem as the engine receives it (the protocol parses JSON into this).
 #pragma once
 #include "plateau/engine/curve.hpp"
+#include "plateau/engine/forces.hpp"
 #include "plateau/engine/mesh.hpp"
 #include "plateau/engine/model.hpp"
 #include "plateau/engine/surface.hpp"
@@ -63,9 +64,28 @@ struct BodySpec {
 /// A boundary process (paper Figure 12): after the first solve, the boundary curves move in
 /// `steps` equal steps to `to` (same count and kinds; polylines with the same point counts,
 /// interpolated point by point), each step warm-started from the last.
+/// What a sweep or a process does at the end of its branch (the judged lowest eigenvalue
+/// crossing zero, or a step that does not converge): stop there keeping the last stable state,
+/// or report it as an event and go on (a topology change such as a neck cut may follow).
+enum class AtBranchEnd { Stop, Continue };
+
 struct BoundaryProcess {
   std::vector<Curve> to;
   int steps = 10;
+  /// Used when problem.stability is on (each step is then polished and analysed); without it a
+  /// process stops at the first step that does not converge, as it always did.
+  AtBranchEnd at_branch_end = AtBranchEnd::Stop;
+};
+
+/// A parameter sweep: the control takes `steps` equal steps from `from` to `to` (steps + 1
+/// solves), each warm-started from the last, polished and analysed for stability.
+struct Sweep {
+  enum class Kind { T, Pressure, Volume };
+  Kind control = Kind::Volume;
+  double from = 0.0;
+  double to = 1.0;
+  int steps = 10;
+  AtBranchEnd at_branch_end = AtBranchEnd::Stop;
 };
 
 struct Problem {
@@ -79,6 +99,7 @@ struct Problem {
   std::vector<BodySpec> bodies;
   std::optional<Surface> support;
   std::optional<BoundaryProcess> process;
+  std::optional<Sweep> sweep;  ///< not together with process
   InitialSpec initial;
   /// Vertex count of a generated initial mesh. Unless edge_length is set, the solver holds the
   /// count it starts with (about this for a generated mesh) as the area changes (solver.hpp).
@@ -89,6 +110,11 @@ struct Problem {
   /// Run the accuracy polish (polish.hpp) after convergence: on for batch work; interactive
   /// sessions turn it off.
   bool polish = true;
+  /// Analyse the stability of the converged surface (stability.hpp): index, nullity and the
+  /// lowest eigenvalues of the discrete Jacobi operator under fixed volume and fixed pressure.
+  bool stability = false;
+  /// Physical units of the forces report (forces.hpp); none: T = 1 and model lengths.
+  std::optional<Units> units;
   Control control;
   BoundaryMode boundary_mode = BoundaryMode::Slide;
   EnergyForm energy = EnergyForm::Ecvt;

@@ -3,6 +3,7 @@
 #include "plateau/engine/model.hpp"
 #include "plateau/engine/polish.hpp"
 #include "plateau/engine/problem.hpp"
+#include "plateau/engine/stability.hpp"
 
 #include <atomic>
 #include <functional>
@@ -50,7 +51,8 @@ struct IterationStatus {
 
 /// A change of topology during a run, for reports and session events.
 struct SolverEvent {
-  enum class Kind { Topology, VertexCount };
+  /// BranchEnd: a sweep or process passed the end of its branch and went on (AtBranchEnd::Continue).
+  enum class Kind { Topology, VertexCount, BranchEnd };
   int iteration = 0;
   std::string description;
   Kind kind = Kind::Topology;
@@ -132,6 +134,11 @@ struct SolveResult {
   /// Clusters: angles between consecutive sheets around the Plateau borders (120 deg at
   /// equilibrium), from each sheet's fitted tangent in the plane normal to the border.
   std::optional<AngleSummary> border_angles;
+  /// The stability analysis of the final state (problem.stability, converged, not a cluster).
+  std::optional<StabilityResult> stability;
+  std::string stability_error;  ///< why the analysis could not run, when it was asked for
+  /// The film's forces on its curves, cables and supports (forces.hpp), in problem.units.
+  std::optional<ForcesResult> forces;
 };
 
 /// Called after every iteration with the current state; must not keep references past the call.

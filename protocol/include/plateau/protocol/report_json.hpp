@@ -2,9 +2,11 @@
 #pragma once
 #include "plateau/engine/process.hpp"
 #include "plateau/engine/solver.hpp"
+#include "plateau/protocol/problem_json.hpp"
 
 #include <nlohmann/json.hpp>
 
+#include <optional>
 #include <string>
 
 namespace plateau::protocol {
@@ -14,6 +16,9 @@ struct ReportExtras {
   std::string version;                 ///< program version ("0.1.0"); omitted when empty
   std::string mesh_file;               ///< where the mesh was written; omitted when empty
   bool vertex_mean_curvature = false;  ///< add the per-vertex H array (null on the boundary)
+  /// Where each engine boundary came from in the document (forces.boundaries follow the
+  /// document's order); without it the canonical order (curves, on_surface, cables).
+  std::optional<BoundarySources> sources;
 };
 
 /// The report of a run. Keys: vertices, faces, components, boundary_loops, area, volume, t,
@@ -39,5 +44,19 @@ nlohmann::json make_report(const engine::SolveResult& result, const ReportExtras
 /// `planned_steps` is problem.process->steps.
 nlohmann::json make_report(const engine::ProcessResult& result, int planned_steps,
                            const ReportExtras& extras = {});
+/// With a process or sweep: the branch fields added to its object `out` ("process" or "sweep"):
+/// per step "parameter", "converged" and "stability" ({stable, judged_under, index, lowest,
+/// pressure}); "parameter" (its name), "branch_end", and at a branch end "branch_end_step",
+/// "last_stable_parameter", "branch_message", "stopped_at_branch_end"; "branch_end_estimate"
+/// when the lowest eigenvalue was falling (lambda^2 extrapolated to zero).
+void add_branch(nlohmann::json& out, const engine::ProcessResult& result);
+/// The report of a sweep: make_report of its result (the last stable state under "stop") plus
+/// "sweep": {control, from, to, steps, steps_done, at_branch_end, per_step, and the branch fields}.
+nlohmann::json make_sweep_report(const engine::ProcessResult& result, const engine::Sweep& sweep,
+                                 const ReportExtras& extras = {});
+/// "stability" of a report: {stable, judged_under, pressure, unknowns, constraints, message,
+/// fixed_pressure: {index, nullity, rigid, lowest: [...], lowest_nonrigid, complete},
+/// fixed_volume (when the problem defines a volume)}.
+nlohmann::json stability_json(const engine::StabilityResult& s);
 
 }  // namespace plateau::protocol
