@@ -80,6 +80,13 @@ ProcessResult follow_branch(Model model, int steps, bool judge, AtBranchEnd at_e
         at_branch_end = true;
         why = "the step at " + parameter + " " + format(values[step]) + " did not converge (" +
               std::string(to_string(r.reason)) + ")";
+      } else if (r.polish && !r.polish->converged) {
+        // The CVT-CMC energy can hold a state past the end of the area's branch (a catenoid
+        // beyond the fold): the polish then finds no area equilibrium near it.
+        at_branch_end = true;
+        why = "the step at " + parameter + " " + format(values[step]) +
+              " is no equilibrium of the area (the polish stopped at residual " +
+              format(r.polish->scaled_residual) + ")";
       } else if (!r.stability) {
         at_branch_end = true;
         why = "the step at " + parameter + " " + format(values[step]) +

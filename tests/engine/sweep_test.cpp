@@ -129,7 +129,9 @@ TEST_CASE("process: the catenoid fold, lambda falling to zero, stop and continue
     MESSAGE("d " << d << ": converged " << b.per_step_converged[i] << ", components "
                  << b.per_step[i].components << ", lowest "
                  << (b.per_step_stability[i] ? judged(*b.per_step_stability[i]) : NAN));
-    if (b.per_step_stability[i] && b.per_step_stability[i]->stable) lambdas.push_back(judged(*b.per_step_stability[i]));
+    // Step 0 repeats the first process's last separation.
+    if (i > 0 && b.per_step_stability[i] && static_cast<int>(i) < (b.branch_end ? b.branch_end_step : 99))
+      lambdas.push_back(judged(*b.per_step_stability[i]));
   }
   for (std::size_t i = 1; i < lambdas.size(); ++i) CHECK(lambdas[i] < lambdas[i - 1]);
   MESSAGE(b.result.message);
@@ -144,9 +146,13 @@ TEST_CASE("process: the catenoid fold, lambda falling to zero, stop and continue
   CHECK(b.result.status.components == 1);
   CHECK(b.result.message.find("no stable equilibrium beyond fraction") == 0);
 
-  // Continue: the end of the branch is an event, and the neck cut follows.
-  second.process->at_branch_end = AtBranchEnd::Continue;
+  // Continue: the end of the branch is an event, and the neck cut follows (the CVT-CMC energy
+  // holds the tube a little past the fold; docs/METHOD.md section 7: it pinches by 1.40).
+  second.process = pull_to(1.46, 9, AtBranchEnd::Continue);
   const ProcessResult c = solve_process(a.result.model, second, {});
+  for (std::size_t i = 0; i < c.per_step.size(); ++i)
+    MESSAGE("continue, d " << 1.28 + 0.18 * c.per_step_parameter[i] << ": converged "
+                           << c.per_step_converged[i] << ", components " << c.per_step[i].components);
   CHECK(c.branch_end);
   CHECK_FALSE(c.stopped_at_branch_end);
   int branch_event = -1, cut_after = -1;
