@@ -43,6 +43,7 @@ add_executable(plateau_tests
   engine/initial_cluster_test.cpp
   engine/solver_shrink_test.cpp
   protocol/problem_json_test.cpp
+  protocol/stability_json_test.cpp
   protocol/messages_test.cpp
   protocol/frame_test.cpp
   protocol/schema_test.cpp

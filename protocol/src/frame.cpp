@@ -23,6 +23,7 @@ using json = nlohmann::json;
 
 constexpr const char* kDracoExtension = "KHR_draco_mesh_compression";
 constexpr const char* kCurvatureAttribute = "_CURVATURE";
+constexpr const char* kModeAttribute = "_MODE";
 
 [[noreturn]] void invalid(const std::string& message) {
   throw engine::InvalidInput("mesh", message);
@@ -50,6 +51,7 @@ struct FrameGeometry {
   std::vector<float> positions;  // 3N
   std::vector<float> normals;    // 3N
   std::vector<float> curvature;  // N
+  std::vector<float> mode;       // N, or empty: the lowest stability mode
   std::vector<std::uint32_t> indices;  // 3M
   float min[3];
   float max[3];
@@ -57,7 +59,7 @@ struct FrameGeometry {
   int num_faces = 0;
 };
 
-FrameGeometry prepare(const engine::Mesh& source) {
+FrameGeometry prepare(const engine::Mesh& source, const std::vector<float>* mode) {
   if (source.num_vertices() == 0 || source.num_faces() == 0) {
     invalid("empty mesh (" + std::to_string(source.num_vertices()) + " vertices, " +
             std::to_string(source.num_faces()) + " faces); a frame needs at least one triangle");
@@ -80,11 +82,26 @@ FrameGeometry prepare(const engine::Mesh& source) {
     }
   }
   const bool all_used = std::all_of(used.begin(), used.end(), [](char u) { return u != 0; });
+  if (mode && mode->size() != static_cast<std::size_t>(n)) {
+    invalid("the mode has " + std::to_string(mode->size()) + " values for " + std::to_string(n) +
+            " vertices");
+  }
   engine::Mesh compacted;
+  std::vector<float> compacted_mode;
   if (!all_used) {
     compacted = source;
-    engine::compact_vertices(compacted);
+    const std::vector<int> map = engine::compact_vertices(compacted);
+    if (mode) {
+      compacted_mode.assign(static_cast<std::size_t>(compacted.num_vertices()), 0.0f);
+      for (int v = 0; v < n; ++v)
+        if (map[static_cast<std::size_t>(v)] >= 0)
+          compacted_mode[static_cast<std::size_t>(map[static_cast<std::size_t>(v)])] = (*mode)[static_cast<std::size_t>(v)];
+    }
+  } else if (mode) {
+    compacted_mode = *mode;
   }
+  for (float m : compacted_mode)
+    if (!std::isfinite(m)) invalid("the mode has a value that is not a finite float");
   const engine::Mesh& mesh = all_used ? source : compacted;
 
   FrameGeometry g;
@@ -111,6 +128,7 @@ FrameGeometry prepare(const engine::Mesh& source) {
   }
   g.normals = vertex_normals(mesh);
   g.curvature = frame_curvature(mesh);
+  g.mode = std::move(compacted_mode);
   return g;
 }
 
@@ -249,11 +267,14 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
   const std::size_t pos_offset = 0;
   const std::size_t nrm_offset = pos_offset + 12 * n;
   const std::size_t crv_offset = nrm_offset + 12 * n;
-  const std::size_t idx_offset = aligned(crv_offset + 4 * n);
+  const std::size_t mode_offset = crv_offset + 4 * n;
+  const bool has_mode = !g.mode.empty();
+  const std::size_t idx_offset = aligned(mode_offset + (has_mode ? 4 * n : 0));
   buffer.data.assign(idx_offset + index_bytes, 0);
   std::memcpy(buffer.data.data() + pos_offset, g.positions.data(), 12 * n);
   std::memcpy(buffer.data.data() + nrm_offset, g.normals.data(), 12 * n);
   std::memcpy(buffer.data.data() + crv_offset, g.curvature.data(), 4 * n);
+  if (has_mode) std::memcpy(buffer.data.data() + mode_offset, g.mode.data(), 4 * n);
   if (short_indices) {
     std::vector<std::uint16_t> small(g.indices.begin(), g.indices.end());
     std::memcpy(buffer.data.data() + idx_offset, small.data(), index_bytes);
@@ -291,6 +312,12 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
   tinygltf::Primitive prim = primitive_base();
   prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
   prim.indices = 3;
+  if (has_mode) {
+    const int mode_view = view(mode_offset, 4 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    model.accessors.push_back(
+        accessor(mode_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, n));
+    prim.attributes[kModeAttribute] = static_cast<int>(model.accessors.size() - 1);
+  }
   tinygltf::Mesh mesh;
   mesh.name = "surface";
   mesh.primitives.push_back(std::move(prim));
@@ -326,6 +353,8 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
   const int pos_id = add_attribute(&dm, draco::GeometryAttribute::POSITION, 3, g.positions);
   const int nrm_id = add_attribute(&dm, draco::GeometryAttribute::NORMAL, 3, g.normals);
   const int crv_id = add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.curvature);
+  const int mode_id =
+      g.mode.empty() ? -1 : add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.mode);
 
   draco::Encoder encoder;
   encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.position_bits);
@@ -382,6 +411,10 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
   attributes.emplace("NORMAL", tinygltf::Value(static_cast<int>(dm.attribute(nrm_id)->unique_id())));
   attributes.emplace(kCurvatureAttribute,
                      tinygltf::Value(static_cast<int>(dm.attribute(crv_id)->unique_id())));
+  if (mode_id >= 0) {
+    attributes.emplace(kModeAttribute,
+                       tinygltf::Value(static_cast<int>(dm.attribute(mode_id)->unique_id())));
+  }
   tinygltf::Value::Object draco_ext;
   draco_ext.emplace("bufferView", tinygltf::Value(0));
   draco_ext.emplace("attributes", tinygltf::Value(std::move(attributes)));
@@ -389,6 +422,10 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, co
   tinygltf::Primitive prim = primitive_base();
   prim.attributes = {{"POSITION", 0}, {"NORMAL", 1}, {kCurvatureAttribute, 2}};
   prim.indices = 3;
+  if (mode_id >= 0) {
+    model.accessors.push_back(accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, points));
+    prim.attributes[kModeAttribute] = static_cast<int>(model.accessors.size() - 1);
+  }
   prim.extensions.emplace(kDracoExtension, tinygltf::Value(std::move(draco_ext)));
   tinygltf::Mesh mesh;
   mesh.name = "surface";
@@ -495,9 +532,9 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
 }
 
 std::string encode_mesh_glb(const engine::Mesh& mesh, const FrameOptions& options,
-                            const json& extras) {
+                            const json& extras, const std::vector<float>* mode) {
   check_options(options);
-  const FrameGeometry g = prepare(mesh);
+  const FrameGeometry g = prepare(mesh, mode);
   return options.format == FrameFormat::Draco ? encode_draco(g, options, extras)
                                               : encode_plain(g, extras);
 }
@@ -518,8 +555,19 @@ json frame_extras(const engine::IterationStatus& status) {
 }
 
 std::string encode_frame(const engine::Mesh& mesh, const engine::IterationStatus& status,
-                         const FrameOptions& options) {
-  return encode_mesh_glb(mesh, options, frame_extras(status));
+                         const FrameOptions& options, const std::vector<float>* mode) {
+  return encode_mesh_glb(mesh, options, frame_extras(status), mode);
+}
+
+std::vector<float> mode_attribute(const engine::SolveResult& result) {
+  if (!result.stability) return {};
+  const engine::StabilityResult& s = *result.stability;
+  const engine::StabilityCount& c =
+      s.judged_under == "fixed_volume" && s.fixed_volume ? *s.fixed_volume : s.fixed_pressure;
+  if (c.mode.size() != result.model.mesh.num_vertices()) return {};
+  std::vector<float> out(static_cast<std::size_t>(c.mode.size()));
+  for (Eigen::Index i = 0; i < c.mode.size(); ++i) out[static_cast<std::size_t>(i)] = static_cast<float>(c.mode[i]);
+  return out;
 }
 
 }  // namespace plateau::protocol

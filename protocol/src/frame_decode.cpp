@@ -170,6 +170,7 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
       if (ids.contains("_CURVATURE")) {
         out.curvature = draco_floats(*mesh, index_of(ids["_CURVATURE"]), 1);
       }
+      if (ids.contains("_MODE")) out.mode = draco_floats(*mesh, index_of(ids["_MODE"]), 1);
       out.indices.reserve(3 * mesh->num_faces());
       for (draco::FaceIndex f(0); f < mesh->num_faces(); ++f) {
         for (int c = 0; c < 3; ++c) out.indices.push_back(mesh->face(f)[c].value());
@@ -189,6 +190,9 @@ DecodedFrame decode_frame_glb(const std::string& glb) {
       }
       if (attributes.contains("_CURVATURE")) {
         out.curvature = read_accessor<float>(g, index_of(attributes["_CURVATURE"]), kFloat, 1);
+      }
+      if (attributes.contains("_MODE")) {
+        out.mode = read_accessor<float>(g, index_of(attributes["_MODE"]), kFloat, 1);
       }
       const int idx = index_of(prim.at("indices"));
       const int type = index_of(g.gltf.at("accessors").at(static_cast<std::size_t>(idx)).at("componentType"));

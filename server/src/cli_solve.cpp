@@ -287,13 +287,15 @@ bool is_glb(const std::string& path) {
 // .glb: the live frames' encoder (Draco-compressed glTF with normals, mean curvature and the
 // run's metrics in extras); the other formats through the engine's writers.
 void write_mesh(const engine::Mesh& mesh, const engine::IterationStatus& status,
-                const std::string& path) {
+                const std::string& path, const std::vector<float>& mode) {
   write_atomically(path, fs::path(path).extension().string(), [&](const std::string& p) {
     if (!is_glb(path)) {
       engine::write_mesh_file(mesh, p);
       return;
     }
-    const std::string glb = protocol::encode_frame(mesh, status, protocol::FrameOptions{});
+    // With a stability analysis the lowest mode goes along as _MODE.
+    const std::string glb = protocol::encode_frame(mesh, status, protocol::FrameOptions{},
+                                                   mode.empty() ? nullptr : &mode);
     std::ofstream out(p, std::ios::binary | std::ios::trunc);
     out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
     out.close();
@@ -436,7 +438,7 @@ int solve(const SolveArgs& args, std::ostream& err) {
 
   int code = exit_code_for(result.reason);
   try {
-    write_mesh(result.model.mesh, result.status, args.output_path);
+    write_mesh(result.model.mesh, result.status, args.output_path, protocol::mode_attribute(result));
     if (!args.report_path.empty()) {
       protocol::ReportExtras extras;
       extras.version = version();

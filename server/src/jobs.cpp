@@ -511,11 +511,15 @@ void JobManager::run_job(const std::string& id, Running& running) {
   std::optional<engine::ProcessResult> process;
   int planned_steps = 0;
   bool solved = false;
+  std::optional<protocol::BoundarySources> job_sources;
+  std::optional<engine::Sweep> job_sweep;
   try {
     protocol::BoundarySources sources;
     const engine::Problem problem = protocol::parse_problem_text(problem_text, sources);
+    job_sources = sources;
+    job_sweep = problem.sweep;
     check_vertex_limit(problem, limits_.max_vertices, "");
-    planned_steps = problem.process ? problem.process->steps : 0;
+    planned_steps = problem.process ? problem.process->steps : problem.sweep ? problem.sweep->steps : 0;
     {
       std::lock_guard<std::mutex> lock(running.mutex);
       running.max_iterations = problem.max_iterations;
@@ -527,8 +531,8 @@ void JobManager::run_job(const std::string& id, Running& running) {
     solver_options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
     try {
       engine::Model initial = engine::build_initial_model(problem);
-      if (problem.process) {
-        // A boundary process (engine/process.hpp): each step's status carries its step.
+      if (problem.process || problem.sweep) {
+        // A boundary process or a sweep (engine/process.hpp): each step's status carries its step.
         const engine::ProcessObserver observer =
             [&](int step, const engine::Model&, const engine::IterationStatus& s) {
               metrics_.add_iteration();
@@ -537,8 +541,10 @@ void JobManager::run_job(const std::string& id, Running& running) {
               running.step = step;
               running.has_status = true;
             };
-        process = engine::solve_process(std::move(initial), problem, solver_options, observer,
-                                        &running.cancel);
+        process = problem.sweep ? engine::solve_sweep(std::move(initial), problem, solver_options,
+                                                      observer, &running.cancel)
+                                : engine::solve_process(std::move(initial), problem, solver_options,
+                                                        observer, &running.cancel);
         result = process->result;
         job.progress = progress_of(result.status, problem.max_iterations, process->steps_done,
                                    planned_steps);
@@ -576,8 +582,10 @@ void JobManager::run_job(const std::string& id, Running& running) {
   if (solved) {
     protocol::ReportExtras extras;
     extras.version = version();
-    job.report = process ? protocol::make_report(*process, planned_steps, extras)
-                         : protocol::make_report(result, extras);
+    extras.sources = job_sources;
+    job.report = process && job_sweep ? protocol::make_sweep_report(*process, *job_sweep, extras)
+                 : process            ? protocol::make_report(*process, planned_steps, extras)
+                                      : protocol::make_report(result, extras);
     if (result.reason != engine::StopReason::Cancelled) {
       result_name = id + ".obj";
       FileWriter writer;

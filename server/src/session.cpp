@@ -59,6 +59,7 @@ struct FrameSnapshot {
   engine::IterationStatus status;
   SessionState state = SessionState::Running;
   int step = -1;  // a boundary process's step, else -1
+  std::vector<float> mode;  // the final frame's lowest stability mode (_MODE), or empty
   protocol::FrameFormat format = protocol::FrameFormat::Draco;
   std::int64_t posted_us = 0;
 };
@@ -302,17 +303,19 @@ class Session::Impl {
       // A small edge_length must not grow the mesh past this server's vertex limit.
       engine::SolverOptions solver_options;
       solver_options.max_vertices = limits_.max_vertices;
-      if (problem_.process) {
-        // A boundary process (engine/process.hpp): every step's iterations reach the client
-        // like one run's, with the step in status messages and a process_step event per step.
+      if (problem_.process || problem_.sweep) {
+        // A boundary process or a sweep (engine/process.hpp): every step's iterations reach the
+        // client like one run's, with the step in status messages and a process_step event per
+        // step.
         step_base_ = 0;
         step_iterations_ = 0;
-        process = engine::solve_process(
-            model_, problem_, solver_options,
-            [this](int step, const engine::Model& m, const engine::IterationStatus& s) {
-              on_process_iteration(step, m, s);
-            },
-            &cancel_run_);
+        const auto step_observer = [this](int step, const engine::Model& m,
+                                          const engine::IterationStatus& s) {
+          on_process_iteration(step, m, s);
+        };
+        process = problem_.sweep
+                      ? engine::solve_sweep(model_, problem_, solver_options, step_observer, &cancel_run_)
+                      : engine::solve_process(model_, problem_, solver_options, step_observer, &cancel_run_);
         result = process->result;
       } else {
         engine::Solver solver(model_, problem_, solver_options);
@@ -359,12 +362,28 @@ class Session::Impl {
     finish(result, &*process);
     // The process has run: the session now holds the surface at the boundaries it reached, and
     // resume, step, set_control and set_boundaries continue from there as for any problem.
-    const int steps = problem_.process->steps;
+    const int steps = planned_steps();
     problem_.boundaries = model_.curves;
+    if (problem_.sweep && !process->per_step_parameter.empty()) {
+      // The session now holds the sweep's kept state: its control is that step's.
+      const engine::Sweep::Kind k = problem_.sweep->control;
+      problem_.control = {k == engine::Sweep::Kind::T          ? engine::Control::Kind::T
+                          : k == engine::Sweep::Kind::Pressure ? engine::Control::Kind::Pressure
+                                                               : engine::Control::Kind::Volume,
+                          process->stopped_at_branch_end && process->branch_end_step > 0
+                              ? process->last_stable_parameter
+                              : process->per_step_parameter.back()};
+    }
     problem_.process.reset();
+    problem_.sweep.reset();
     step_ = -1;
     spdlog::info("session {}: process ended after {} of {} steps", id_, process->steps_done,
                  steps);
+  }
+
+  // Steps of the running process or sweep (0: none).
+  int planned_steps() const {
+    return problem_.process ? problem_.process->steps : problem_.sweep ? problem_.sweep->steps : 0;
   }
 
   void on_process_iteration(int step, const engine::Model& model, const engine::IterationStatus& s) {
@@ -375,9 +394,9 @@ class Session::Impl {
       step_ = step;
       run_surgeries_ = 0;
       send_event(protocol::kEventProcessStep,
-                 "step " + std::to_string(step) + " of " + std::to_string(problem_.process->steps),
+                 "step " + std::to_string(step) + " of " + std::to_string(planned_steps()),
                  {{"step", step},
-                  {"steps", problem_.process->steps},
+                  {"steps", planned_steps()},
                   {"iteration", run_base_ + step_base_}});
     }
     step_iterations_ = s.iteration;
@@ -390,6 +409,8 @@ class Session::Impl {
   void finish(engine::SolveResult& result, const engine::ProcessResult* process = nullptr) {
     finished_ = true;
     const bool converged = result.reason == engine::StopReason::Converged;
+    frame_mode_ = protocol::mode_attribute(result);
+    if (frame_mode_.size() != static_cast<std::size_t>(model_.mesh.num_vertices())) frame_mode_.clear();
     post_frame(model_, converged ? SessionState::Converged : SessionState::Stopped, true);
     if (converged) {
       protocol::EventMessage event{protocol::kEventConverged, result.message,
@@ -398,11 +419,14 @@ class Session::Impl {
     }
     protocol::ReportExtras extras;
     extras.version = version();
+    extras.sources = sources_;
     protocol::DoneMessage done{
         engine::to_string(result.reason), result.message,
-        process ? protocol::make_report(*process, problem_.process ? problem_.process->steps : 0,
-                                        extras)
-                : protocol::make_report(result, extras)};
+        process && problem_.sweep
+            ? protocol::make_sweep_report(*process, *problem_.sweep, extras)
+        : process ? protocol::make_report(*process, problem_.process ? problem_.process->steps : 0,
+                                          extras)
+                  : protocol::make_report(result, extras)};
     // Logged first: once the client holds done, the log already says so.
     spdlog::info("session {}: done ({}) after {} iterations", id_, done.reason,
                  status_.iteration);
@@ -470,12 +494,14 @@ class Session::Impl {
     next_frame_ = now + frame_interval_;
     FrameSnapshot frame;
     frame.mesh = model.mesh;
+    frame.mode = std::move(frame_mode_);
+    frame_mode_.clear();
     frame.status = status_;
     frame.status.vertices = model.mesh.num_vertices();
     frame.status.faces = model.mesh.num_faces();
     frame.state = state;
     // A process shows its step (0 before it starts); after it ended, problem_ has none.
-    frame.step = problem_.process ? std::max(step_, 0) : -1;
+    frame.step = problem_.process || problem_.sweep ? std::max(step_, 0) : -1;
     frame.format = options_.frame_format;
     frame.posted_us = unix_micros();
     outbox_.post_frame(std::move(frame), metrics_);
@@ -567,7 +593,7 @@ class Session::Impl {
                          ", and this problem " + held + "; send start with a new problem",
                      control ? "/control" : "/boundaries");
     }
-    if (problem_.process) {
+    if (problem_.process || problem_.sweep) {
       throw ApiError(409, protocol::kErrorBadState,
                      std::string(what) +
                          " is refused while a boundary process runs (it moves the boundaries "
@@ -723,7 +749,7 @@ class Session::Impl {
         if (f.step >= 0) extras["step"] = f.step;  // a boundary process's step
         std::string glb;
         try {
-          glb = protocol::encode_mesh_glb(f.mesh, options, extras);
+          glb = protocol::encode_mesh_glb(f.mesh, options, extras, f.mode.empty() ? nullptr : &f.mode);
         } catch (const std::exception& e) {
           spdlog::warn("session {}: frame not encodable: {}", id_, e.what());
           continue;
@@ -773,6 +799,7 @@ class Session::Impl {
   int run_orientable_ = -1; // orientability last seen in the current run (-1: none yet)
   int step_ = -1;           // the process step being solved, else -1
   int announced_step_ = -1; // the last step a process_step event announced
+  std::vector<float> frame_mode_;  // _MODE for the next frame posted (the final one)
   int step_base_ = 0;       // iterations of the process's earlier steps
   int step_iterations_ = 0; // iterations of the current step so far
   bool run_pending_ = false;

@@ -2,6 +2,8 @@
 // (ajv, draft 2020-12, through tests/tools/validate_schema.mjs), the documents it rejects are
 // rejected by the schemas too, and the problem schema names exactly the parser's fields.
 #include "plateau/protocol/job_json.hpp"
+#include "plateau/engine/initial.hpp"
+#include "plateau/engine/process.hpp"
 #include "support/temp_dir.hpp"
 #include "plateau/protocol/messages.hpp"
 #include "plateau/protocol/problem_json.hpp"
@@ -531,4 +533,29 @@ TEST_CASE("schema: reports and job records are valid, malformed records are not"
   CHECK_THROWS_AS(pp::parse_job_record(failed_without_error), pp::ProblemError);
   bad.push_back(failed_without_error);
   check_schema("job.schema.json", bad, false);
+}
+
+TEST_CASE("schema: stability, forces and sweep fields are valid in problems and reports") {
+  plateau::engine::Problem p;
+  p.boundaries = {Curve::circle(Vec3(0, 0, 0), Vec3::UnitZ(), 1.0)};
+  p.vertices = 300;
+  p.stability = true;
+  p.units = plateau::engine::Units{plateau::engine::Units::Length::Millimetre, 0.05};
+  p.sweep = plateau::engine::Sweep{plateau::engine::Sweep::Kind::Pressure, 1.7, 2.3, 3,
+                                   plateau::engine::AtBranchEnd::Stop};
+  check_schema("problem.schema.json", {pp::problem_to_json(p)}, true);
+  json bad = pp::problem_to_json(p);
+  bad["sweep"]["control"] = "area";
+  json bad_units = pp::problem_to_json(p);
+  bad_units["units"]["tension"] = 0;
+  check_schema("problem.schema.json", {bad, bad_units}, false);
+
+  // A pressure sweep past the hemisphere: a branch end, stability per step, forces.
+  const plateau::engine::ProcessResult r =
+      plateau::engine::solve_sweep(plateau::engine::build_initial_model(p), p, {});
+  const json report = pp::make_sweep_report(r, *p.sweep);
+  CHECK(report["sweep"]["branch_end"] == true);
+  json with_error = report;
+  with_error["stability"] = {{"error", "is not available for bubble clusters"}};
+  check_schema("report.schema.json", {report, with_error}, true);
 }

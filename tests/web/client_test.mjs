@@ -269,6 +269,33 @@ async function main() {
       Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3,
       `reported ${reported}, on the frame ${onFrame}; ${await page.textContent('#events li')}`);
 
+    // A volume sweep through the hemisphere: every step analysed, the branch plot drawn with
+    // its stable steps, the verdict in the metrics panel, the reaction arrow on the ring.
+    await page.selectOption('#preset', 'cap_sweep');
+    await page.click('#btn-start');
+    let verdict = '', points = 0, stable = 0, arrows = 0;
+    try {
+      await resultOrError('#m-stability');
+      verdict = await page.textContent('#m-stability');
+      points = Number(await page.getAttribute('#plot-branch', 'data-points'));
+      stable = Number(await page.getAttribute('#plot-branch', 'data-stable'));
+      arrows = Number(await page.evaluate(() => document.body.dataset.forceArrows || 0));
+    } catch { /* reported below */ }
+    check('the volume sweep shows its branch plot (15 steps, all stable under fixed volume) and the stability verdict',
+      points === 15 && stable === 15 && /^stable under fixed volume \(index 0/.test(verdict),
+      `${points} points, ${stable} stable, verdict "${verdict}"; ${await page.textContent('#events li')}`);
+    check('the ring\'s reaction is drawn as an arrow', arrows === 1, `${arrows} arrows`);
+    const branchShot = path.join(outDir, 'branch.png');
+    await page.locator('#plot-branch').screenshot({ path: branchShot });
+    const branchStats = luminanceStats(decodePng(readFileSync(branchShot)));
+    check('the branch plot is not blank', branchStats.variance > 5, `luminance variance ${branchStats.variance.toFixed(1)}, ${branchShot}`);
+    await page.selectOption('#view-colour', 'mode');
+    const hasMode = await page.waitForFunction(() => {
+      const m = window.plateau.viewer.surface;
+      return Boolean(m && m.geometry && m.geometry.attributes._mode);
+    }, null, { timeout: 15000 }).then(() => true, () => false);
+    check('the last frame carries the lowest mode (_MODE) to colour by', hasMode, String(hasMode));
+
     check('no script errors during the run', pageErrors.length === 0, pageErrors.slice(0, 3).join('; '));
   } finally {
     await browser.close();

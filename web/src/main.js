@@ -207,9 +207,146 @@ function onDone(d) {
   state.report = d.report;
   state.session = d.reason === 'converged' ? 'converged' : 'stopped';
   logEvent(`done (${d.reason}) after ${d.report.iterations} iterations: area ${d.report.area}`);
+  const branch = d.report.sweep || d.report.process;
+  if (branch && branch.branch_end) logEvent(`end of the branch: ${branch.branch_message}`);
   showMetrics();
   showResults();
+  showStability(d.report);
+  showBranch(d.report);
+  showForces(d.report);
   updateButtons();
+}
+
+/** The stability verdict of a report (problem field stability, or any sweep). */
+function showStability(report) {
+  const el = $('m-stability');
+  const s = report && report.stability;
+  if (!s || s.error) {
+    el.textContent = s && s.error ? `not analysed: ${s.error}` : '–';
+    el.dataset.value = '';
+    return;
+  }
+  const judged = s.judged_under === 'fixed_volume' ? s.fixed_volume : s.fixed_pressure;
+  const under = s.judged_under === 'fixed_volume' ? 'fixed volume' : 'fixed pressure';
+  const lowest = judged && Number.isFinite(judged.lowest_nonrigid) ? `, λ ${judged.lowest_nonrigid.toPrecision(4)}` : '';
+  el.textContent = `${s.stable ? 'stable' : 'unstable'} under ${under} (index ${judged.index}, nullity ${judged.nullity}${lowest})`;
+  el.dataset.value = s.stable ? 'stable' : 'unstable';
+}
+
+/**
+ * The branch plot of a sweep or a stability-judged process: pressure against volume, stable
+ * steps as filled dots on a solid line, unstable or unconverged ones as open red circles.
+ */
+function showBranch(report) {
+  const canvas = $('plot-branch');
+  const branch = report && (report.sweep || report.process);
+  const steps = branch ? branch.per_step.filter((s) => s.stability || s.converged !== undefined) : [];
+  if (!steps.length) {
+    canvas.hidden = true;
+    canvas.dataset.points = '0';
+    return;
+  }
+  canvas.hidden = false;
+  const pts = steps.map((s) => ({
+    x: s.volume,
+    y: s.stability ? s.stability.pressure : s.pressure,
+    stable: Boolean(s.converged && s.stability && s.stability.stable),
+  })).filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y));
+  const dpr = window.devicePixelRatio || 1;
+  const w = canvas.clientWidth || 300, h = canvas.clientHeight || 120;
+  canvas.width = Math.round(w * dpr);
+  canvas.height = Math.round(h * dpr);
+  const ctx = canvas.getContext('2d');
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  ctx.clearRect(0, 0, w, h);
+  ctx.font = '10px sans-serif';
+  ctx.fillStyle = '#333';
+  ctx.textBaseline = 'top';
+  ctx.fillText(`branch: pressure against volume${branch.branch_end ? ' (end of the branch)' : ''}`, 8, 1);
+  const pad = { l: 40, r: 6, t: 14, b: 14 };
+  ctx.strokeStyle = '#bbb';
+  ctx.strokeRect(pad.l, pad.t, w - pad.l - pad.r, h - pad.t - pad.b);
+  canvas.dataset.points = String(pts.length);
+  canvas.dataset.stable = String(pts.filter((p) => p.stable).length);
+  canvas.dataset.unstable = String(pts.filter((p) => !p.stable).length);
+  if (!pts.length) return;
+  let x0 = Math.min(...pts.map((p) => p.x)), x1 = Math.max(...pts.map((p) => p.x));
+  let y0 = Math.min(...pts.map((p) => p.y)), y1 = Math.max(...pts.map((p) => p.y));
+  if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
+  if (y1 - y0 < 1e-12) { y0 -= 0.5; y1 += 0.5; }
+  const X = (v) => pad.l + ((v - x0) / (x1 - x0)) * (w - pad.l - pad.r);
+  const Y = (v) => h - pad.b - ((v - y0) / (y1 - y0)) * (h - pad.t - pad.b);
+  for (let i = 1; i < pts.length; ++i) {
+    const both = pts[i - 1].stable && pts[i].stable;
+    ctx.strokeStyle = both ? '#1f5fa8' : '#d0302a';
+    ctx.setLineDash(both ? [] : [4, 3]);
+    ctx.beginPath();
+    ctx.moveTo(X(pts[i - 1].x), Y(pts[i - 1].y));
+    ctx.lineTo(X(pts[i].x), Y(pts[i].y));
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+  for (const p of pts) {
+    ctx.beginPath();
+    ctx.arc(X(p.x), Y(p.y), 3, 0, 2 * Math.PI);
+    if (p.stable) {
+      ctx.fillStyle = '#1f5fa8';
+      ctx.fill();
+    } else {
+      ctx.strokeStyle = '#d0302a';
+      ctx.stroke();
+    }
+  }
+  ctx.fillStyle = '#555';
+  ctx.textAlign = 'right';
+  ctx.fillText(y1.toPrecision(4), pad.l - 3, pad.t);
+  ctx.textBaseline = 'bottom';
+  ctx.fillText(y0.toPrecision(4), pad.l - 3, h - pad.b);
+  ctx.textBaseline = 'top';
+  ctx.fillText(x1.toPrecision(4), w - pad.r, h - pad.b + 2);
+  ctx.textAlign = 'left';
+  ctx.fillText(x0.toPrecision(4), pad.l, h - pad.b + 2);
+}
+
+/**
+ * Reaction arrows: each boundary's resultant force (report.forces.boundaries, in document
+ * order) drawn from the centroid of its curve, scaled so the largest is half the view's span.
+ */
+function showForces(report) {
+  const forces = report && report.forces && report.forces.boundaries;
+  state.forceArrows = [];
+  if (!forces || !forces.length) return;
+  const largest = Math.max(...forces.map((f) => (f ? Math.hypot(...f.force) : 0)));
+  if (!(largest > 0)) return;
+  const pts = state.boundaries.flatMap((b) => boundaryPoints(b, 32));
+  let span = 1;
+  if (pts.length) {
+    const lo = [0, 1, 2].map((k) => Math.min(...pts.map((p) => p[k])));
+    const hi = [0, 1, 2].map((k) => Math.max(...pts.map((p) => p[k])));
+    span = Math.max(1e-9, ...[0, 1, 2].map((k) => hi[k] - lo[k]));
+  }
+  const scale = (0.5 * span) / largest;
+  forces.forEach((f, i) => {
+    const b = state.boundaries[i];
+    if (!f || !b) return;
+    const bp = boundaryPoints(b, 32);
+    if (!bp.length) return;
+    const c = [0, 1, 2].map((k) => bp.reduce((a, p) => a + p[k], 0) / bp.length);
+    const d = f.force.map((v) => v * scale);
+    const tip = c.map((v, k) => v + d[k]);
+    const len = Math.hypot(...d);
+    if (!(len > 0)) return;
+    // Two head strokes in a plane containing the arrow.
+    const u = d.map((v) => v / len);
+    const side = Math.abs(u[2]) < 0.9 ? [0, 0, 1] : [1, 0, 0];
+    const n = [u[1] * side[2] - u[2] * side[1], u[2] * side[0] - u[0] * side[2], u[0] * side[1] - u[1] * side[0]];
+    const nl = Math.hypot(...n);
+    const head = (sgn) => tip.map((v, k) => v - 0.2 * len * u[k] + sgn * 0.1 * len * n[k] / nl);
+    state.forceArrows.push({ points: [c, tip], closed: false, colour: FORCE_COLOUR });
+    state.forceArrows.push({ points: [head(1), tip, head(-1)], closed: false, colour: FORCE_COLOUR });
+  });
+  viewer.setOverlays(state.forceArrows);
+  document.body.dataset.forceArrows = String(state.forceArrows.length / 2);
 }
 
 function onExport(x) {
@@ -285,6 +422,7 @@ function measureCables(stats, pos, idx) {
 // Showing.
 
 const CABLE_COLOUR = 0x0a7fc4;
+const FORCE_COLOUR = 0x1a9a3a;
 const BODY_COLOUR = 0xc0306a;
 const TARGET_COLOUR = 0x7a8596;
 
@@ -589,6 +727,9 @@ function applyImport(result, name) {
     }));
     state.support = d.support || null;
     state.process = d.process ? { to: (d.process.to || []).map(clientBoundary), steps: d.process.steps || 10 } : null;
+    state.sweep = d.sweep || null;
+    state.stability = Boolean(d.stability);
+    state.units = d.units || null;
     state.initial = d.initial || { type: 'auto' };
     if (d.control) {
       const [mode, value] = Object.entries(d.control)[0];
@@ -689,6 +830,9 @@ function loadPreset(id) {
   state.bodies = made.bodies || [];
   state.support = made.support || null;
   state.process = made.process || null;
+  state.sweep = made.sweep || null;
+  state.stability = Boolean(made.stability);
+  state.units = made.units || null;
   state.initial = made.initial;
   state.control = made.control;
   state.ranges = made.ranges;

@@ -90,6 +90,22 @@ export const PRESETS = {
       vertices: 1000,
     }),
   },
+  cap_sweep: {
+    label: 'Cap: volume sweep through the hemisphere',
+    note: 'A unit ring inflated from V = 0.5 to 4 in 14 steps, each analysed for stability: the ' +
+      'pressure rises to 2 at the hemisphere and falls again; past it the cap is stable under ' +
+      'fixed volume and unstable under fixed pressure.',
+    make: () => ({
+      boundaries: [ring([0, 0, 0], [0, 0, 1], 1)],
+      initial: { type: 'auto' },
+      control: { mode: 'volume', value: 0.5 },
+      ranges: { t: [-1, 1], pressure: [-1.9, 1.9], volume: [0.05, 4] },
+      vertices: 500,
+      sweep: { control: 'volume', from: 0.5, to: 4, steps: 14 },
+      stability: true,
+      units: { length: 'm', tension: 1 },
+    }),
+  },
   sphere: {
     label: 'Closed sphere (volume 1)',
     note: 'No boundary; a sphere of volume 1 has area (36π)^(1/3) = 4.835976.',

@@ -94,6 +94,12 @@ export function problemJson(state) {
   if (state.process) {
     p.process = { to: state.process.to.map(boundaryJson), steps: state.process.steps };
   }
+  if (state.sweep) {
+    // A sweep replaces the control (docs/USAGE.md, Stability, forces and sweeps).
+    p.sweep = { ...state.sweep };
+  }
+  if (state.stability) p.stability = true;
+  if (state.units) p.units = { ...state.units };
   const initial = state.initial;
   if (initial.type === 'band') {
     const [a, b] = state.boundaries;

@@ -162,6 +162,10 @@ export class Viewer {
         const c = colour((curvature.array[i] - range.lo) / (range.hi - range.lo));
         colours.set(c, 3 * i);
       }
+    } else if (this.options.colour === 'mode' && g.attributes._mode) {
+      // The lowest stability mode (scaled to max |u| = 1): -1 blue, 0 white-ish, +1 red.
+      const mode = g.attributes._mode.array;
+      for (let i = 0; i < n; ++i) colours.set(colour((Math.max(-1, Math.min(1, mode[i])) + 1) / 2), 3 * i);
     } else if (this.options.colour === 'components') {
       const c = new THREE.Color();
       for (let i = 0; i < n; ++i) {

@@ -33,8 +33,10 @@ struct FrameOptions {
 /// null members and empty objects are left out there (tinygltf cannot write them).
 /// Throws engine::InvalidInput for an empty mesh (no vertex or no face), a non-finite
 /// coordinate, a face index out of range, or options out of range. Never writes NaN.
+/// mode (N values, or null): the lowest stability mode, written as the scalar attribute _MODE.
 std::string encode_mesh_glb(const engine::Mesh& mesh, const FrameOptions& options,
-                            const nlohmann::json& extras = nlohmann::json::object());
+                            const nlohmann::json& extras = nlohmann::json::object(),
+                            const std::vector<float>* mode = nullptr);
 
 /// The extras of a live frame: {"protocol": 1, "iteration", "energy", "area", "volume", "t",
 /// "pressure", "grad_norm", "vertices", "faces", "flips", "seconds"}; a non-finite metric is
@@ -43,7 +45,11 @@ nlohmann::json frame_extras(const engine::IterationStatus& status);
 
 /// encode_mesh_glb(mesh, options, frame_extras(status)).
 std::string encode_frame(const engine::Mesh& mesh, const engine::IterationStatus& status,
-                         const FrameOptions& options);
+                         const FrameOptions& options, const std::vector<float>* mode = nullptr);
+
+/// The lowest mode of a result's stability analysis (under the constraint it was judged by), one
+/// value per vertex scaled to max |u| = 1, 0 on held vertices; empty without an analysis.
+std::vector<float> mode_attribute(const engine::SolveResult& result);
 
 /// Per-vertex unit normals (area-weighted face normals; a vertex whose weights cancel gets
 /// (0, 0, 1)), 3N floats.
@@ -60,6 +66,7 @@ struct DecodedFrame {
   std::vector<float> positions;  ///< 3N
   std::vector<float> normals;    ///< 3N
   std::vector<float> curvature;  ///< N
+  std::vector<float> mode;       ///< N when the frame carries _MODE, else empty
   std::vector<std::uint32_t> indices;  ///< 3M
   nlohmann::json gltf;           ///< the JSON chunk
   nlohmann::json extras;         ///< the scene's extras (null when absent)
