@@ -95,7 +95,7 @@ TEST_CASE("stability: caps on the unit circle below and above the hemisphere") {
   }
 }
 
-TEST_CASE("stability: refused for clusters and not run unless asked") {
+TEST_CASE("stability: not analysed unless asked") {
   Problem p = cap_problem(1.0, 300);
   Solver solver(build_initial_model(p), p);
   const SolveResult r = solver.run();

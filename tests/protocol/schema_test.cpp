@@ -128,6 +128,13 @@ std::vector<plateau::engine::Problem> issue7_problems() {
        Curve::circle(Vec3(0, 0, -0.6), Vec3::UnitZ(), 1.0)},
       3};
   out.push_back(process);
+  plateau::engine::Problem sweep;  // stability, forces in units and a sweep
+  sweep.boundaries = {Curve::circle(Vec3(0, 0, 0), Vec3::UnitZ(), 1.0)};
+  sweep.stability = true;
+  sweep.units = plateau::engine::Units{plateau::engine::Units::Length::Millimetre, 0.07};
+  sweep.sweep = plateau::engine::Sweep{plateau::engine::Sweep::Kind::Volume, 0.5, 4.0, 14,
+                                       plateau::engine::AtBranchEnd::Continue};
+  out.push_back(sweep);
   return out;
 }
 

@@ -77,7 +77,7 @@ TEST_CASE("protocol: malformed stability, units and sweep fields are named") {
   CHECK(error_field(doc("\"units\": {\"tension\": 0}")) == "/units/tension");
   CHECK(error_field(doc("\"units\": {\"tension\": -1}")) == "/units/tension");
   CHECK(error_field(doc("\"units\": {\"force\": 1}")) == "/units/force");
-  CHECK(error_field(doc("\"sweep\": {\"from\": 0, \"to\": 1, \"steps\": 2}")) == "/sweep");
+  CHECK(error_field(doc("\"sweep\": {\"from\": 0, \"to\": 1, \"steps\": 2}")) == "/sweep/control");
   CHECK(error_field(doc("\"sweep\": {\"control\": \"area\", \"from\": 0, \"to\": 1, \"steps\": 2}")) ==
         "/sweep/control");
   CHECK(error_field(doc("\"sweep\": {\"control\": \"t\", \"from\": \"a\", \"to\": 1, \"steps\": 2}")) ==
