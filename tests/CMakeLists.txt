@@ -24,6 +24,9 @@ add_executable(plateau_tests
   engine/remesh_density_test.cpp
   engine/polish_test.cpp
   engine/polish_newton_test.cpp
+  engine/stability_test.cpp
+  engine/forces_test.cpp
+  engine/sweep_test.cpp
   engine/robust_start_test.cpp
   engine/optim_lbfgs_test.cpp
   engine/optim_preconditioner_test.cpp
@@ -41,6 +44,7 @@ add_executable(plateau_tests
   engine/initial_cluster_test.cpp
   engine/solver_shrink_test.cpp
   protocol/problem_json_test.cpp
+  protocol/stability_json_test.cpp
   protocol/messages_test.cpp
   protocol/frame_test.cpp
   protocol/schema_test.cpp

@@ -24,6 +24,7 @@ using json = nlohmann::json;
 
 constexpr const char* kDracoExtension = "KHR_draco_mesh_compression";
 constexpr const char* kCurvatureAttribute = "_CURVATURE";
+constexpr const char* kModeAttribute = "_MODE";
 
 [[noreturn]] void invalid(const std::string& message) {
   throw engine::InvalidInput("mesh", message);
@@ -51,6 +52,7 @@ struct FrameGeometry {
   std::vector<float> positions;  // 3N
   std::vector<float> normals;    // 3N
   std::vector<float> curvature;  // N
+  std::vector<float> mode;       // N, or empty: the lowest stability mode
   std::vector<std::uint32_t> indices;  // 3M
   float min[3];
   float max[3];
@@ -58,7 +60,8 @@ struct FrameGeometry {
   int num_faces = 0;
 };
 
-FrameGeometry prepare(const engine::Mesh& source, bool with_normals, bool with_curvature = true) {
+FrameGeometry prepare(const engine::Mesh& source, bool with_normals, bool with_curvature,
+                      const std::vector<float>* mode) {
   if (source.num_vertices() == 0 || source.num_faces() == 0) {
     invalid("empty mesh (" + std::to_string(source.num_vertices()) + " vertices, " +
             std::to_string(source.num_faces()) + " faces); a frame needs at least one triangle");
@@ -81,11 +84,26 @@ FrameGeometry prepare(const engine::Mesh& source, bool with_normals, bool with_c
     }
   }
   const bool all_used = std::all_of(used.begin(), used.end(), [](char u) { return u != 0; });
+  if (mode && mode->size() != static_cast<std::size_t>(n)) {
+    invalid("the mode has " + std::to_string(mode->size()) + " values for " + std::to_string(n) +
+            " vertices");
+  }
   engine::Mesh compacted;
+  std::vector<float> compacted_mode;
   if (!all_used) {
     compacted = source;
-    engine::compact_vertices(compacted);
+    const std::vector<int> map = engine::compact_vertices(compacted);
+    if (mode) {
+      compacted_mode.assign(static_cast<std::size_t>(compacted.num_vertices()), 0.0f);
+      for (int v = 0; v < n; ++v)
+        if (map[static_cast<std::size_t>(v)] >= 0)
+          compacted_mode[static_cast<std::size_t>(map[static_cast<std::size_t>(v)])] = (*mode)[static_cast<std::size_t>(v)];
+    }
+  } else if (mode) {
+    compacted_mode = *mode;
   }
+  for (float m : compacted_mode)
+    if (!std::isfinite(m)) invalid("the mode has a value that is not a finite float");
   const engine::Mesh& mesh = all_used ? source : compacted;
 
   FrameGeometry g;
@@ -112,6 +130,7 @@ FrameGeometry prepare(const engine::Mesh& source, bool with_normals, bool with_c
   }
   if (with_normals) g.normals = vertex_normals(mesh);
   if (with_curvature) g.curvature = frame_curvature(mesh);
+  g.mode = std::move(compacted_mode);
   return g;
 }
 
@@ -271,11 +290,14 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
   const std::size_t crv_offset = nrm_offset + nrm_bytes;
   const bool curvature = !g.curvature.empty();
   const std::size_t crv_bytes = curvature ? 4 * n : 0;
-  const std::size_t idx_offset = aligned(crv_offset + crv_bytes);
+  const std::size_t mode_offset = crv_offset + crv_bytes;
+  const bool has_mode = !g.mode.empty();
+  const std::size_t idx_offset = aligned(mode_offset + (has_mode ? 4 * n : 0));
   buffer.data.assign(idx_offset + index_bytes, 0);
   std::memcpy(buffer.data.data() + pos_offset, g.positions.data(), 12 * n);
   if (normals) std::memcpy(buffer.data.data() + nrm_offset, g.normals.data(), nrm_bytes);
   if (curvature) std::memcpy(buffer.data.data() + crv_offset, g.curvature.data(), crv_bytes);
+  if (has_mode) std::memcpy(buffer.data.data() + mode_offset, g.mode.data(), 4 * n);
   if (short_indices) {
     std::vector<std::uint16_t> small(g.indices.begin(), g.indices.end());
     std::memcpy(buffer.data.data() + idx_offset, small.data(), index_bytes);
@@ -318,6 +340,12 @@ std::string encode_plain(const FrameGeometry& g, const json& extras) {
   prim.indices = static_cast<int>(model.accessors.size());
   model.accessors.push_back(accessor(idx_view, index_component_type(g.num_vertices),
                                      TINYGLTF_TYPE_SCALAR, g.indices.size()));
+  if (has_mode) {
+    const int mode_view = view(mode_offset, 4 * n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim.attributes[kModeAttribute] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(mode_view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, n));
+  }
   tinygltf::Mesh mesh;
   mesh.name = "surface";
   mesh.primitives.push_back(std::move(prim));
@@ -358,6 +386,9 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, in
   const bool curvature = !g.curvature.empty();
   const int crv_id =
       curvature ? add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.curvature) : -1;
+  // The stability mode is a GENERIC attribute too: quantised and predicted like the curvature.
+  const int mode_id =
+      g.mode.empty() ? -1 : add_attribute(&dm, draco::GeometryAttribute::GENERIC, 1, g.mode);
 
   draco::Encoder encoder;
   encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, position_bits);
@@ -383,7 +414,7 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, in
   // The discrete curvature is noisy from vertex to vertex: the difference from the previous
   // value codes it in fewer bytes than parallelogram prediction (bench/results/frame.md: about
   // 0.8 KB less at 10k vertices) and faster.
-  if (curvature) {
+  if (curvature || mode_id >= 0) {
     const draco::Status generic_status = encoder.SetAttributePredictionScheme(
         draco::GeometryAttribute::GENERIC, draco::PREDICTION_DIFFERENCE);
     if (!generic_status.ok()) {
@@ -437,6 +468,13 @@ std::string encode_draco(const FrameGeometry& g, const FrameOptions& options, in
   prim.indices = static_cast<int>(model.accessors.size());
   model.accessors.push_back(
       accessor(-1, index_component_type(points_int), TINYGLTF_TYPE_SCALAR, 3 * faces));
+  if (mode_id >= 0) {
+    prim.attributes[kModeAttribute] = static_cast<int>(model.accessors.size());
+    model.accessors.push_back(
+        accessor(-1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, points));
+    attributes.emplace(kModeAttribute,
+                       tinygltf::Value(static_cast<int>(dm.attribute(mode_id)->unique_id())));
+  }
   tinygltf::Value::Object draco_ext;
   draco_ext.emplace("bufferView", tinygltf::Value(0));
   draco_ext.emplace("attributes", tinygltf::Value(std::move(attributes)));
@@ -622,9 +660,9 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
 }
 
 std::string encode_mesh_glb(const engine::Mesh& mesh, const FrameOptions& options,
-                            const json& extras) {
+                            const json& extras, const std::vector<float>* mode) {
   check_options(options);
-  const FrameGeometry g = prepare(mesh, options.normals, options.curvature);
+  const FrameGeometry g = prepare(mesh, options.normals, options.curvature, mode);
   if (options.format != FrameFormat::Draco) return encode_plain(g, extras);
   int bits = options.position_bits;
   if (bits == 0) {
@@ -648,7 +686,7 @@ int auto_position_bits(double extent, double mean_edge) {
 }
 
 int auto_position_bits(const engine::Mesh& mesh) {
-  const FrameGeometry g = prepare(mesh, false, false);
+  const FrameGeometry g = prepare(mesh, false, false, nullptr);
   const double extent = std::max({double(g.max[0]) - g.min[0], double(g.max[1]) - g.min[1],
                                   double(g.max[2]) - g.min[2]});
   return auto_position_bits(extent, mean_edge_length(g));
@@ -670,8 +708,19 @@ json frame_extras(const engine::IterationStatus& status) {
 }
 
 std::string encode_frame(const engine::Mesh& mesh, const engine::IterationStatus& status,
-                         const FrameOptions& options) {
-  return encode_mesh_glb(mesh, options, frame_extras(status));
+                         const FrameOptions& options, const std::vector<float>* mode) {
+  return encode_mesh_glb(mesh, options, frame_extras(status), mode);
+}
+
+std::vector<float> mode_attribute(const engine::SolveResult& result) {
+  if (!result.stability) return {};
+  const engine::StabilityResult& s = *result.stability;
+  const engine::StabilityCount& c =
+      s.judged_under == "fixed_volume" && s.fixed_volume ? *s.fixed_volume : s.fixed_pressure;
+  if (c.mode.size() != result.model.mesh.num_vertices()) return {};
+  std::vector<float> out(static_cast<std::size_t>(c.mode.size()));
+  for (Eigen::Index i = 0; i < c.mode.size(); ++i) out[static_cast<std::size_t>(i)] = static_cast<float>(c.mode[i]);
+  return out;
 }
 
 }  // namespace plateau::protocol

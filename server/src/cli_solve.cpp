@@ -287,13 +287,15 @@ bool is_glb(const std::string& path) {
 // .glb: the live frames' encoder (Draco-compressed glTF with normals, mean curvature and the
 // run's metrics in extras); the other formats through the engine's writers.
 void write_mesh(const engine::Mesh& mesh, const engine::IterationStatus& status,
-                const std::string& path) {
+                const std::string& path, const std::vector<float>& mode) {
   write_atomically(path, fs::path(path).extension().string(), [&](const std::string& p) {
     if (!is_glb(path)) {
       engine::write_mesh_file(mesh, p);
       return;
     }
-    const std::string glb = protocol::encode_frame(mesh, status, protocol::FrameOptions{});
+    // With a stability analysis the lowest mode goes along as _MODE.
+    const std::string glb = protocol::encode_frame(mesh, status, protocol::FrameOptions{},
+                                                   mode.empty() ? nullptr : &mode);
     std::ofstream out(p, std::ios::binary | std::ios::trunc);
     out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
     out.close();
@@ -381,11 +383,12 @@ int solve(const SolveArgs& args, std::ostream& err) {
     engine::SolverOptions options;
     options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
     options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
-    if (problem.process) {
-      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp).
+    if (problem.process || problem.sweep) {
+      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp);
+      // a sweep steps the control the same way.
       // The last good state the CLI holds is the start of the step being solved, kept when the
       // step changes (a copy per step, not per iteration).
-      const int steps = problem.process->steps;
+      const int steps = problem.process ? problem.process->steps : problem.sweep->steps;
       int current = -1;
       engine::Model held = initial;
       const engine::ProcessObserver step_observer =
@@ -398,8 +401,10 @@ int solve(const SolveArgs& args, std::ostream& err) {
             observer(m, s);
           };
       try {
-        process = engine::solve_process(std::move(initial), problem, options, step_observer,
-                                        &g_cancel_requested);
+        process = problem.sweep ? engine::solve_sweep(std::move(initial), problem, options,
+                                                      step_observer, &g_cancel_requested)
+                                : engine::solve_process(std::move(initial), problem, options,
+                                                        step_observer, &g_cancel_requested);
         result = process->result;
       } catch (const engine::InvalidInput& e) {
         progress.finish();
@@ -433,14 +438,16 @@ int solve(const SolveArgs& args, std::ostream& err) {
 
   int code = exit_code_for(result.reason);
   try {
-    write_mesh(result.model.mesh, result.status, args.output_path);
+    write_mesh(result.model.mesh, result.status, args.output_path, protocol::mode_attribute(result));
     if (!args.report_path.empty()) {
       protocol::ReportExtras extras;
       extras.version = version();
       extras.mesh_file = args.output_path;
       extras.vertex_mean_curvature = args.vertex_curvature;
-      write_report(process ? protocol::make_report(*process, problem.process->steps, extras)
-                           : protocol::make_report(result, extras),
+      extras.sources = sources;
+      write_report(process && problem.sweep ? protocol::make_sweep_report(*process, *problem.sweep, extras)
+                   : process ? protocol::make_report(*process, problem.process->steps, extras)
+                             : protocol::make_report(result, extras),
                    args.report_path);
     }
   } catch (const std::exception& e) {
@@ -449,8 +456,10 @@ int solve(const SolveArgs& args, std::ostream& err) {
   }
   std::string summary = summary_line(result);
   if (process) {
-    summary += "; process: " + std::to_string(process->steps_done) + " of " +
-               std::to_string(problem.process->steps) + " steps";
+    summary += std::string(problem.sweep ? "; sweep: " : "; process: ") +
+               std::to_string(process->steps_done) + " of " +
+               std::to_string(problem.sweep ? problem.sweep->steps : problem.process->steps) + " steps";
+    if (process->branch_end) summary += "; " + process->branch_message;
   }
   err << "plateau: " << summary << "\n";
   return code;
