@@ -273,17 +273,19 @@ async function main() {
     // its stable steps, the verdict in the metrics panel, the reaction arrow on the ring.
     await page.selectOption('#preset', 'cap_sweep');
     await page.click('#btn-start');
-    let verdict = '', points = 0, stable = 0, arrows = 0;
+    let verdict = '', points = 0, stable = 0, arrows = 0, areaPoints = 0;
     try {
       await resultOrError('#m-stability');
       verdict = await page.textContent('#m-stability');
       points = Number(await page.getAttribute('#plot-branch', 'data-points'));
       stable = Number(await page.getAttribute('#plot-branch', 'data-stable'));
+      areaPoints = Number(await page.getAttribute('#plot-branch-area', 'data-points'));
       arrows = Number(await page.evaluate(() => document.body.dataset.forceArrows || 0));
     } catch { /* reported below */ }
     check('the volume sweep shows its branch plot (15 steps, all stable under fixed volume) and the stability verdict',
       points === 15 && stable === 15 && /^stable under fixed volume \(index 0/.test(verdict),
       `${points} points, ${stable} stable, verdict "${verdict}"; ${await page.textContent('#events li')}`);
+    check('the sweep also plots area against the swept volume (15 steps)', areaPoints === 15, `${areaPoints} points`);
     check('the ring\'s reaction is drawn as an arrow', arrows === 1, `${arrows} arrows`);
     const branchShot = path.join(outDir, 'branch.png');
     await page.locator('#plot-branch').screenshot({ path: branchShot });

@@ -240,24 +240,35 @@ function showStability(report) {
 }
 
 /**
- * The branch plot of a sweep or a stability-judged process: pressure against volume, stable
- * steps as filled dots on a solid line, unstable or unconverged ones as open red circles.
+ * The branch plots of a sweep or a stability-judged process: pressure against volume, and area
+ * against the swept parameter (a process: against its step), stable steps as filled dots on a
+ * solid line, unstable or unconverged ones as open red circles on a dashed one.
  */
 function showBranch(report) {
   const canvas = $('plot-branch');
+  const areaCanvas = $('plot-branch-area');
   const branch = report && (report.sweep || report.process);
   const steps = branch ? branch.per_step.filter((s) => s.stability || s.converged !== undefined) : [];
   if (!steps.length) {
     canvas.hidden = true;
+    areaCanvas.hidden = true;
     canvas.dataset.points = '0';
+    areaCanvas.dataset.points = '0';
     return;
   }
+  const stable = (s) => Boolean(s.converged && s.stability && s.stability.stable);
+  const end = branch.branch_end ? ' (end of the branch)' : '';
+  const pv = steps.map((s) => ({ x: s.volume, y: s.stability ? s.stability.pressure : s.pressure, stable: stable(s) }));
+  branchPanel(canvas, pv, `branch: pressure against volume${end}`);
+  const parameter = report.sweep ? `the ${report.sweep.control}` : 'the step';
+  const av = steps.map((s, k) => ({ x: Number.isFinite(s.parameter) ? s.parameter : (Number.isInteger(s.step) ? s.step : k), y: s.area, stable: stable(s) }));
+  branchPanel(areaCanvas, av, `branch: area against ${parameter}${end}`);
+}
+
+/** One branch panel: points {x, y, stable} in order, joined by lines. */
+function branchPanel(canvas, all, title) {
   canvas.hidden = false;
-  const pts = steps.map((s) => ({
-    x: s.volume,
-    y: s.stability ? s.stability.pressure : s.pressure,
-    stable: Boolean(s.converged && s.stability && s.stability.stable),
-  })).filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y));
+  const pts = all.filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y));
   const dpr = window.devicePixelRatio || 1;
   const w = canvas.clientWidth || 300, h = canvas.clientHeight || 120;
   canvas.width = Math.round(w * dpr);
@@ -268,7 +279,7 @@ function showBranch(report) {
   ctx.font = '10px sans-serif';
   ctx.fillStyle = '#333';
   ctx.textBaseline = 'top';
-  ctx.fillText(`branch: pressure against volume${branch.branch_end ? ' (end of the branch)' : ''}`, 8, 1);
+  ctx.fillText(title, 8, 1);
   const pad = { l: 40, r: 6, t: 14, b: 14 };
   ctx.strokeStyle = '#bbb';
   ctx.strokeRect(pad.l, pad.t, w - pad.l - pad.r, h - pad.t - pad.b);
