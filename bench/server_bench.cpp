@@ -258,6 +258,17 @@ struct JobsRow {
 JobsRow bench_jobs(srv::Server& server, int jobs, int vertices) {
   httplib::Client client("127.0.0.1", server.http_port());
   client.set_read_timeout(30, 0);
+  // The jobs queued beside the sessions finish first, so that this batch runs alone.
+  for (const auto wait_end = Clock::now() + std::chrono::minutes(20); Clock::now() < wait_end;) {
+    const httplib::Result r = client.Get("/api/v1/jobs?limit=1000");
+    const json list = r && r->status == 200 ? json::parse(r->body, nullptr, false) : json();
+    int pending = 0;
+    if (list.is_object() && list.contains("jobs"))
+      for (const json& j : list["jobs"])
+        pending += j["state"] == "queued" || j["state"] == "running";
+    if (pending == 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
   std::vector<std::string> ids;
   const auto t0 = Clock::now();
   for (int i = 0; i < jobs; ++i) {
@@ -280,6 +291,7 @@ JobsRow bench_jobs(srv::Server& server, int jobs, int vertices) {
     const json list = r && r->status == 200 ? json::parse(r->body, nullptr, false) : json();
     if (list.is_object() && list.contains("jobs")) {
       for (const json& j : list["jobs"]) {
+        if (std::find(ids.begin(), ids.end(), j["id"].get<std::string>()) == ids.end()) continue;
         const std::string s = j["state"];
         if (s == "done") ++row.done;
         if (s == "done" || s == "failed" || s == "cancelled") ++finished;
@@ -329,7 +341,8 @@ int main(int argc, char** argv) {
   config.ws_port = 0;
   config.data_dir = data;
   config.max_sessions = 16;
-  config.max_queued_jobs = std::max(64, jobs);
+  // The mixed row leaves its jobs queued (sessions come first), and the jobs row adds its own.
+  config.max_queued_jobs = std::max(64, 2 * jobs + 16);
   config.workers = workers;
   config.job_omp_threads = 1;
   config.engine_slots = slots;
