@@ -251,17 +251,30 @@ json make_report(const engine::SolveResult& result, const ReportExtras& extras) 
   return report;
 }
 
-json make_report(const engine::ProcessResult& result, int planned_steps,
-                 const ReportExtras& extras) {
+namespace {
+
+// The report of a stepped run (a process or a sweep): the last solve's report with each event's
+// step, and the per-step entries for the caller's object.
+json stepped_report(const engine::ProcessResult& result, const ReportExtras& extras,
+                    json& per_step) {
   json report = make_report(result.result, extras);
   json& events = report["events"];
   for (std::size_t i = 0; i < events.size(); ++i) {
     events[i]["step"] = i < result.step_of_event.size() ? result.step_of_event[i] : 0;
   }
-  json per_step = json::array();
+  per_step = json::array();
   for (std::size_t k = 0; k < result.per_step.size(); ++k) {
     per_step.push_back(step_json(static_cast<int>(k), result.per_step[k]));
   }
+  return report;
+}
+
+}  // namespace
+
+json make_report(const engine::ProcessResult& result, int planned_steps,
+                 const ReportExtras& extras) {
+  json per_step;
+  json report = stepped_report(result, extras, per_step);
   report["process"] = {{"steps", planned_steps},
                        {"steps_done", result.steps_done},
                        {"per_step", std::move(per_step)}};
@@ -298,15 +311,8 @@ void add_branch(json& out, const engine::ProcessResult& result) {
 
 json make_sweep_report(const engine::ProcessResult& result, const engine::Sweep& sweep,
                        const ReportExtras& extras) {
-  json report = make_report(result.result, extras);
-  json& events = report["events"];
-  for (std::size_t i = 0; i < events.size(); ++i) {
-    events[i]["step"] = i < result.step_of_event.size() ? result.step_of_event[i] : 0;
-  }
-  json per_step = json::array();
-  for (std::size_t k = 0; k < result.per_step.size(); ++k) {
-    per_step.push_back(step_json(static_cast<int>(k), result.per_step[k]));
-  }
+  json per_step;
+  json report = stepped_report(result, extras, per_step);
   report["sweep"] = {{"control", sweep.control == engine::Sweep::Kind::T          ? "t"
                                  : sweep.control == engine::Sweep::Kind::Pressure ? "pressure"
                                                                                   : "volume"},

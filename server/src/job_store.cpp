@@ -106,20 +106,6 @@ void exec(sqlite3* db, const char* sql) {
   }
 }
 
-std::string error_text(const std::optional<protocol::ErrorMessage>& error) {
-  if (!error) return {};
-  return json{{"code", error->code}, {"message", error->message}, {"pointer", error->pointer}}
-      .dump(-1, ' ', false, json::error_handler_t::replace);
-}
-
-std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text) {
-  if (text.empty()) return std::nullopt;
-  const json doc = json::parse(text, nullptr, false);
-  if (!doc.is_object()) return protocol::ErrorMessage{protocol::kErrorInternal, text, ""};
-  return protocol::ErrorMessage{doc.value("code", std::string(protocol::kErrorInternal)),
-                                doc.value("message", std::string()),
-                                doc.value("pointer", std::string())};
-}
 
 protocol::JobState state_from_name(const std::string& name) {
   return protocol::parse_job_state(json(name), "/state");
@@ -146,6 +132,21 @@ StoredJob read_row(const Statement& s, bool with_problem) {
 }
 
 }  // namespace
+
+std::string error_text(const std::optional<protocol::ErrorMessage>& error) {
+  if (!error) return {};
+  return json{{"code", error->code}, {"message", error->message}, {"pointer", error->pointer}}
+      .dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  const json doc = json::parse(text, nullptr, false);
+  if (!doc.is_object()) return protocol::ErrorMessage{protocol::kErrorInternal, text, ""};
+  return protocol::ErrorMessage{doc.value("code", std::string(protocol::kErrorInternal)),
+                                doc.value("message", std::string()),
+                                doc.value("pointer", std::string())};
+}
 
 SqliteJobStore::SqliteJobStore(const std::filesystem::path& path) : path_(path) {
   // FULLMUTEX keeps SQLite itself thread-safe too, though every call here holds mutex_.

@@ -66,20 +66,6 @@ struct ResultDeleter {
 };
 using Result = std::unique_ptr<PGresult, ResultDeleter>;
 
-std::string error_text(const std::optional<protocol::ErrorMessage>& error) {
-  if (!error) return {};
-  return json{{"code", error->code}, {"message", error->message}, {"pointer", error->pointer}}
-      .dump(-1, ' ', false, json::error_handler_t::replace);
-}
-
-std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text) {
-  if (text.empty()) return std::nullopt;
-  const json doc = json::parse(text, nullptr, false);
-  if (!doc.is_object()) return protocol::ErrorMessage{protocol::kErrorInternal, text, ""};
-  return protocol::ErrorMessage{doc.value("code", std::string(protocol::kErrorInternal)),
-                                doc.value("message", std::string()),
-                                doc.value("pointer", std::string())};
-}
 
 std::string report_text(const json& report) {
   return report.is_null() ? std::string()

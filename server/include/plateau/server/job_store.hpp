@@ -162,4 +162,10 @@ std::unique_ptr<JobStore> open_job_store(const std::string& spec,
 /// A DSN with its password replaced by "***", for logs and error messages.
 std::string redact_dsn(const std::string& dsn);
 
+/// A job's error as both stores keep it: {"code", "message", "pointer"} as JSON text, "" for
+/// none; parse_error_text is its inverse (text that is not such JSON becomes an internal error
+/// carrying the text).
+std::string error_text(const std::optional<protocol::ErrorMessage>& error);
+std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text);
+
 }  // namespace plateau::server
