@@ -41,6 +41,7 @@ add_library(plateau_server
   src/http_server.cpp
   src/ws_server.cpp
   src/ws_tunnel.cpp
+  src/socket_io.cpp
   src/ws_client.cpp
   src/server.cpp
   "${PLATEAU_SCHEMAS_CPP}"

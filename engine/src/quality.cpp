@@ -58,6 +58,44 @@ std::map<int, int> valence_histogram(const Mesh& mesh, const Topology& topo) {
   return histogram;
 }
 
+double vertex_mean_curvature(const Mesh& mesh, int v, const std::array<int, 2>* begin,
+                             const std::array<int, 2>* end) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  Vec3 laplace = Vec3::Zero();  // sum over faces of cot(k)(x_i - x_j) + cot(j)(x_i - x_k)
+  Vec3 normal = Vec3::Zero();   // sum of 2A n_f
+  double area = 0.0;            // mixed Voronoi area (Meyer et al. 2003, figure 4)
+  const Vec3 pi = mesh.point(v);
+  for (const std::array<int, 2>* c = begin; c != end; ++c) {
+    const Face& t = mesh.faces[(*c)[0]];
+    const int corner = (*c)[1];
+    const Vec3 pj = mesh.point(t[(corner + 1) % 3]);
+    const Vec3 pk = mesh.point(t[(corner + 2) % 3]);
+    const Vec3 eij = pj - pi, eik = pk - pi, ejk = pk - pj;
+    const Vec3 cross = eij.cross(eik);
+    const double twice_area = cross.norm();
+    if (!(twice_area > 0.0)) return kNaN;
+    const double dot_i = eij.dot(eik);
+    const double dot_j = -eij.dot(ejk);  // (pi - pj).(pk - pj)
+    const double dot_k = eik.dot(ejk);   // (pi - pk).(pj - pk)
+    const double cot_j = dot_j / twice_area;
+    const double cot_k = dot_k / twice_area;
+    laplace -= cot_k * eij + cot_j * eik;
+    normal += cross;
+    const double face_area = 0.5 * twice_area;
+    if (dot_i < 0.0) {
+      area += 0.5 * face_area;  // obtuse at v: the Voronoi cell leaves the triangle
+    } else if (dot_j < 0.0 || dot_k < 0.0) {
+      area += 0.25 * face_area;
+    } else {
+      area += 0.125 * (eij.squaredNorm() * cot_k + eik.squaredNorm() * cot_j);
+    }
+  }
+  const double normal_length = normal.norm();
+  if (begin == end || !(area > 0.0) || !(normal_length > 0.0)) return kNaN;
+  // K = laplace / (2A) is the mean curvature normal 2H n; project on the vertex normal.
+  return laplace.dot(normal / normal_length) / (4.0 * area);
+}
+
 std::vector<double> mean_curvature(const Mesh& mesh, const Topology& topo) {
   const int n = mesh.num_vertices();
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -75,43 +113,8 @@ std::vector<double> mean_curvature(const Mesh& mesh, const Topology& topo) {
   for (int v = 0; v < n; ++v) {
     const int begin = topo.vertex_face_offsets[v], end = topo.vertex_face_offsets[v + 1];
     if (excluded[v] || begin == end) continue;
-    Vec3 laplace = Vec3::Zero();  // sum over faces of cot(k)(x_i - x_j) + cot(j)(x_i - x_k)
-    Vec3 normal = Vec3::Zero();   // sum of 2A n_f
-    double area = 0.0;            // mixed Voronoi area (Meyer et al. 2003, figure 4)
-    bool degenerate = false;
-    for (int s = begin; s < end; ++s) {
-      const auto [f, corner] = topo.vertex_face_list[s];
-      const Face& t = mesh.faces[f];
-      const Vec3 pi = mesh.point(v);
-      const Vec3 pj = mesh.point(t[(corner + 1) % 3]);
-      const Vec3 pk = mesh.point(t[(corner + 2) % 3]);
-      const Vec3 eij = pj - pi, eik = pk - pi, ejk = pk - pj;
-      const Vec3 cross = eij.cross(eik);
-      const double twice_area = cross.norm();
-      if (!(twice_area > 0.0)) {
-        degenerate = true;
-        break;
-      }
-      const double dot_i = eij.dot(eik);
-      const double dot_j = -eij.dot(ejk);  // (pi - pj).(pk - pj)
-      const double dot_k = eik.dot(ejk);   // (pi - pk).(pj - pk)
-      const double cot_j = dot_j / twice_area;
-      const double cot_k = dot_k / twice_area;
-      laplace -= cot_k * eij + cot_j * eik;
-      normal += cross;
-      const double face_area = 0.5 * twice_area;
-      if (dot_i < 0.0) {
-        area += 0.5 * face_area;  // obtuse at v: the Voronoi cell leaves the triangle
-      } else if (dot_j < 0.0 || dot_k < 0.0) {
-        area += 0.25 * face_area;
-      } else {
-        area += 0.125 * (eij.squaredNorm() * cot_k + eik.squaredNorm() * cot_j);
-      }
-    }
-    const double normal_length = normal.norm();
-    if (degenerate || !(area > 0.0) || !(normal_length > 0.0)) continue;
-    // K = laplace / (2A) is the mean curvature normal 2H n; project on the vertex normal.
-    h[v] = laplace.dot(normal / normal_length) / (4.0 * area);
+    h[v] = vertex_mean_curvature(mesh, v, topo.vertex_face_list.data() + begin,
+                                 topo.vertex_face_list.data() + end);
   }
   return h;
 }

@@ -522,7 +522,7 @@ std::vector<float> vertex_normals(const engine::Mesh& mesh) {
 }
 
 std::vector<float> frame_curvature(const engine::Mesh& mesh) {
-  // engine::mean_curvature with the same arithmetic in the same order (so the same values), but
+  // engine::mean_curvature (the same per-vertex kernel, so the same values), but
   // without the full topology (edges sorted, loops, components) it does not need: each vertex
   // finds its boundary and Plateau-border edges among its own faces' corners. About half the
   // cost of a frame otherwise.
@@ -566,43 +566,8 @@ std::vector<float> frame_curvature(const engine::Mesh& mesh) {
       i = j;
     }
     if (excluded || begin == end) continue;
-    engine::Vec3 laplace = engine::Vec3::Zero();
-    engine::Vec3 normal = engine::Vec3::Zero();
-    double area = 0.0;
-    bool degenerate = false;
-    for (int s = begin; s < end; ++s) {
-      const int f = corners[s][0];
-      const int corner = corners[s][1];
-      const engine::Face& t = mesh.faces[f];
-      const engine::Vec3 pi = mesh.point(v);
-      const engine::Vec3 pj = mesh.point(t[(corner + 1) % 3]);
-      const engine::Vec3 pk = mesh.point(t[(corner + 2) % 3]);
-      const engine::Vec3 eij = pj - pi, eik = pk - pi, ejk = pk - pj;
-      const engine::Vec3 cross = eij.cross(eik);
-      const double twice_area = cross.norm();
-      if (!(twice_area > 0.0)) {
-        degenerate = true;
-        break;
-      }
-      const double dot_i = eij.dot(eik);
-      const double dot_j = -eij.dot(ejk);
-      const double dot_k = eik.dot(ejk);
-      const double cot_j = dot_j / twice_area;
-      const double cot_k = dot_k / twice_area;
-      laplace -= cot_k * eij + cot_j * eik;
-      normal += cross;
-      const double face_area = 0.5 * twice_area;
-      if (dot_i < 0.0) {
-        area += 0.5 * face_area;
-      } else if (dot_j < 0.0 || dot_k < 0.0) {
-        area += 0.25 * face_area;
-      } else {
-        area += 0.125 * (eij.squaredNorm() * cot_k + eik.squaredNorm() * cot_j);
-      }
-    }
-    const double normal_length = normal.norm();
-    if (degenerate || !(area > 0.0) || !(normal_length > 0.0)) continue;
-    h[static_cast<std::size_t>(v)] = laplace.dot(normal / normal_length) / (4.0 * area);
+    h[static_cast<std::size_t>(v)] =
+        engine::vertex_mean_curvature(mesh, v, corners.data() + begin, corners.data() + end);
   }
   const std::size_t nv = h.size();
   // Breadth-first from the finite values, one ring per layer, so each missing value is the mean

@@ -1,5 +1,6 @@
 #include "http_server.hpp"
 
+#include "socket_io.hpp"
 #include "ws_tunnel.hpp"
 
 #include <arpa/inet.h>
@@ -156,28 +157,6 @@ void ip_and_port(int fd, bool peer, std::string& ip, int& port) {
     ip = host;
     port = std::atoi(serv);
   }
-}
-
-// Writes all of `data` to a non-blocking socket, waiting for room while the client reads;
-// false when it fails or stalls for kWriteStallMs.
-bool send_all(int fd, const char* data, std::size_t size) {
-  while (size > 0) {
-    const ssize_t n = ::send(fd, data, size, MSG_NOSIGNAL);
-    if (n > 0) {
-      data += n;
-      size -= static_cast<std::size_t>(n);
-      continue;
-    }
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-      pollfd p{fd, POLLOUT, 0};
-      const int r = ::poll(&p, 1, kWriteStallMs);
-      if (r <= 0 || (p.revents & (POLLERR | POLLHUP | POLLNVAL))) return false;
-      continue;
-    }
-    return false;
-  }
-  return true;
 }
 
 // Writes what the socket takes now; the bytes written, or -1 when the connection failed.
@@ -1028,7 +1007,7 @@ void HttpServer::Front::serve(Conn& c) {
   }
   // Over the budget: this worker waits for the client itself.
   pending_output_.fetch_sub(rest);
-  if (!send_all(c.fd, out.data() + sent, rest)) c.keep = false;
+  if (!send_all(c.fd, out.data() + sent, rest, kWriteStallMs)) c.keep = false;
 }
 
 HttpServer::HttpServer(const ServerConfig& config, const Api& api)

@@ -1,5 +1,7 @@
 #include "ws_tunnel.hpp"
 
+#include "socket_io.hpp"
+
 #include <fcntl.h>
 #include <netdb.h>
 #include <netinet/in.h>
@@ -22,6 +24,7 @@ namespace {
 // (latest-frame mailbox) instead of bytes piling up in the kernel.
 constexpr int kSocketBuffer = 64 * 1024;  // Linux doubles it for its bookkeeping
 constexpr int kPollMs = 200;
+constexpr int kGatewayStallMs = 2000;  // the 502 answer to a client that does not read
 constexpr std::size_t kChunk = 32 * 1024;
 
 std::string lower(std::string s) {
@@ -65,25 +68,6 @@ int connect_to(const std::string& host, int port) {
 void set_nonblocking(int fd) {
   const int flags = ::fcntl(fd, F_GETFL, 0);
   if (flags >= 0) ::fcntl(fd, F_SETFL, flags | O_NONBLOCK);
-}
-
-bool send_blocking(int fd, const char* data, std::size_t size) {
-  while (size > 0) {
-    const ssize_t n = ::send(fd, data, size, MSG_NOSIGNAL);
-    if (n > 0) {
-      data += n;
-      size -= static_cast<std::size_t>(n);
-      continue;
-    }
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-      pollfd p{fd, POLLOUT, 0};
-      if (::poll(&p, 1, 2000) <= 0) return false;
-      continue;
-    }
-    return false;
-  }
-  return true;
 }
 
 // One direction of a tunnel: bytes read from `from`, not yet written to `to`.
@@ -201,7 +185,7 @@ void WsTunnels::run(Tunnel& t, std::string received, std::string peer) {
         "HTTP/1.1 502 Bad Gateway\r\nContent-Type: application/json\r\nContent-Length: 84\r\n"
         "Connection: close\r\n\r\n"
         "{\"code\":\"unavailable\",\"message\":\"the WebSocket listener is not reachable\",\"pointer\":\"\"}";
-    send_blocking(client, kBadGateway, sizeof kBadGateway - 1);
+    send_all(client, kBadGateway, sizeof kBadGateway - 1, kGatewayStallMs);
     ::close(client);
     t.done.store(true);
     return;

@@ -2,6 +2,7 @@
 #pragma once
 #include "plateau/engine/mesh.hpp"
 
+#include <array>
 #include <map>
 #include <vector>
 
@@ -26,6 +27,12 @@ std::map<int, int> valence_histogram(const Mesh& mesh, const Topology& topo);
 /// vertex normal, so a sphere with outward normals has H = 1/R. Boundary vertices get NaN, and so
 /// do vertices on an edge with more than two faces, on a zero-area face, or on no face.
 std::vector<double> mean_curvature(const Mesh& mesh, const Topology& topo);
+
+/// The same formula at one vertex v from its faces, given as (face, corner of v) pairs in
+/// [begin, end): NaN when a face is degenerate or there is none. The caller decides which
+/// vertices the formula holds at (not on a boundary or a Plateau border).
+double vertex_mean_curvature(const Mesh& mesh, int v, const std::array<int, 2>* begin,
+                             const std::array<int, 2>* end);
 
 struct CurvatureStats {
   double mean = 0.0;  ///< over the finite values (interior vertices)
