@@ -7,11 +7,6 @@
 namespace plateau::engine {
 namespace {
 
-std::uint64_t edge_key(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
-}
-
 int find_root(std::vector<int>& parent, int i) {
   while (parent[i] != i) {
     parent[i] = parent[parent[i]];
@@ -27,26 +22,43 @@ Topology build_topology(const Mesh& mesh) {
   const int m = mesh.num_faces();
   Topology topo;
 
-  // Edges: sort (key, face) pairs so that equal edges are adjacent; no hashing in the common path.
-  std::vector<std::pair<std::uint64_t, int>> corner_edges;
-  corner_edges.reserve(3 * static_cast<std::size_t>(m));
-  for (int f = 0; f < m; ++f) {
-    const Face& t = mesh.faces[f];
-    for (int k = 0; k < 3; ++k) corner_edges.emplace_back(edge_key(t[k], t[(k + 1) % 3]), f);
-  }
-  std::sort(corner_edges.begin(), corner_edges.end());
-  topo.edge_face_offsets.push_back(0);
-  for (std::size_t i = 0; i < corner_edges.size();) {
-    std::size_t j = i;
-    while (j < corner_edges.size() && corner_edges[j].first == corner_edges[i].first) {
-      topo.edge_face_list.push_back(corner_edges[j].second);
-      ++j;
+  // Edges, in (a, b) order with a < b, each with its faces in increasing order: a counting sort
+  // of the corner edges by their smaller end, then a sort of each (short) bucket by (b, face).
+  // The same order a full sort of (key, face) pairs gives, in linear time.
+  std::vector<int> bucket_offsets(static_cast<std::size_t>(n) + 1, 0);
+  for (const Face& t : mesh.faces)
+    for (int k = 0; k < 3; ++k) ++bucket_offsets[std::min(t[k], t[(k + 1) % 3]) + 1];
+  for (int v = 0; v < n; ++v) bucket_offsets[v + 1] += bucket_offsets[v];
+  std::vector<std::pair<int, int>> corner_edges(3 * static_cast<std::size_t>(m));  // (b, face)
+  {
+    std::vector<int> fill(bucket_offsets.begin(), bucket_offsets.end() - 1);
+    for (int f = 0; f < m; ++f) {
+      const Face& t = mesh.faces[f];
+      for (int k = 0; k < 3; ++k) {
+        const int u = t[k], w = t[(k + 1) % 3];
+        corner_edges[fill[std::min(u, w)]++] = {std::max(u, w), f};
+      }
     }
-    const std::uint64_t key = corner_edges[i].first;
-    topo.edges.push_back({static_cast<int>(key >> 32), static_cast<int>(key & 0xffffffffu)});
-    topo.edge_face_offsets.push_back(static_cast<int>(topo.edge_face_list.size()));
-    if (j - i > 2) ++topo.non_manifold_edges;
-    i = j;
+  }
+  topo.edges.reserve(3 * static_cast<std::size_t>(m) / 2 + 1);
+  topo.edge_face_offsets.reserve(3 * static_cast<std::size_t>(m) / 2 + 2);
+  topo.edge_face_list.reserve(3 * static_cast<std::size_t>(m));
+  topo.edge_face_offsets.push_back(0);
+  for (int a = 0; a < n; ++a) {
+    const auto first = corner_edges.begin() + bucket_offsets[a];
+    const auto last = corner_edges.begin() + bucket_offsets[a + 1];
+    std::sort(first, last);
+    for (auto i = first; i != last;) {
+      auto j = i;
+      while (j != last && j->first == i->first) {
+        topo.edge_face_list.push_back(j->second);
+        ++j;
+      }
+      topo.edges.push_back({a, i->first});
+      topo.edge_face_offsets.push_back(static_cast<int>(topo.edge_face_list.size()));
+      if (j - i > 2) ++topo.non_manifold_edges;
+      i = j;
+    }
   }
 
   // Vertex -> (face, corner), CSR.

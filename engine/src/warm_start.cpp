@@ -1,6 +1,7 @@
 #include "plateau/engine/warm_start.hpp"
 
 #include "plateau/engine/errors.hpp"
+#include "energy/constraints.hpp"
 
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
@@ -9,6 +10,50 @@
 #include <string>
 
 namespace plateau::engine {
+
+namespace {
+
+// Moves the vertices not marked `given` by the discrete harmonic extension (uniform edge
+// weights) of the shifts of `moved` (given vertices not listed stay put), from model's positions
+// into out's. Leaves out as it is if the system cannot be solved.
+void follow_harmonically(const Model& model, const std::vector<char>& given,
+                         const std::vector<int>& moved, const std::vector<Vec3>& shift, Model& out) {
+  const int n = model.mesh.num_vertices();
+  std::vector<int> unknown(n, -1);
+  int m = 0;
+  for (int v = 0; v < n; ++v)
+    if (!given[v]) unknown[v] = m++;
+  if (m == 0) return;
+  Eigen::VectorXd known = Eigen::VectorXd::Zero(3 * n);
+  for (std::size_t i = 0; i < moved.size(); ++i) known.segment<3>(3 * moved[i]) = shift[i];
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(m, 3);
+  std::vector<double> degree(m, 0.0);
+  const Topology topo = build_topology(model.mesh);
+  for (const auto& e : topo.edges) {
+    const int a = e[0], b = e[1];
+    for (const auto& [i, j] : {std::make_pair(a, b), std::make_pair(b, a)}) {
+      if (unknown[i] < 0) continue;
+      degree[unknown[i]] += 1.0;
+      if (unknown[j] >= 0)
+        entries.emplace_back(unknown[i], unknown[j], -1.0);
+      else
+        rhs.row(unknown[i]) += known.segment<3>(3 * j).transpose();
+    }
+  }
+  // A hair on the diagonal keeps a piece with no moved vertex (a closed drop) where it is.
+  for (int u = 0; u < m; ++u) entries.emplace_back(u, u, degree[u] + 1e-9);
+  Eigen::SparseMatrix<double> lap(m, m);
+  lap.setFromTriplets(entries.begin(), entries.end());
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(lap);
+  if (solver.info() != Eigen::Success) return;
+  const Eigen::MatrixXd d = solver.solve(rhs);
+  if (!d.allFinite()) return;
+  for (int v = 0; v < n; ++v)
+    if (unknown[v] >= 0) out.mesh.set_point(v, model.mesh.point(v) + Vec3(d.row(unknown[v]).transpose()));
+}
+
+}  // namespace
 
 Model with_boundaries(const Model& model, const std::vector<Curve>& curves) {
   if (curves.size() != model.curves.size())
@@ -72,40 +117,98 @@ Model with_supports(const Model& model, const std::vector<Surface>& surfaces) {
   // (uniform edge weights), with vertices on fixed curves held: between two plates pulled apart
   // that is a uniform stretch, where a blend by distance would crowd the rows at the plates and
   // leave the CVT a long redistribution to do.
-  std::vector<int> unknown(n, -1);
-  int m = 0;
+  std::vector<char> given(n, 0);
   for (int v = 0; v < n; ++v) {
     const VertexConstraint& c = model.constraints[v];
-    if (c.kind != VertexKind::OnSurface && c.curve < 0) unknown[v] = m++;
+    given[v] = c.kind == VertexKind::OnSurface || c.curve >= 0;
   }
-  if (m == 0) return out;
-  Eigen::VectorXd known = Eigen::VectorXd::Zero(3 * n);
-  for (std::size_t i = 0; i < moved.size(); ++i) known.segment<3>(3 * moved[i]) = shift[i];
-  std::vector<Eigen::Triplet<double>> entries;
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(m, 3);
-  std::vector<double> degree(m, 0.0);
-  const Topology topo = build_topology(model.mesh);
-  for (const auto& e : topo.edges) {
-    const int a = e[0], b = e[1];
-    for (const auto& [i, j] : {std::make_pair(a, b), std::make_pair(b, a)}) {
-      if (unknown[i] < 0) continue;
-      degree[unknown[i]] += 1.0;
-      if (unknown[j] >= 0)
-        entries.emplace_back(unknown[i], unknown[j], -1.0);
-      else
-        rhs.row(unknown[i]) += known.segment<3>(3 * j).transpose();
+  follow_harmonically(model, given, moved, shift, out);
+  return out;
+}
+
+Model with_body_controls(const Model& model, const std::vector<BodyControl>& bodies) {
+  if (!model.is_cluster())
+    throw InvalidInput("/bodies", "only a bubble cluster has bodies; this film takes \"control\"");
+  if (bodies.size() != model.bodies.size())
+    throw InvalidInput("/bodies", "expected " + std::to_string(model.bodies.size()) +
+                                      " body controls, one per body, got " +
+                                      std::to_string(bodies.size()));
+  for (std::size_t b = 0; b < bodies.size(); ++b) {
+    if (!(bodies[b].value > 0.0) || !std::isfinite(bodies[b].value))
+      throw InvalidInput("/bodies/" + std::to_string(b),
+                         bodies[b].kind == BodyControl::Kind::Volume ? "expected a positive volume"
+                                                                     : "expected a positive pressure");
+  }
+  Model out = model;
+  out.bodies = bodies;
+  return out;
+}
+
+Model with_cable_lengths(const Model& model, const std::vector<double>& lengths) {
+  if (model.cables.empty())
+    throw InvalidInput("/cables", "this problem has no cables");
+  if (lengths.size() != model.cables.size())
+    throw InvalidInput("/cables", "expected " + std::to_string(model.cables.size()) +
+                                      " cable lengths, one per cable, got " +
+                                      std::to_string(lengths.size()));
+  for (std::size_t c = 0; c < lengths.size(); ++c) {
+    const Cable& cable = model.cables[c];
+    const double chord = (cable.to - cable.from).norm();
+    if (!std::isfinite(lengths[c]) || !(lengths[c] > chord))
+      throw InvalidInput("/cables/" + std::to_string(c) + "/length",
+                         "expected a length greater than the distance between the cable's ends (" +
+                             std::to_string(chord) + ")");
+  }
+  Model out = model;
+  for (std::size_t c = 0; c < lengths.size(); ++c) out.cables[c].length = lengths[c];
+  const int n = model.mesh.num_vertices();
+  // Each cable's vertices keep their place along its chord and scale their offset from it by one
+  // factor s, found by bisection, so that the polyline has the new length: the length is convex
+  // in s with zero slope at s = 0 (the offsets are normal to the chord), so it grows with s.
+  const energy::CableLengths measure(model);
+  std::vector<int> moved;
+  std::vector<Vec3> shift;
+  Eigen::VectorXd x = model.mesh.x, len;
+  const auto place = [&](int cable, double s) {
+    const Cable& k = model.cables[cable];
+    const Vec3 u = (k.to - k.from).normalized();
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& vc = model.constraints[v];
+      if (vc.kind != VertexKind::Cable || vc.cable != cable) continue;
+      const Vec3 p = model.mesh.point(v);
+      const Vec3 q = k.from + (p - k.from).dot(u) * u;
+      x.segment<3>(3 * v) = q + s * (p - q);
     }
+    measure.evaluate(x, len, nullptr);
+    return len[cable];
+  };
+  for (int c = 0; c < static_cast<int>(lengths.size()); ++c) {
+    if (place(c, 1.0) == lengths[c]) continue;
+    double lo = 0.0, hi = 1.0;
+    if (place(c, 0.0) >= lengths[c]) {
+      hi = 0.0;  // the vertices do not sit in order along the chord: the solver's retraction
+    } else {   // takes the length from the straight chain
+      while (place(c, hi) < lengths[c] && hi < 1e6) hi *= 2.0;
+      for (int it = 0; it < 60; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (place(c, mid) < lengths[c] ? lo : hi) = mid;
+      }
+    }
+    place(c, hi);
   }
-  // A hair on the diagonal keeps a piece with no moved vertex (a closed drop) where it is.
-  for (int u = 0; u < m; ++u) entries.emplace_back(u, u, degree[u] + 1e-9);
-  Eigen::SparseMatrix<double> lap(m, m);
-  lap.setFromTriplets(entries.begin(), entries.end());
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(lap);
-  if (solver.info() != Eigen::Success) return out;
-  const Eigen::MatrixXd d = solver.solve(rhs);
-  if (!d.allFinite()) return out;
-  for (int v = 0; v < n; ++v)
-    if (unknown[v] >= 0) out.mesh.set_point(v, model.mesh.point(v) + Vec3(d.row(unknown[v]).transpose()));
+  for (int v = 0; v < n; ++v) {
+    if (model.constraints[v].kind != VertexKind::Cable) continue;
+    out.mesh.set_point(v, x.segment<3>(3 * v));
+    moved.push_back(v);
+    shift.push_back(out.mesh.point(v) - model.mesh.point(v));
+  }
+  // The film follows its cables harmonically; curves, pinned corners and contact lines hold.
+  std::vector<char> given(n, 0);
+  for (int v = 0; v < n; ++v) {
+    const VertexConstraint& vc = model.constraints[v];
+    given[v] = vc.kind != VertexKind::Free || vc.curve >= 0;
+  }
+  follow_harmonically(model, given, moved, shift, out);
   return out;
 }
 

@@ -94,9 +94,38 @@ ClientMessage read_client(const json& doc, const std::string& type) {
     return m;
   }
   if (type == "set_control") {
-    check_fields(doc, "", {"protocol", "type", "control"});
-    return SetControlMessage{
-        parse_control(require_member(doc, "", "control", "a control object"), "/control")};
+    check_fields(doc, "", {"protocol", "type", "control", "bodies", "cables"});
+    SetControlMessage m;
+    if (!doc.contains("control") && !doc.contains("bodies") && !doc.contains("cables")) {
+      fail("/control", "missing: expected \"control\" (a film's control), \"bodies\" (a "
+                       "cluster's) or \"cables\" (cable lengths)");
+    }
+    if (doc.contains("control")) m.control = parse_control(doc["control"], "/control");
+    if (doc.contains("bodies")) {
+      const json& bodies = doc["bodies"];
+      if (!bodies.is_array() || bodies.empty() || bodies.size() > static_cast<std::size_t>(kMaxBodies))
+        fail("/bodies", "expected an array of 1 to " + std::to_string(kMaxBodies) +
+                            " body controls ({\"volume\": V} or {\"pressure\": p}), one per body");
+      for (std::size_t i = 0; i < bodies.size(); ++i) {
+        const std::string ptr = child("/bodies", i);
+        const json& b = require_object(bodies[i], ptr);
+        check_fields(b, ptr, {"volume", "pressure"});
+        m.bodies.push_back(parse_body_control(b, ptr));
+      }
+    }
+    if (doc.contains("cables")) {
+      const json& cables = doc["cables"];
+      if (!cables.is_array() || cables.empty() || cables.size() > 1000)
+        fail("/cables", "expected an array of 1 to 1000 cable lengths ({\"length\": L}), one per cable");
+      for (std::size_t i = 0; i < cables.size(); ++i) {
+        const std::string ptr = child("/cables", i);
+        const json& c = require_object(cables[i], ptr);
+        check_fields(c, ptr, {"length"});
+        m.cable_lengths.push_back(detail::read_length(
+            require_member(c, ptr, "length", "a positive number"), child(ptr, "length")));
+      }
+    }
+    return m;
   }
   if (type == "set_boundaries") {
     check_fields(doc, "", {"protocol", "type", "boundaries", "warm_start"});
@@ -260,7 +289,15 @@ json message_json(const StartMessage& m) {
 }
 json message_json(const SetControlMessage& m) {
   json doc = envelope("set_control");
-  doc["control"] = control_to_json(m.control);
+  if (m.control) doc["control"] = control_to_json(*m.control);
+  if (!m.bodies.empty()) {
+    doc["bodies"] = json::array();
+    for (const engine::BodyControl& b : m.bodies) doc["bodies"].push_back(body_control_to_json(b));
+  }
+  if (!m.cable_lengths.empty()) {
+    doc["cables"] = json::array();
+    for (double length : m.cable_lengths) doc["cables"].push_back({{"length", length}});
+  }
   return doc;
 }
 json message_json(const SetBoundariesMessage& m) {

@@ -462,22 +462,14 @@ engine::BodySpec read_body(const json& value, const std::string& ptr) {
   engine::BodySpec out;
   out.center = read_vec3(require_member(b, ptr, "center", "an array of 3 finite numbers"),
                          child(ptr, "center"));
-  const bool by_volume = b.contains("volume");
-  if (by_volume == b.contains("pressure")) {
-    fail(ptr, "expected exactly one of \"volume\", \"pressure\"");
-  }
+  out.control = parse_body_control(b, ptr);
   const std::string rptr = child(ptr, "radius");
-  if (by_volume) {
-    out.control = {engine::BodyControl::Kind::Volume, read_volume(b["volume"], child(ptr, "volume"))};
+  if (out.control.kind == engine::BodyControl::Kind::Volume) {
     // 0 (or no radius) asks for the radius whose ball has the volume.
     if (b.contains("radius") && !(is_finite_number(b["radius"]) && b["radius"].get<double>() == 0.0)) {
       out.radius = read_length(b["radius"], rptr);
     }
   } else {
-    const std::string pptr = child(ptr, "pressure");
-    const double p = read_positive(b["pressure"], pptr);
-    if (p > kMaxCoordinate) fail(pptr, "expected a positive number up to 1e9");
-    out.control = {engine::BodyControl::Kind::Pressure, p};
     // Under a pressure the sphere of radius 2 / p balances it, and is unstable: the start
     // decides which way the bubble goes, so the client must choose it.
     out.radius = read_length(require_member(b, ptr, "radius", "a positive number (required with "
@@ -885,6 +877,25 @@ json surface_to_json(const engine::Surface& surface) {
           {"axis", vec3_json(surface.axis())}, {"radius", surface.radius()}};
 }
 
+engine::BodyControl parse_body_control(const json& b, const std::string& ptr) {
+  const bool by_volume = b.contains("volume");
+  if (by_volume == b.contains("pressure")) {
+    fail(ptr, "expected exactly one of \"volume\", \"pressure\"");
+  }
+  if (by_volume) {
+    return {engine::BodyControl::Kind::Volume, read_volume(b["volume"], child(ptr, "volume"))};
+  }
+  const std::string pptr = child(ptr, "pressure");
+  const double p = read_positive(b["pressure"], pptr);
+  if (p > kMaxCoordinate) fail(pptr, "expected a positive number up to 1e9");
+  return {engine::BodyControl::Kind::Pressure, p};
+}
+
+json body_control_to_json(const engine::BodyControl& control) {
+  return control.kind == engine::BodyControl::Kind::Volume ? json{{"volume", control.value}}
+                                                           : json{{"pressure", control.value}};
+}
+
 engine::Control parse_control(const json& value, const std::string& pointer) {
   return read_control(value, pointer);
 }
@@ -953,9 +964,8 @@ json problem_to_json(const engine::Problem& problem) {
   if (!problem.bodies.empty()) {
     json bodies = json::array();
     for (const engine::BodySpec& b : problem.bodies) {
-      json body = {{"center", vec3_json(b.center)}};
-      body[b.control.kind == engine::BodyControl::Kind::Volume ? "volume" : "pressure"] =
-          b.control.value;
+      json body = body_control_to_json(b.control);
+      body["center"] = vec3_json(b.center);
       // Radius 0 means "from the volume", which the format expresses by leaving it out.
       if (b.radius > 0.0) body["radius"] = b.radius;
       bodies.push_back(std::move(body));

@@ -591,24 +591,10 @@ class Session::Impl {
     }
   }
 
-  // set_boundaries replaces fixed curves; set_control a film's control. Problems held
-  // otherwise cannot take them, and a running process moves its boundaries itself.
+  // set_boundaries replaces fixed curves and moves supports; set_control changes a film's
+  // control, a cluster's body controls and cable lengths. What a problem does not have is
+  // refused, and a running process moves its boundaries itself.
   void check_changeable(const char* what) const {
-    const bool control = std::string(what) == "set_control";
-    const char* held = nullptr;
-    if (!problem_.bodies.empty()) {
-      held = control ? "is a bubble cluster, whose bodies hold their own volumes or pressures"
-                     : "is a bubble cluster, which has no boundary curves";
-    } else if (!control && !problem_.cables.empty()) {
-      held = "is held by cables";
-    }
-    if (held) {
-      throw ApiError(400, protocol::kErrorInvalidInput,
-                     std::string(what) +
-                         (control ? " changes a film's control" : " replaces fixed boundary curves") +
-                         ", and this problem " + held + "; send start with a new problem",
-                     control ? "/control" : "/boundaries");
-    }
     if (problem_.process || problem_.sweep) {
       throw ApiError(409, protocol::kErrorBadState,
                      std::string(what) +
@@ -616,6 +602,18 @@ class Session::Impl {
                          "itself); wait for done or send stop first",
                      "/type");
     }
+  }
+  // The problem's supports in the order set_boundaries lists them: a cluster's table, then the
+  // on_surface boundaries' supports.
+  static void move_supports(engine::Problem& problem, const std::vector<engine::Surface>& supports) {
+    if (supports.empty()) return;
+    std::size_t k = 0;
+    if (!problem.bodies.empty() && problem.support) problem.support = supports[k++];
+    for (engine::SurfaceBoundary& b : problem.surface_boundaries) b.surface = supports[k++];
+  }
+  [[noreturn]] static void refuse(const std::string& text, const char* pointer) {
+    throw ApiError(400, protocol::kErrorInvalidInput, text + "; send start with a new problem",
+                   pointer);
   }
 
   void apply(protocol::StartMessage& m) {
@@ -648,27 +646,73 @@ class Session::Impl {
   void apply(protocol::SetControlMessage& m) {
     require_started("set_control");
     check_changeable("set_control");
+    const bool cluster = !problem_.bodies.empty();
+    if (m.control && cluster)
+      refuse("set_control's \"control\" changes a film's control, and this problem is a bubble "
+             "cluster, whose bodies hold their own volumes or pressures (send \"bodies\")",
+             "/control");
+    if (!m.bodies.empty() && !cluster)
+      refuse("set_control's \"bodies\" changes a cluster's body controls, and this problem has "
+             "no bodies",
+             "/bodies");
+    if (!m.cable_lengths.empty() && problem_.cables.empty())
+      refuse("set_control's \"cables\" changes cable lengths, and this problem has no cables",
+             "/cables");
     engine::Model current = current_model();
-    problem_.control = m.control;
+    engine::Problem problem = problem_;
+    if (m.control) problem.control = *m.control;
+    if (!m.bodies.empty()) {
+      current = engine::with_body_controls(current, m.bodies);
+      for (std::size_t b = 0; b < m.bodies.size(); ++b) problem.bodies[b].control = m.bodies[b];
+    }
+    if (!m.cable_lengths.empty()) {
+      current = engine::with_cable_lengths(current, m.cable_lengths);
+      for (std::size_t c = 0; c < m.cable_lengths.size(); ++c)
+        problem.cables[c].length = m.cable_lengths[c];
+    }
+    problem_ = std::move(problem);
     spdlog::info("session {}: set_control {}", id_,
-                 dump_json(protocol::control_to_json(m.control)));
+                 dump_json(protocol::to_json(protocol::ClientMessage{m})));
+    if (!m.bodies.empty() || !m.cable_lengths.empty()) {
+      send_event(protocol::kEventWarmStart,
+                 m.bodies.empty() ? "the surface follows the new cable lengths"
+                                  : "the bubbles follow their new volumes and pressures",
+                 {{"iteration", status_.iteration}});
+    }
     replace(std::move(current));
   }
 
   void apply(protocol::SetBoundariesMessage& m) {
     require_started("set_boundaries");
     check_changeable("set_boundaries");
-    // Supports move all together or not at all, each staying the same kind of surface.
-    const std::size_t supports = problem_.surface_boundaries.size();
+    const bool cluster = !problem_.bodies.empty();
+    if (!problem_.cables.empty())
+      refuse("set_boundaries replaces fixed boundary curves, and this problem is held by cables",
+             "/boundaries");
+    if (cluster && !m.boundaries.empty())
+      refuse("a bubble cluster has no boundary curves; set_boundaries can only move its support "
+             "({\"type\": \"on_surface\", \"surface\": ...})",
+             "/boundaries");
+    // Supports move all together or not at all, each staying the same kind of surface. A
+    // cluster's one support is its table.
+    std::vector<engine::Surface> current_supports;
+    if (cluster && problem_.support) current_supports.push_back(*problem_.support);
+    for (const engine::SurfaceBoundary& b : problem_.surface_boundaries)
+      current_supports.push_back(b.surface);
+    const std::size_t supports = current_supports.size();
+    if (cluster && m.supports.empty())
+      refuse("a bubble cluster has no boundary curves; set_boundaries can only move its support",
+             "/boundaries");
     if (!m.supports.empty() && m.supports.size() != supports) {
       throw ApiError(400, protocol::kErrorInvalidInput,
                      "set_boundaries moves every support of the problem's " +
-                         std::to_string(supports) + " on_surface boundaries or none, got " +
+                         std::to_string(supports) +
+                         (cluster ? " supports" : " on_surface boundaries") + " or none, got " +
                          std::to_string(m.supports.size()),
                      "/boundaries");
     }
     for (std::size_t k = 0; k < m.supports.size(); ++k) {
-      if (m.supports[k].kind() != problem_.surface_boundaries[k].surface.kind()) {
+      if (m.supports[k].kind() != current_supports[k].kind()) {
         throw ApiError(400, protocol::kErrorInvalidInput,
                        "support " + std::to_string(k) + " must stay the same kind of surface",
                        "/boundaries");
@@ -679,15 +723,13 @@ class Session::Impl {
       moved = engine::with_boundaries(current_model(), m.boundaries);
       if (!m.supports.empty()) moved = engine::with_supports(moved, m.supports);
       problem_.boundaries = m.boundaries;
-      for (std::size_t k = 0; k < m.supports.size(); ++k)
-        problem_.surface_boundaries[k].surface = m.supports[k];
+      move_supports(problem_, m.supports);
       send_event(protocol::kEventWarmStart, "the surface follows the new boundary",
                  {{"iteration", status_.iteration}});
     } else {
       engine::Problem problem = problem_;
       problem.boundaries = m.boundaries;
-      for (std::size_t k = 0; k < m.supports.size(); ++k)
-        problem.surface_boundaries[k].surface = m.supports[k];
+      move_supports(problem, m.supports);
       moved = engine::build_initial_model(problem);
       problem_ = std::move(problem);
     }

@@ -108,11 +108,27 @@ TEST_CASE("protocol: every client message type round-trips") {
   for (const Control& c : {Control{Control::Kind::T, 0.25}, Control{Control::Kind::TAuto, 0.0},
                            Control{Control::Kind::Pressure, 2.0},
                            Control{Control::Kind::Volume, 4.18879}}) {
-    check_client_round_trip(pp::SetControlMessage{c});
+    check_client_round_trip(pp::SetControlMessage{c, {}, {}});
     const auto back = std::get<pp::SetControlMessage>(
-        pp::parse_client_message(pp::to_json(pp::SetControlMessage{c}).dump()));
-    CHECK(back.control.kind == c.kind);
-    CHECK(back.control.value == c.value);
+        pp::parse_client_message(pp::to_json(pp::SetControlMessage{c, {}, {}}).dump()));
+    REQUIRE(back.control);
+    CHECK(back.control->kind == c.kind);
+    CHECK(back.control->value == c.value);
+  }
+  {  // A cluster's body controls and cable lengths, each in order.
+    using plateau::engine::BodyControl;
+    const pp::SetControlMessage m{std::nullopt,
+                                  {{BodyControl::Kind::Volume, 1.5}, {BodyControl::Kind::Pressure, 3.0}},
+                                  {1.25}};
+    check_client_round_trip(m);
+    const auto back = std::get<pp::SetControlMessage>(pp::parse_client_message(pp::to_json(m).dump()));
+    CHECK_FALSE(back.control);
+    REQUIRE(back.bodies.size() == 2);
+    CHECK(back.bodies[0].kind == BodyControl::Kind::Volume);
+    CHECK(back.bodies[0].value == 1.5);
+    CHECK(back.bodies[1].kind == BodyControl::Kind::Pressure);
+    CHECK(back.bodies[1].value == 3.0);
+    CHECK(back.cable_lengths == std::vector<double>{1.25});
   }
 
   pp::SetBoundariesMessage boundaries;
@@ -305,6 +321,17 @@ TEST_CASE("protocol: every malformed client message is reported at its JSON poin
       {with_envelope("set_control", R"("control": {"volumen": 2})"), "/control/volumen",
        "unknown field"},
       {with_envelope("set_control", R"("control": 0.5)"), "/control", "expected an object"},
+      {with_envelope("set_control", R"("bodies": [])"), "/bodies", "one per body"},
+      {with_envelope("set_control", R"("bodies": [{"volume": 1, "pressure": 2}])"), "/bodies/0",
+       "exactly one of"},
+      {with_envelope("set_control", R"("bodies": [{"volume": 1}, {"pressure": 2e9}])"),
+       "/bodies/1/pressure", "up to 1e9"},
+      {with_envelope("set_control", R"("bodies": [{"volume": 1, "center": [0,0,0]}])"),
+       "/bodies/0/center", "unknown field"},
+      {with_envelope("set_control", R"("cables": [{"length": -2}])"), "/cables/0/length",
+       "expected a positive number"},
+      {with_envelope("set_control", R"("cables": [{}])"), "/cables/0/length", "missing"},
+      {with_envelope("set_control", R"("cables": 1.5)"), "/cables", "one per cable"},
       // set_boundaries
       {with_envelope("set_boundaries", ""), "/boundaries", "missing"},
       {with_envelope("set_boundaries", R"("boundaries": {})"), "/boundaries",

@@ -200,12 +200,6 @@ void check_volumes(const json& report, const std::vector<double>& targets) {
   }
 }
 
-json msg(const std::string& type, json fields = json::object()) {
-  fields["protocol"] = 1;
-  fields["type"] = type;
-  return fields;
-}
-
 }  // namespace
 
 TEST_SUITE("free_boundary_e2e") {

@@ -1,5 +1,6 @@
 #include "server/server_harness.hpp"
 
+#include "plateau/engine/io.hpp"
 #include "plateau/protocol/frame.hpp"
 
 #include <doctest/doctest.h>
@@ -469,6 +470,22 @@ int check_frame(const std::string& glb) {
   REQUIRE(frame.indices.size() > 0);
   for (std::uint32_t i : frame.indices) REQUIRE(i < n);
   return static_cast<int>(n);
+}
+
+nlohmann::json msg(const std::string& type, nlohmann::json fields) {
+  fields["protocol"] = 1;
+  fields["type"] = type;
+  return fields;
+}
+
+engine::Mesh export_obj(SessionClient& c) {
+  c.send(msg("export", {{"format", "obj"}}));
+  const std::optional<WsMessage> r = c.wait_type("export_result");
+  REQUIRE(r);
+  REQUIRE(r->doc["format"] == "obj");
+  REQUIRE(r->doc["encoding"] == "utf8");
+  return engine::read_mesh_string(r->doc["data"].get<std::string>(), engine::MeshFormat::Obj,
+                                  "export");
 }
 
 }  // namespace plateau::test

@@ -4,6 +4,7 @@
 //
 // Every wait here has a deadline and fails the test cleanly when it passes: nothing can hang.
 #pragma once
+#include "plateau/engine/mesh.hpp"
 #include "plateau/server/config.hpp"
 #include "plateau/server/server.hpp"
 #include "plateau/server/ws_client.hpp"
@@ -104,6 +105,9 @@ nlohmann::json catenoid_problem(int vertices = 200, std::uint64_t seed = 1);
 /// The boundaries array of catenoid_problem with the rings at z = top_z and z = bottom_z.
 nlohmann::json catenoid_rings(double top_z = 0.6, double bottom_z = -0.6);
 
+/// A client message: `fields` with "protocol": 1 and "type": type.
+nlohmann::json msg(const std::string& type, nlohmann::json fields = nlohmann::json::object());
+
 /// One received WebSocket message: text (parsed JSON) or a binary frame.
 struct WsMessage {
   bool binary = false;
@@ -145,6 +149,10 @@ class SessionClient {
   bool connected_ = false;
   std::vector<WsMessage> received_;
 };
+
+/// The session's current mesh, by an export message of format obj (fails the test without an
+/// answer).
+engine::Mesh export_obj(SessionClient& c);
 
 /// A WebSocket client on a bare TCP socket, for what WsClient refuses to do: send broken
 /// frames, stop mid-handshake, vanish without a close handshake.

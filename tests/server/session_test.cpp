@@ -30,12 +30,6 @@ using nlohmann::json;
 namespace engine = plateau::engine;
 namespace protocol = plateau::protocol;
 
-json msg(const std::string& type, json fields = json::object()) {
-  fields["protocol"] = 1;
-  fields["type"] = type;
-  return fields;
-}
-
 // Reads until `n` binary frames arrived since received()[from] (true) or a done / the bound came
 // first (false).
 bool wait_frames(SessionClient& c, std::size_t n, std::size_t from = 0,
@@ -50,17 +44,6 @@ bool wait_frames(SessionClient& c, std::size_t n, std::size_t from = 0,
     if (m->type() == "done") return c.frames(from).size() >= n;
   }
   return true;
-}
-
-// The mesh of an export_result of format obj.
-engine::Mesh export_obj(SessionClient& c) {
-  c.send(msg("export", {{"format", "obj"}}));
-  const std::optional<WsMessage> r = c.wait_type("export_result");
-  REQUIRE(r);
-  REQUIRE(r->doc["format"] == "obj");
-  REQUIRE(r->doc["encoding"] == "utf8");
-  return engine::read_mesh_string(r->doc["data"].get<std::string>(), engine::MeshFormat::Obj,
-                                  "export");
 }
 
 // The error message that answers `text` (sent on its own), which must name `pointer`.

@@ -23,6 +23,19 @@ Model with_boundaries(const Model& model, const std::vector<Curve>& curves);
 /// of surfaces differs.
 Model with_supports(const Model& model, const std::vector<Surface>& surfaces);
 
+/// Returns the cluster model with new body controls (one per body, in order; a volume or a
+/// pressure each). The mesh stays as it is: the solver's continuation carries each body from the
+/// volume it has to its new target. Throws InvalidInput("/bodies"...) for a film, a wrong count,
+/// or a value that is not positive.
+Model with_body_controls(const Model& model, const std::vector<BodyControl>& bodies);
+
+/// Returns the model with new cable lengths (one per cable, in order). Each cable's vertices keep
+/// their place along its chord and scale their offset from it by the one factor that gives the new
+/// length; the film's free vertices follow by the harmonic extension of those shifts (curves,
+/// pinned corners and contact lines hold). Throws InvalidInput("/cables"...) for a wrong count and
+/// at "/cables/K/length" for a length not above the distance between that cable's ends.
+Model with_cable_lengths(const Model& model, const std::vector<double>& lengths);
+
 /// The surface at fraction s between a and b (same kind): points, normals or axes, and radii
 /// moved linearly. Throws InvalidInput(field, ...) for different kinds, and at field + "/normal"
 /// (or "/axis") when the direction passes through zero.

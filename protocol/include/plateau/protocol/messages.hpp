@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -66,9 +67,14 @@ struct StartMessage {
   /// Where the problem's boundaries came from in the document (for engine errors' pointers).
   BoundarySources sources;
 };
-/// Changes the shape control mid-run. JSON: {"control": {"t": 0.5}} (as in the problem file).
+/// Changes the shape controls mid-run, continuing from the current surface. JSON: any of
+/// {"control": {"t": 0.5}} (a film's control, as in the problem file), {"bodies": [{"volume": 1},
+/// {"pressure": 3}]} (a cluster: one entry per body, in order) and {"cables": [{"length": 2.5}]}
+/// (one entry per cable, in the order of the problem's cable boundaries); at least one.
 struct SetControlMessage {
-  engine::Control control;
+  std::optional<engine::Control> control;
+  std::vector<engine::BodyControl> bodies;
+  std::vector<double> cable_lengths;
 };
 /// Replaces the boundary curves (circles and closed polylines only). JSON: {"boundaries": [...],
 /// "warm_start": true}; with warm_start

@@ -92,6 +92,11 @@ nlohmann::json parse_json_strict(const std::string& text);
 /// The "control" object of a problem file at `pointer` ({"t": x | "auto"}, {"pressure": p},
 /// {"volume": V}); throws ProblemError below `pointer`.
 engine::Control parse_control(const nlohmann::json& value, const std::string& pointer);
+/// What holds one body, from an object at `pointer` with exactly one of "volume" (a positive
+/// volume) and "pressure" (a positive p = 2H up to 1e9); the object's other members are the
+/// caller's to check. Throws ProblemError below `pointer`.
+engine::BodyControl parse_body_control(const nlohmann::json& object, const std::string& pointer);
+nlohmann::json body_control_to_json(const engine::BodyControl& control);
 /// An array of fixed closed curves (circles and closed polylines) at `pointer`, as a
 /// set_boundaries message and a process's "to" carry them; throws ProblemError below `pointer`
 /// (on_surface boundaries, cables and open polylines are refused: they need a problem).
