@@ -187,6 +187,31 @@ function selfIntersections(positions, indices) {
     for (const mode of ['t', 't_auto', 'pressure', 'volume']) {
       expect(`${id} set_control ${mode}`, P.setControlMessage(P.controlJson({ mode, value: 0.5 })));
     }
+    // A cluster's body controls, its table and cable lengths go live as set_control and
+    // set_boundaries.
+    const shape = P.liveShape(state);
+    if (shape.bodies || shape.cables) expect(`${id} set_control shape`, P.setShapeMessage(shape));
+    if (shape.support) expect(`${id} set_boundaries table`, P.setBoundariesMessage([{ type: 'on_surface', surface: shape.support }]));
+  }
+  {  // What changes live and what needs a restart.
+    const cluster = PRESETS.cluster_table.make();
+    const a = P.liveShape(cluster);
+    cluster.bodies[0].value *= 1.5;
+    cluster.support.point = [0, 0, cluster.support.point[2] + 0.1];
+    const b = P.liveShape(cluster);
+    check('a body volume and the table height change live, the rest stays fixed',
+      a.fixed === b.fixed && b.bodies[0].volume === 1.5 * a.bodies[0].volume && b.support.point[2] === a.support.point[2] + 0.1 &&
+      a.cables === null, JSON.stringify(b.bodies));
+    cluster.bodies[1].center = [9, 9, 9];
+    check('moving a body centre is a restart edit', P.liveShape(cluster).fixed !== a.fixed);
+    const frame = PRESETS.square_cable.make();
+    const c = P.liveShape(frame);
+    frame.boundaries.find((x) => x.type === 'cable').length += 0.2;
+    const d = P.liveShape(frame);
+    check('a cable length changes live', c.fixed === d.fixed && d.cables[0] === c.cables[0] + 0.2 && d.bodies === null,
+      JSON.stringify(d.cables));
+    const m = P.setShapeMessage({ bodies: null, cables: d.cables });
+    check('the cable message carries lengths only', !('bodies' in m) && m.cables[0].length === d.cables[0]);
   }
   const expect = expectIn(bad);
   for (const m of [P.setVerticesMessage(1000), P.pauseMessage(), P.resumeMessage(), P.stepMessage(10),

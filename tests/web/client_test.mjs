@@ -268,6 +268,24 @@ async function main() {
     check('the cable\'s reported length and its length on the last frame are within 1e-3 of 1.2',
       Math.abs(reported - 1.2) < 1e-3 && Math.abs(onFrame - 1.2) < 1e-3,
       `reported ${reported}, on the frame ${onFrame}; ${await page.textContent('#events li')}`);
+    // Live: the cable's slider lengthens it; the session warm-starts and the film follows.
+    await page.evaluate(() => {
+      const slider = document.querySelector('#b1-length-slider');
+      slider.value = '1.3';
+      slider.dispatchEvent(new Event('input'));
+    });
+    let cableWarm = false, relengthed = NaN;
+    try {
+      await page.waitForFunction(() => [...document.querySelectorAll('#events li')].some((li) => /new cable lengths/.test(li.textContent)), null, { timeout: 15000 });
+      cableWarm = true;
+      await page.waitForFunction(() => {
+        const el = document.querySelector('#r-cable0-length');
+        return el && Math.abs(Number(el.dataset.value) - 1.3) < 1e-3;
+      }, null, { timeout: 60000 });
+      relengthed = Number(await page.getAttribute('#r-cable0-length', 'data-value'));
+    } catch { /* reported below */ }
+    check('the cable slider changes its length live: a warm start, then the film with a 1.3 cable',
+      cableWarm && Math.abs(relengthed - 1.3) < 1e-3, `warm start ${cableWarm}, length ${relengthed}; ${await page.textContent('#events li')}`);
 
     // A volume sweep through the hemisphere: every step analysed, the branch plot drawn with
     // its stable steps, the verdict in the metrics panel, the reaction arrow on the ring.

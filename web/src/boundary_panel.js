@@ -73,12 +73,19 @@ function boundaryHtml(b, i) {
     return `<div class="title cable">Cable ${i + 1}</div>` +
       vecRow(`b${i}-from`, 'from', b.from, `${at}.from`) + vecRow(`b${i}-to`, 'to', b.to, `${at}.to`) +
       numRow(`b${i}-length`, 'length', b.length, `${at}.length`) +
+      sliderRow(`b${i}-length-slider`, `${at}.length`, chord * 1.001, Math.max(2 * chord, 1.2 * b.length), b.length) +
       `<div class="note">chord <span id="b${i}-chord">${num(chord)}</span>; now <span id="b${i}-now" data-value="">–</span></div>`;
   }
   const open = b.closed === false;
   return `<div class="title">${open ? 'Open polyline' : 'Polyline'} ${i + 1}</div><div class="note">${b.points.length} points` +
     `${open ? ', open: closed by cables' : ''}${b.points.length <= 400 ? ': drag them in the view' : ''}</div>` +
     `<div class="err" id="b${i}-points-err"></div><div class="err" id="b${i}-closed-err"></div>`;
+}
+
+/** A slider beside a number field (same data-path): dragging it edits the value live. */
+function sliderRow(id, path, lo, hi, value) {
+  return `<div class="vec"><input type="range" class="live-slider" id="${id}" data-slider-path="${path}" ` +
+    `min="${lo}" max="${hi}" step="${(hi - lo) / 400}" value="${value}"></div>`;
 }
 
 function bodyHtml(b, i, count) {
@@ -89,6 +96,7 @@ function bodyHtml(b, i, count) {
     vecRow(`body${i}-center`, 'centre', b.center, `${at}.center`) +
     `<div class="vec"><span class="wide">${mode}</span><input type="text" class="coord" id="body${i}-value" data-path="${at}.value" data-err="body${i}-value-err" value="${num(b.value)}"></div>` +
     '<div class="err" id="body' + i + '-value-err"></div>' +
+    sliderRow(`body${i}-slider`, `${at}.value`, 0.2 * b.value, 3 * b.value, b.value) +
     numRow(`body${i}-radius`, 'radius', b.radius, `${at}.radius`) +
     `<div class="note">radius 0: from the volume${b.mode === 'pressure' ? ' (a pressure body needs one)' : ''}</div>`;
 }
@@ -167,7 +175,9 @@ export function renderBoundaryPanel(state, onChange) {
   support.innerHTML = !bodies.length ? '' : state.support
     ? '<div class="boundary"><div class="title">Table (support plane) <button class="small" id="btn-support" data-structure="support-remove">remove</button></div>' +
       '<div class="err" id="support-type-err"></div>' +
-      vecRow('support-point', 'point', state.support.point, 'support.point') + vecRow('support-normal', 'normal', state.support.normal, 'support.normal') + '</div>'
+      vecRow('support-point', 'point', state.support.point, 'support.point') + vecRow('support-normal', 'normal', state.support.normal, 'support.normal') +
+      '<div class="note">height along the normal (or drag the table handle in the view)</div>' +
+      sliderRow('support-height', 'support.height', -2, 2, 0) + '</div>'
     : '<button id="btn-support" data-structure="support-add">Rest the cluster on a table</button>';
 
   const proc = $('process');
@@ -176,6 +186,7 @@ export function renderBoundaryPanel(state, onChange) {
 
   for (const root of [box, bodyBox, support, proc]) {
     root.querySelectorAll('input[data-path]').forEach((input) => input.addEventListener('change', () => onField(state, input, onChange)));
+    root.querySelectorAll('input[data-slider-path]').forEach((input) => input.addEventListener('input', () => onSlider(state, input, onChange)));
     root.querySelectorAll('[data-structure]').forEach((el) => el.addEventListener(el.tagName === 'SELECT' ? 'change' : 'click', () => {
       onStructure(state, el);
       onChange(null);
@@ -198,6 +209,23 @@ function onField(state, input, onChange) {
     if (values.some((v) => v === null)) return;
     if (input.dataset.setter === 'ring-normal') setRingNormal(getPath(state, path.split('.').slice(0, -1).join('.')), values);
     else setPath(state, path, values);
+  }
+  onChange([input.id]);
+}
+
+/** A slider moved: its value into the state (a table's height moves its point along the normal). */
+function onSlider(state, input, onChange) {
+  const v = Number(input.value);
+  if (!Number.isFinite(v)) return;
+  const path = input.dataset.sliderPath;
+  if (path === 'support.height') {
+    const s = state.support;
+    const n = normalize(s.normal);
+    const base = input.dataset.base ? JSON.parse(input.dataset.base) : s.point.slice();
+    input.dataset.base = JSON.stringify(base);
+    s.point = add(base, scale(n, v));
+  } else {
+    setPath(state, path, v);
   }
   onChange([input.id]);
 }

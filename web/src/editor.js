@@ -6,14 +6,15 @@ import * as THREE from 'three';
 import { ringPoint, sub, dot, norm, normalize, add, scale, cross, rotateBetween, surfaceClosestPoint,
   contactCirclePoints } from './geometry.js';
 
-const COLOURS = { center: 0xff8800, radius: 0x0077cc, normal: 0x22aa44, point: 0x8844cc, body: 0xc0306a };
+const COLOURS = { center: 0xff8800, radius: 0x0077cc, normal: 0x22aa44, point: 0x8844cc, body: 0xc0306a, table: 0x777777 };
 const MAX_POINT_HANDLES = 400;
 
 export class BoundaryEditor {
-  constructor(viewer, getBoundaries, onEdit, getBodies = () => []) {
+  constructor(viewer, getBoundaries, onEdit, getBodies = () => [], getSupport = () => null) {
     this.viewer = viewer;
     this.getBoundaries = getBoundaries;
     this.getBodies = getBodies;
+    this.getSupport = getSupport;
     this.onEdit = onEdit;
     this.size = 0.04;
     this.enabled = true;
@@ -56,6 +57,9 @@ export class BoundaryEditor {
       }
     });
     this.getBodies().forEach((body, i) => add3(body.center, 'body', i));
+    // A cluster's table: its point, dragged along the normal.
+    const table = this.getSupport();
+    if (table && table.type === 'plane' && this.getBodies().length) add3(table.point, 'table', -1);
     this.viewer.requestRender();
   }
 
@@ -105,6 +109,12 @@ export class BoundaryEditor {
   apply({ kind, b, k }, p) {
     if (kind === 'body') {
       this.getBodies()[b].center = p;
+      return;
+    }
+    if (kind === 'table') {
+      const table = this.getSupport();
+      const n = normalize(table.normal);
+      table.point = add(table.point, scale(n, dot(sub(p, table.point), n)));
       return;
     }
     const bd = this.getBoundaries()[b];

@@ -86,6 +86,32 @@ const sendBoundaries = throttle(() => {
   if (live() && P.liveEditable(state)) send(P.setBoundariesMessage(state.boundaries.map(P.movedBoundaryJson), true));
 }, 150);
 
+/**
+ * A cluster's body controls, its table and cable lengths go to a live session as they change
+ * (a warm start); true when the edit was one of those (sent, or waiting for the throttle), false
+ * when it changed something only a restart applies.
+ */
+function shapeEdited() {
+  const now = P.liveShape(state);
+  if (!state.liveBase || now.fixed !== state.liveBase.fixed || (!now.bodies && !now.cables)) return false;
+  sendShape();
+  return true;
+}
+
+const sendShape = throttle(() => {
+  if (!live()) return;
+  const now = P.liveShape(state);
+  const sent = state.liveSent;
+  const changed = (a, b) => JSON.stringify(a) !== JSON.stringify(b);
+  const bodies = now.bodies && changed(now.bodies, sent.bodies) ? now.bodies : null;
+  const cables = now.cables && changed(now.cables, sent.cables) ? now.cables : null;
+  if (bodies || cables) send(P.setShapeMessage({ bodies, cables }));
+  if (now.support && changed(now.support, sent.support)) {
+    send(P.setBoundariesMessage([{ type: 'on_surface', surface: now.support }], true));
+  }
+  state.liveSent = now;
+}, 150);
+
 /** The client's problem checks beside their fields; true when there is nothing to fix. */
 function runChecks() {
   const findings = checkProblem(state);
@@ -117,6 +143,7 @@ function start() {
   if (!send(P.startMessage(problem, { frame_format: state.frameFormat, max_frame_rate: 20 }))) return;
   state.started = true;
   state.session = 'starting';
+  state.liveBase = state.liveSent = P.liveShape(state);
   logEvent('start: ' + describeProblem());
   // A mesh-initial problem takes its curves from the mesh; edits made before the start follow.
   if (state.initial.type === 'mesh' && state.boundariesEdited) sendBoundaries();
@@ -608,9 +635,11 @@ function boundariesChanged(final, { keepPanel = null, fromDrag = false } = {}) {
   if (state.initial.type === 'band' && !state.started) showInitialPreview();
   if (live() && P.liveEditable(state)) {
     sendBoundaries();
+  } else if (live() && shapeEdited()) {
+    // sent as set_control (bodies, cables) or set_boundaries (the table)
   } else if (live() && final && !state.editNoted) {
     state.editNoted = true;
-    logEvent('this problem takes its boundaries, bodies and process at the start: Restart to apply the edit');
+    logEvent('live: ring and polyline moves, supports, body volumes and pressures, the table and cable lengths; this edit (curves beside cables, body centres, a process) applies at the next start: Restart');
   }
   if (final) {
     runChecks();
@@ -943,7 +972,7 @@ function init() {
   }
   viewer = new Viewer($('view'), { dracoPath: '/node_modules/three/examples/jsm/libs/draco/gltf/' });
   viewer.onSurface = onSurface;
-  editor = new BoundaryEditor(viewer, () => state.boundaries, (i, final) => boundariesChanged(final, { fromDrag: true }), () => state.bodies);
+  editor = new BoundaryEditor(viewer, () => state.boundaries, (i, final) => boundariesChanged(final, { fromDrag: true }), () => state.bodies, () => state.support);
   setPointerContext(() => state.boundaries);
   jobs = new Jobs($('jobs').querySelector('tbody'), { onError: (err) => showServerError(err, 'jobs-err'), log: logEvent });
   window.plateau.viewer = viewer;

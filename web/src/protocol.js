@@ -10,6 +10,11 @@ const message = (type, body = {}) => ({ protocol: PROTOCOL, type, ...body });
 
 export const startMessage = (problem, options) => message('start', { problem, options });
 export const setControlMessage = (control) => message('set_control', { control });
+/** A cluster's body controls and cable lengths mid-run: {bodies: [...]}, {cables: [...]} or both. */
+export const setShapeMessage = ({ bodies, cables }) => message('set_control', {
+  ...(bodies ? { bodies } : {}),
+  ...(cables ? { cables: cables.map((length) => ({ length })) } : {}),
+});
 export const setBoundariesMessage = (boundaries, warmStart = true) =>
   message('set_boundaries', { boundaries, warm_start: warmStart });
 export const setVerticesMessage = (vertices) => message('set_vertices', { vertices });
@@ -61,6 +66,29 @@ export function bodyJson(b) {
   const out = { center: b.center.slice(), [b.mode]: b.value };
   if (b.radius > 0 || b.mode === 'pressure') out.radius = b.radius;
   return out;
+}
+
+/**
+ * What a live cluster or cable problem can change without a restart (set_control's bodies and
+ * cables, set_boundaries moving a cluster's table): {bodies, cables, support}, each null when the
+ * problem has none, and `fixed`, the rest of the problem as text. When `fixed` differs from the
+ * started one, the edit needs a restart.
+ */
+export function liveShape(state) {
+  const cluster = Boolean(state.bodies && state.bodies.length);
+  const cables = state.boundaries.filter((b) => b.type === 'cable');
+  const rest = {
+    boundaries: state.boundaries.map((b) => (b.type === 'cable' ? { ...boundaryJson(b), length: null } : boundaryJson(b))),
+    bodies: cluster ? state.bodies.map((b) => ({ center: b.center, radius: b.radius })) : [],
+    support: state.support ? { type: state.support.type, normal: state.support.normal } : null,
+    process: state.process ? true : null,
+  };
+  return {
+    bodies: cluster ? state.bodies.map((b) => ({ [b.mode]: b.value })) : null,
+    cables: cables.length ? cables.map((c) => c.length) : null,
+    support: cluster && state.support ? surfaceJson(state.support) : null,
+    fixed: JSON.stringify(rest),
+  };
 }
 
 /**
