@@ -256,18 +256,31 @@ class Session:
         self.send({"type": "start", "problem": load_problem(problem), "options": options})
 
     def set_control(self, control: Optional[Dict[str, Any]] = None, *, t: Any = None,
-                    pressure: Optional[float] = None, volume: Optional[float] = None) -> None:
-        """Continues from the current surface under a new control: set_control({"volume": 5})
-        or set_control(volume=5), t=... (a number or "auto"), pressure=..."""
+                    pressure: Optional[float] = None, volume: Optional[float] = None,
+                    bodies: Optional[List[Dict[str, float]]] = None,
+                    cables: Optional[List[float]] = None) -> None:
+        """Continues from the current surface under new controls: set_control({"volume": 5})
+        or set_control(volume=5), t=... (a number or "auto"), pressure=...; a cluster's
+        bodies=[{"volume": 1.2}, {"pressure": 3}] (one per body) and cable lengths
+        cables=[1.4] (one per cable), alone or with a film's control."""
         given = {k: v for k, v in (("t", t), ("pressure", pressure), ("volume", volume))
                  if v is not None}
-        if control is None:
+        if control is not None and given:
+            raise ValueError("give control or one keyword, not both")
+        if control is None and given:
             if len(given) != 1:
                 raise ValueError("give one of control, t, pressure or volume")
             control = given
-        elif given:
-            raise ValueError("give control or one keyword, not both")
-        self.send({"type": "set_control", "control": control})
+        message: Dict[str, Any] = {"type": "set_control"}
+        if control is not None:
+            message["control"] = control
+        if bodies is not None:
+            message["bodies"] = list(bodies)
+        if cables is not None:
+            message["cables"] = [{"length": float(length)} for length in cables]
+        if len(message) == 1:
+            raise ValueError("give a control (control, t, pressure or volume), bodies or cables")
+        self.send(message)
 
     def set_boundaries(self, boundaries: List[Dict[str, Any]], warm_start: bool = True) -> None:
         """Moves the boundary curves (circles and closed polylines); the surface follows them

@@ -65,6 +65,27 @@ def test_set_control_changes_the_volume(client):
     assert second["report"]["area"] > first["report"]["area"]
 
 
+def test_set_control_changes_a_cable_length(client):
+    frame = {
+        "boundaries": [
+            {"type": "polyline", "closed": False,
+             "points": [[0, 1, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0]]},
+            {"type": "cable", "from": [1, 1, 0], "to": [0, 1, 0], "length": 1.2},
+        ],
+        "vertices": 300, "control": {"t": 0}, "seed": 1,
+    }
+    with client.session(frame) as s:
+        first = s.wait_done(timeout=60)
+        s.set_control(cables=[1.4])
+        second = s.wait_done(timeout=60)
+    assert abs(first["report"]["cables"][0]["length"] - 1.2) < 1e-6
+    assert abs(second["report"]["cables"][0]["length"] - 1.4) < 1e-6
+    # The longer cable sags further into the square: less film.
+    assert second["report"]["area"] < first["report"]["area"]
+    with pytest.raises(ValueError):
+        s.set_control()
+
+
 def test_pause_step_resume_export_and_errors(client):
     with client.session(catenoid(vertices=500)) as s:
         s.wait_for("status")
