@@ -478,6 +478,15 @@ nlohmann::json msg(const std::string& type, nlohmann::json fields) {
   return fields;
 }
 
+WsMessage solve_to_done(SessionClient& c, const nlohmann::json& problem,
+                        const nlohmann::json& options) {
+  c.start(problem, options);
+  const std::optional<WsMessage> done = c.wait_type("done");
+  REQUIRE(done);
+  REQUIRE(done->doc["reason"] == "converged");
+  return *done;
+}
+
 engine::Mesh export_obj(SessionClient& c) {
   c.send(msg("export", {{"format", "obj"}}));
   const std::optional<WsMessage> r = c.wait_type("export_result");

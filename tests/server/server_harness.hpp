@@ -150,6 +150,11 @@ class SessionClient {
   std::vector<WsMessage> received_;
 };
 
+/// Starts `problem` (frame options `options`), waits for done and requires it converged; the
+/// done message.
+WsMessage solve_to_done(SessionClient& c, const nlohmann::json& problem,
+                        const nlohmann::json& options = {{"frame_format", "glb"}});
+
 /// The session's current mesh, by an export message of format obj (fails the test without an
 /// answer).
 engine::Mesh export_obj(SessionClient& c);

@@ -46,10 +46,7 @@ TEST_CASE("session live edits: a cluster's body volumes change without a restart
   TempDir dir;
   TestServer server(test_config(dir.path()));
   SessionClient c(server.ws_url());
-  c.start(double_bubble(), {{"frame_format", "glb"}});
-  const std::optional<WsMessage> first = c.wait_type("done");
-  REQUIRE(first);
-  REQUIRE(first->doc["reason"] == "converged");
+  const WsMessage first = solve_to_done(c, double_bubble());
   const engine::Mesh solved = export_obj(c);
 
   // Held, the edit takes the current mesh as it is: same vertices, same faces.
@@ -77,7 +74,7 @@ TEST_CASE("session live edits: a cluster's body volumes change without a restart
   CHECK(std::abs(bodies[1]["volume"].get<double>() - 1.0) <= 1e-6);
   // The bigger bubble has the lower pressure (p = 2 / R of its cap).
   CHECK(bodies[0]["pressure"].get<double>() < bodies[1]["pressure"].get<double>());
-  CHECK(done->doc["report"]["iterations"].get<int>() > first->doc["report"]["iterations"].get<int>());
+  CHECK(done->doc["report"]["iterations"].get<int>() > first.doc["report"]["iterations"].get<int>());
 
   // What the cluster does not have is refused, naming the field; the state stays.
   const engine::Mesh after = export_obj(c);
@@ -109,10 +106,7 @@ TEST_CASE("session live edits: a cable's length changes and the film follows") {
       {"vertices", 300},
       {"control", {{"t", 0}}},
       {"seed", 1}};
-  c.start(problem, {{"frame_format", "glb"}});
-  const std::optional<WsMessage> first = c.wait_type("done");
-  REQUIRE(first);
-  REQUIRE(first->doc["reason"] == "converged");
+  const WsMessage first = solve_to_done(c, problem);
   const engine::Mesh solved = export_obj(c);
 
   c.send(msg("pause"));
@@ -156,7 +150,7 @@ TEST_CASE("session live edits: a cable's length changes and the film follows") {
   CHECK(cables[0]["target"].get<double>() == 1.4);
   CHECK(std::abs(cables[0]["length"].get<double>() - 1.4) <= 1e-6);
   // A longer cable sags further into the square, so the film spans less.
-  CHECK(done->doc["report"]["area"].get<double>() < first->doc["report"]["area"].get<double>());
+  CHECK(done->doc["report"]["area"].get<double>() < first.doc["report"]["area"].get<double>());
   CHECK(cables[0]["tension"].get<double>() > 0.0);
 }
 
@@ -172,10 +166,7 @@ TEST_CASE("session live edits: a cluster's table moves and the bubbles ride on i
       {"support", table(0)},
       {"vertices", 400},
       {"seed", 1}};
-  c.start(problem, {{"frame_format", "glb"}});
-  const std::optional<WsMessage> first = c.wait_type("done");
-  REQUIRE(first);
-  REQUIRE(first->doc["reason"] == "converged");
+  const WsMessage first = solve_to_done(c, problem);
   const engine::Mesh solved = export_obj(c);
   CHECK(z_min(solved) == doctest::Approx(0.0).epsilon(1e-9));
 
@@ -198,5 +189,5 @@ TEST_CASE("session live edits: a cluster's table moves and the bubbles ride on i
   REQUIRE(done);
   CHECK(done->doc["reason"] == "converged");
   CHECK(done->doc["report"]["area"].get<double>() ==
-        doctest::Approx(first->doc["report"]["area"].get<double>()).epsilon(1e-4));
+        doctest::Approx(first.doc["report"]["area"].get<double>()).epsilon(1e-4));
 }

@@ -195,11 +195,8 @@ TEST_CASE("session: set_boundaries moving a ring warm-starts from the current me
   TempDir dir;
   TestServer server(test_config(dir.path()));
   SessionClient c(server.ws_url());
-  c.start(catenoid_problem(250), {{"frame_format", "glb"}});
-  const std::optional<WsMessage> first_done = c.wait_type("done");
-  REQUIRE(first_done);
-  REQUIRE(first_done->doc["reason"] == "converged");
-  const int iterations = first_done->doc["report"]["iterations"];
+  const WsMessage first = solve_to_done(c, catenoid_problem(250));
+  const int iterations = first.doc["report"]["iterations"];
   const engine::Mesh solved = export_obj(c);
 
   // Hold the solver (pause), move the top ring up by 0.1, and look at the surface it will start
@@ -281,10 +278,7 @@ TEST_CASE("session: set_boundaries pushing a plate closer warm-starts a liquid b
                                         {{"type", "on_surface"}, {"surface", plate(0.5, -1)}}}},
                         {"control", {{"volume", 2}}},
                         {"vertices", 300}};
-  c.start(problem, {{"frame_format", "glb"}});
-  const std::optional<WsMessage> first = c.wait_type("done");
-  REQUIRE(first);
-  REQUIRE(first->doc["reason"] == "converged");
+  solve_to_done(c, problem);
   const engine::Mesh solved = export_obj(c);
 
   // Hold the solver, push the top plate down by 0.1: the contact line on it moves with it, the
