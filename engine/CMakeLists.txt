@@ -6,6 +6,7 @@ add_library(plateau_engine
   src/energy/ecvt_stencil.cpp
   src/energy/objective.cpp
   src/energy/constraints.cpp
+  src/energy/piece_volumes.cpp
   src/energy/terms/term.cpp
   src/energy/terms/term_sum.cpp
   src/energy/terms/ecvt_term.cpp

@@ -2,6 +2,7 @@
 
 #include "energy/constraints.hpp"
 #include "energy/objective.hpp"
+#include "energy/piece_volumes.hpp"
 #include "optim/lbfgs.hpp"
 #include "optim/preconditioner.hpp"
 #include "plateau/engine/errors.hpp"
@@ -17,6 +18,7 @@
 #include <limits>
 #include <cmath>
 #include <cstdint>
+#include <numeric>
 #include <optional>
 #include <sstream>
 
@@ -91,6 +93,129 @@ std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area,
   return std::nullopt;
 }
 
+// The pieces of a film under volume control (docs/USAGE.md, "Topology"): once the film is in
+// two or more pieces, each piece holds its own volume, fixed at the moment of the change that
+// made it (a split, or the start of a run from a film already in pieces); the largest piece
+// takes the rest of the total, so the total stays the control's volume. One total over two
+// drops is itself unstable: the smaller drop, at the higher pressure, would empty into the
+// larger.
+struct PieceHold {
+  std::vector<double> targets;  // per piece (energy::PieceVolumes order); the largest's unused
+  int largest = -1;
+
+  bool active() const { return targets.size() >= 2; }
+  // The targets of a round whose total volume target is `total`.
+  std::vector<double> round_targets(double total) const {
+    std::vector<double> t = targets;
+    if (!active()) return {};
+    double others = 0.0;
+    for (std::size_t p = 0; p < t.size(); ++p)
+      if (static_cast<int>(p) != largest) others += t[p];
+    t[largest] = total - others;
+    return t;
+  }
+};
+
+// A piece below the mesh's resolution: it encloses less than a ball one edge length h across,
+// pi h^3 / 6, so no mesh of edge h can carry its shape (a thread's debris after a pinch, a
+// droplet left on a plate smaller than one triangle).
+constexpr double kPieceResolutionBalls = 1.0;
+
+// Brings `hold` up to date after a change of the mesh: removes pieces below the resolution
+// (closed pieces and pieces bounded by contact lines only; the largest piece takes their
+// volume), then fixes each piece's target at its current volume when the topology changed or
+// the count of pieces did, and otherwise carries the targets over by rank of volume (a density
+// step renumbers, but does not reorder the pieces' sizes). Returns the descriptions of topology
+// events; `removed` is set when vertices were removed.
+std::vector<std::string> hold_pieces(Model& model, PieceHold& hold, bool topology_changed,
+                                     double edge_length, bool& removed) {
+  std::vector<std::string> events;
+  removed = false;
+  energy::PieceVolumes pieces(model);
+  Eigen::VectorXd v;
+  pieces.evaluate(model.mesh.x, v, nullptr);
+  if (pieces.count() >= 2 && std::isfinite(edge_length) && edge_length > 0.0) {
+    int largest = 0;
+    for (int p = 1; p < pieces.count(); ++p)
+      if (std::abs(v[p]) > std::abs(v[largest])) largest = p;
+    std::vector<char> held(pieces.count(), 0);
+    for (int u = 0; u < model.mesh.num_vertices(); ++u) {
+      const int p = pieces.piece_of_vertex()[u];
+      const VertexKind k = model.constraints[u].kind;
+      if (p >= 0 && (k == VertexKind::OnCurve || k == VertexKind::Pinned || k == VertexKind::Cable)) held[p] = 1;
+    }
+    const double ball = kPieceResolutionBalls * 3.14159265358979323846 * std::pow(edge_length, 3) / 6.0;
+    std::vector<char> drop(pieces.count(), 0);
+    bool any = false;
+    for (int p = 0; p < pieces.count(); ++p)
+      if (p != largest && !held[p] && std::abs(v[p]) < ball) {
+        drop[p] = any = true;
+        std::ostringstream os;
+        os << "a piece of " << pieces.vertex_counts()[p] << " vertices enclosing " << v[p]
+           << " was removed: below the mesh's resolution (a ball one edge across holds " << ball
+           << "); the largest piece takes its volume";
+        events.push_back(os.str());
+      }
+    if (any) {
+      std::vector<Face> kept;
+      for (const Face& f : model.mesh.faces)
+        if (!drop[pieces.piece_of_vertex()[f[0]]]) kept.push_back(f);
+      model.mesh.faces = std::move(kept);
+      const int before = model.mesh.num_vertices();
+      const std::vector<int> remap = compact_vertices(model.mesh);
+      std::vector<VertexConstraint> constraints(model.mesh.num_vertices());
+      for (int u = 0; u < before; ++u)
+        if (remap[u] >= 0) constraints[remap[u]] = model.constraints[u];
+      model.constraints = std::move(constraints);
+      removed = true;
+      pieces = energy::PieceVolumes(model);
+      pieces.evaluate(model.mesh.x, v, nullptr);
+    }
+  }
+  if (pieces.count() < 2) {
+    if (hold.active() && !removed && topology_changed)
+      events.push_back("the film is one piece again: it holds the total volume");
+    hold = PieceHold{};
+    return events;
+  }
+  const int count = pieces.count();
+  int largest = 0;
+  for (int p = 1; p < count; ++p)
+    if (std::abs(v[p]) > std::abs(v[largest])) largest = p;
+  if (topology_changed || removed || static_cast<int>(hold.targets.size()) != count) {
+    const bool announce = static_cast<int>(hold.targets.size()) != count;
+    hold.targets.assign(v.data(), v.data() + count);
+    hold.largest = largest;
+    if (announce) {
+      std::ostringstream os;
+      os << "the film is in " << count << " pieces, each holding its own volume from here:";
+      for (int p = 0; p < count; ++p)
+        os << (p ? ", " : " ") << v[p] << " (" << pieces.vertex_counts()[p] << " vertices)";
+      events.push_back(os.str());
+    }
+    return events;
+  }
+  // Same pieces, renumbered: the k-th smallest volume takes the k-th smallest target.
+  std::vector<int> old_order(count), new_order(count);
+  std::iota(old_order.begin(), old_order.end(), 0);
+  std::iota(new_order.begin(), new_order.end(), 0);
+  const std::vector<double> old = hold.targets;
+  const int old_largest = hold.largest;
+  std::sort(old_order.begin(), old_order.end(), [&](int a, int b) {
+    const double va = a == old_largest ? std::numeric_limits<double>::infinity() : std::abs(old[a]);
+    const double vb = b == old_largest ? std::numeric_limits<double>::infinity() : std::abs(old[b]);
+    return va < vb;
+  });
+  std::sort(new_order.begin(), new_order.end(), [&](int a, int b) {
+    const double va = a == largest ? std::numeric_limits<double>::infinity() : std::abs(v[a]);
+    const double vb = b == largest ? std::numeric_limits<double>::infinity() : std::abs(v[b]);
+    return va < vb;
+  });
+  for (int r = 0; r < count; ++r) hold.targets[new_order[r]] = old[old_order[r]];
+  hold.largest = largest;
+  return events;
+}
+
 double mean_edge_length(const Mesh& mesh) {
   double sum = 0.0;
   for (const Face& t : mesh.faces)
@@ -112,6 +237,9 @@ enum class Move : std::uint8_t {
 struct Holds {
   bool volume = false;  // the single enclosed volume (a film or bubble that is not a cluster)
   double volume_target = 0.0;
+  // A film in two or more pieces under volume control: each piece's volume (energy::PieceVolumes
+  // order) instead of the single total; empty while the film is one piece.
+  std::vector<double> piece_targets;
   std::vector<double> body_targets;  // clusters: per body; NaN for pressure-controlled bodies
   std::vector<double> body_t;        // clusters: t of pressure-controlled bodies (0 otherwise)
 };
@@ -124,7 +252,13 @@ class ConstraintSet {
  public:
   ConstraintSet(const Model& model, const Holds& holds)
       : n3_(static_cast<int>(model.mesh.x.size())), bodies_(model), cables_(model) {
-    if (holds.volume) {
+    if (holds.volume && holds.piece_targets.size() >= 2) {
+      pieces_.emplace(model);
+      for (std::size_t p = 0; p < holds.piece_targets.size() && static_cast<int>(p) < pieces_->count(); ++p) {
+        kinds_.push_back({Kind::Piece, static_cast<int>(p)});
+        targets_.push_back(holds.piece_targets[p]);
+      }
+    } else if (holds.volume) {
       volume_.emplace(model);
       kinds_.push_back({Kind::Volume, 0});
       targets_.push_back(holds.volume_target);
@@ -156,6 +290,7 @@ class ConstraintSet {
     if (at_.size() == x.size() && at_ == x) return;
     if (bodies_.count() > 0) bodies_.evaluate(x, body_values_, &body_grads_);
     if (cables_.count() > 0) cables_.evaluate(x, cable_values_, &cable_grads_);
+    if (pieces_) pieces_->evaluate(x, piece_values_, &piece_grads_);
     for (int k = 0; k < size(); ++k) {
       const Entry& e = kinds_[k];
       if (e.kind == Kind::Volume) {
@@ -170,6 +305,9 @@ class ConstraintSet {
       } else if (e.kind == Kind::Body) {
         values_[k] = body_values_[e.index];
         grads_.col(k) = body_grads_.col(e.index);
+      } else if (e.kind == Kind::Piece) {
+        values_[k] = piece_values_[e.index];
+        grads_.col(k) = piece_grads_.col(e.index);
       } else {
         values_[k] = cable_values_[e.index];
         grads_.col(k) = cable_grads_.col(e.index);
@@ -216,7 +354,7 @@ class ConstraintSet {
   }
 
  private:
-  enum class Kind { Volume, Body, Cable };
+  enum class Kind { Volume, Body, Cable, Piece };
   struct Entry {
     Kind kind;
     int index;
@@ -240,12 +378,13 @@ class ConstraintSet {
 
   int n3_;
   std::optional<energy::Assembler> volume_;
+  std::optional<energy::PieceVolumes> pieces_;
   energy::BodyVolumes bodies_;
   energy::CableLengths cables_;
   std::vector<Entry> kinds_;
   std::vector<double> targets_;
-  Eigen::VectorXd values_, body_values_, cable_values_, scratch_, at_;
-  Eigen::MatrixXd grads_, projected_, body_grads_, cable_grads_;
+  Eigen::VectorXd values_, body_values_, cable_values_, piece_values_, scratch_, at_;
+  Eigen::MatrixXd grads_, projected_, body_grads_, cable_grads_, piece_grads_;
 };
 
 // Per-vertex projections shared by the objectives: curves (with kinks), support surfaces, the
@@ -456,7 +595,10 @@ class ConstrainedProblem : public optim::ProjectedProblem {
   void use_laplacian_metric(const Model& model) {
     std::vector<char> held(model.mesh.num_vertices(), 0);
     for (int v = 0; v < model.mesh.num_vertices(); ++v)
-      held[v] = projector_.moves()[v] == Move::Fixed ? 1 : projector_.moves()[v] == Move::Free ? 0 : 2;
+      held[v] = projector_.moves()[v] == Move::Fixed     ? 1
+                : projector_.moves()[v] == Move::Free    ? 0
+                : projector_.moves()[v] == Move::Surface ? 3  // a contact line: natural condition
+                                                         : 2;
     metric_.emplace(model.mesh, model.mesh.x, held);
   }
 
@@ -1251,6 +1393,14 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     energy::Assembler probe(model_);
     volume_target = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).volume;
   }
+  // A film already in pieces (a warm start after a split): each keeps the volume it has.
+  PieceHold pieces;
+  if (volume_mode) {
+    bool removed = false;
+    for (const std::string& d : hold_pieces(model_, pieces, true, 0.0, removed))
+      events_.push_back({0, d, SolverEvent::Kind::Topology, model_.mesh.num_vertices(),
+                         model_.mesh.num_vertices()});
+  }
   // Clusters: each volume-controlled body approaches its target the same way.
   const int num_bodies = static_cast<int>(model_.bodies.size());
   std::vector<double> body_targets(num_bodies, std::numeric_limits<double>::quiet_NaN());
@@ -1292,6 +1442,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     Holds holds;
     holds.volume = volume_mode;
     holds.volume_target = volume_target;
+    if (volume_mode) holds.piece_targets = pieces.round_targets(volume_target);
     if (cluster) {
       energy::Assembler probe(model_);
       const energy::EnergyValues pv = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, true});
@@ -1578,7 +1729,20 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
                              model_.mesh.num_vertices()});
       }
     }
-    const bool topology_changed = fr.topology_changed() || bridged;
+    bool topology_changed = fr.topology_changed() || bridged;
+    // A film in pieces holds each piece's volume (PieceHold); pieces below the resolution go.
+    if (volume_mode && (topology_changed || density_changed)) {
+      const double h_now = std::sqrt(2.0 * status.area /
+                                     (std::sqrt(3.0) * std::max(1, model_.mesh.num_vertices())));
+      const int before_pieces = model_.mesh.num_vertices();
+      bool removed = false;
+      const std::vector<std::string> pe = hold_pieces(model_, pieces, topology_changed, h_now, removed);
+      for (const std::string& d : pe)
+        events_.push_back({status.iteration, d, SolverEvent::Kind::Topology, before_pieces,
+                           model_.mesh.num_vertices()});
+      status.topology_events += static_cast<int>(pe.size());
+      if (removed) topology_changed = true;
+    }
     if (topology_changed) {
       const bool orientable = is_orientable(model_.mesh);
       if (orientable != status.orientable) {
@@ -1659,6 +1823,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     Holds holds;
     holds.volume = volume_mode;
     holds.volume_target = volume_target;
+    if (volume_mode) holds.piece_targets = pieces.round_targets(volume_target);
     if (cluster) {
       holds.body_targets = body_targets;
       holds.body_t.assign(num_bodies, 0.0);
@@ -1706,6 +1871,9 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
          << (sr.converged ? "" : " (stopped above its tolerance)");
       message += os.str();
     }
+  } else if (problem_.polish && reason == StopReason::Converged && pieces.active()) {
+    message += "; polish skipped: the film is in " + std::to_string(pieces.targets.size()) +
+               " pieces, each holding its own volume (the polish holds one)";
   } else if (problem_.polish && reason == StopReason::Converged) {
     Model polished = model_;
     PolishOptions popt = options_.polish;
@@ -1779,7 +1947,11 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       message += std::string("; forces not measured: ") + e.what();
     }
   }
-  if (problem_.stability && reason == StopReason::Converged) {
+  if (problem_.stability && reason == StopReason::Converged && pieces.active()) {
+    result.stability_error = "the film is in " + std::to_string(pieces.targets.size()) +
+                             " pieces, each holding its own volume (the analysis holds one)";
+    message += "; stability not analysed: " + result.stability_error;
+  } else if (problem_.stability && reason == StopReason::Converged) {
     try {
       result.stability = analyse_stability(model_, problem_.control);
       message += "; " + result.stability->message;

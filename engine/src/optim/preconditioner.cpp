@@ -17,6 +17,19 @@ constexpr double kMassWeight = 1e-3;
 // Measured on the catenoid (rings sliding, centroid test 5e-3), L-BFGS iterations at 2k / 8k
 // vertices: factor 1: 403 / 828, 3: 235 / 246, 6: 146 / 194, 10: 143 / 200, 20: 169 / 197.
 constexpr double kConstrainedStiffness = 8.0;
+// A contact vertex (on a support, free across its contact line) stays coupled to its neighbours,
+// with its diagonal stiffened by this factor. Its boundary condition is natural: decoupled, as a
+// curve's vertices are, its neighbours see it as a Dirichlet vertex, every step P^-1 g vanishes
+// at the contact line and the line lags behind the film. A liquid bridge pulled past its
+// stability limit then thins into a thread and pinches off before its contact line has shrunk
+// away, leaving a drop on the other plate (measured at 450 vertices, V = 2, gap 1 to 4 in steps
+// of 0.2: a drop of volume 0.003; with factor 30, 0.023). With factor 1.5 the contact line
+// shrinks to nothing and is closed over at 400, 450 and 500 vertices (about 2900 L-BFGS
+// iterations over the 16 steps); 2 and 3 do it at fewer iterations but left the ring over a
+// table (898 vertices) where its polish stops on the angle guard (2) or the contact line
+// pinched rather than vanished once in three (3); 1 (the plain Laplacian row) converges slowly,
+// up to 14k iterations a step.
+constexpr double kContactStiffness = 1.5;
 
 }  // namespace
 
@@ -41,7 +54,8 @@ LaplacianMetric::LaplacianMetric(const Mesh& mesh, const Eigen::VectorXd& x,
       if (w_ij == 0.0) continue;
       diag[i] += w_ij;
       diag[j] += w_ij;
-      if (!held[i] && !held[j]) {  // a decoupled vertex (2) keeps its diagonal only
+      const auto coupled = [&](int q) { return held[q] == 0 || held[q] == 3; };
+      if (coupled(i) && coupled(j)) {  // a decoupled vertex (2) keeps its diagonal only
         trip.emplace_back(i, j, -w_ij);
         trip.emplace_back(j, i, -w_ij);
       }
@@ -54,7 +68,8 @@ LaplacianMetric::LaplacianMetric(const Mesh& mesh, const Eigen::VectorXd& x,
     } else {
       // A free vertex with no usable weight (all its angles obtuse or degenerate) still gets a
       // positive pivot.
-      const double d = (held[v] == 2 ? kConstrainedStiffness : 1.0) * diag[v] + eps * mass[v];
+      const double stiff = held[v] == 2 ? kConstrainedStiffness : held[v] == 3 ? kContactStiffness : 1.0;
+      const double d = stiff * diag[v] + eps * mass[v];
       trip.emplace_back(v, v, d > 0.0 ? d : 1.0);
     }
   }

@@ -22,7 +22,8 @@ class LaplacianMetric {
   /// Builds and factors P on `mesh` at positions x. `held[v]`: 0 a free vertex, 1 a held one
   /// (an identity row: P^-1 does not move it), 2 a vertex constrained to a curve or surface
   /// (its diagonal only: its neighbours see it as a Dirichlet vertex, and it moves by its own
-  /// stiffness, decoupled from the soft interior modes it would otherwise take over).
+  /// stiffness, decoupled from the soft interior modes it would otherwise take over), 3 a contact
+  /// vertex (free across its contact line: coupled like a free vertex, its diagonal stiffened).
   /// ok() is false when the factorisation failed (a degenerate mesh): callers fall back to I.
   LaplacianMetric(const Mesh& mesh, const Eigen::VectorXd& x, const std::vector<char>& held);
 
