@@ -597,8 +597,10 @@ class ConstrainedProblem : public optim::ProjectedProblem {
     for (int v = 0; v < model.mesh.num_vertices(); ++v)
       held[v] = projector_.moves()[v] == Move::Fixed     ? 1
                 : projector_.moves()[v] == Move::Free    ? 0
-                : projector_.moves()[v] == Move::Surface ? 3  // a contact line: natural condition
-                                                         : 2;
+                // A film's contact line: its natural condition. A cluster's vertices on a
+                // support (border ends among them) stay decoupled.
+                : projector_.moves()[v] == Move::Surface && !model.is_cluster() ? 3
+                                                                                : 2;
     metric_.emplace(model.mesh, model.mesh.x, held);
   }
 
