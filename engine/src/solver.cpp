@@ -1399,9 +1399,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   PieceHold pieces;
   if (volume_mode) {
     bool removed = false;
-    for (const std::string& d : hold_pieces(model_, pieces, true, 0.0, removed))
-      events_.push_back({0, d, SolverEvent::Kind::Topology, model_.mesh.num_vertices(),
-                         model_.mesh.num_vertices()});
+    hold_pieces(model_, pieces, true, 0.0, removed);  // announced by the split that made them
   }
   // Clusters: each volume-controlled body approaches its target the same way.
   const int num_bodies = static_cast<int>(model_.bodies.size());
@@ -1949,6 +1947,9 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       message += std::string("; forces not measured: ") + e.what();
     }
   }
+  if (pieces.active())
+    message += "; the film is in " + std::to_string(pieces.targets.size()) +
+               " pieces, each holding its own volume";
   if (problem_.stability && reason == StopReason::Converged && pieces.active()) {
     result.stability_error = "the film is in " + std::to_string(pieces.targets.size()) +
                              " pieces, each holding its own volume (the analysis holds one)";

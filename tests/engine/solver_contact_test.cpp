@@ -3,11 +3,15 @@
 #include "plateau/engine/solver.hpp"
 
 #include "initial/builders.hpp"
+#include "energy/piece_volumes.hpp"
 #include "remesh/contact_closure.hpp"
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/process.hpp"
 #include "plateau/engine/quality.hpp"
+#include "plateau/engine/stability.hpp"
+
+#include "support/test_meshes.hpp"
 
 #include <doctest/doctest.h>
 
@@ -16,6 +20,8 @@
 #include <vector>
 
 using namespace plateau::engine;
+using plateau::test::free_model;
+using plateau::test::icosphere;
 
 namespace {
 
@@ -302,4 +308,149 @@ TEST_CASE("contact: a contact line that has shrunk to nothing is closed over, th
   for (const VertexConstraint& c : model.constraints) CHECK(c.kind == VertexKind::Free);
   CHECK(std::abs(enclosed_volume(model) - before) < 1e-12 * before);
   CHECK(is_orientable(model.mesh));
+}
+
+TEST_CASE("contact: the volumes of a film's pieces sum to its volume, with exact gradients") {
+  // The bridge's tube (one piece, two contact loops closed on their plates) beside a closed
+  // sphere: two pieces; their volumes sum to enclosed_volume(), and each gradient column matches
+  // central differences of its volume.
+  Model model = build_initial_model(bridge(1.0, 2.0, 200));
+  const Mesh ball = icosphere(1, 0.3);
+  const int n0 = model.mesh.num_vertices();
+  model.mesh.x.conservativeResize(3 * (n0 + ball.num_vertices()));
+  for (int v = 0; v < ball.num_vertices(); ++v)
+    model.mesh.set_point(n0 + v, ball.point(v) + Vec3(3.0, 0.0, 0.0));
+  for (const Face& f : ball.faces) model.mesh.faces.push_back({f[0] + n0, f[1] + n0, f[2] + n0});
+  model.constraints.resize(model.mesh.num_vertices());
+  REQUIRE_NOTHROW(check_model(model));
+  const energy::PieceVolumes pieces(model);
+  REQUIRE(pieces.count() == 2);
+  CHECK(pieces.vertex_counts()[0] == n0);
+  CHECK(pieces.vertex_counts()[1] == ball.num_vertices());
+  Eigen::VectorXd v;
+  Eigen::MatrixXd g;
+  pieces.evaluate(model.mesh.x, v, &g);
+  CHECK(v.sum() == doctest::Approx(enclosed_volume(model)).epsilon(1e-12));
+  CHECK(v[1] == doctest::Approx(enclosed_volume(free_model(ball))).epsilon(1e-12));
+  const double step = 1e-6;
+  double worst = 0.0;
+  for (int i = 0; i < model.mesh.x.size(); i += 7) {
+    Eigen::VectorXd x = model.mesh.x, vp, vm;
+    x[i] += step;
+    pieces.evaluate(x, vp, nullptr);
+    x[i] -= 2.0 * step;
+    pieces.evaluate(x, vm, nullptr);
+    for (int p = 0; p < 2; ++p) worst = std::max(worst, std::abs((vp[p] - vm[p]) / (2.0 * step) - g(i, p)));
+  }
+  CHECK(worst < 1e-8);
+}
+
+TEST_CASE("contact: a film in two pieces holds each piece's volume") {
+  // Two bubbles in one film, volumes V1 > V2, under one volume control V1 + V2. Under a single
+  // total the smaller, at the higher pressure 4 / R, would empty into the larger (a total volume
+  // over two pieces is unstable); held piece by piece, each becomes the sphere of its own volume:
+  // area (36 pi)^(1/3) V^(2/3) each.
+  Mesh a = icosphere(2, 1.0), b = icosphere(2, 0.6);
+  Mesh both = a;
+  const int n0 = a.num_vertices();
+  both.x.conservativeResize(3 * (n0 + b.num_vertices()));
+  for (int v = 0; v < b.num_vertices(); ++v) both.set_point(n0 + v, b.point(v) + Vec3(3.0, 0.0, 0.0));
+  for (const Face& f : b.faces) both.faces.push_back({f[0] + n0, f[1] + n0, f[2] + n0});
+  const Model model = free_model(both);
+  const double v1 = enclosed_volume(free_model(a)), v2 = enclosed_volume(free_model(b));
+  Problem problem;
+  problem.control = {Control::Kind::Volume, v1 + v2};
+  Solver solver(model, problem);
+  const SolveResult r = solver.run();
+  CHECK(r.converged());
+  const energy::PieceVolumes pieces(r.model);
+  REQUIRE(pieces.count() == 2);
+  Eigen::VectorXd v;
+  pieces.evaluate(r.model.mesh.x, v, nullptr);
+  const double big = std::max(v[0], v[1]), small = std::min(v[0], v[1]);
+  const double sphere = [](double vol) { return std::cbrt(36.0 * kPi) * std::pow(vol, 2.0 / 3.0); }(v1) +
+                        std::cbrt(36.0 * kPi) * std::pow(v2, 2.0 / 3.0);
+  MESSAGE("two pieces: volumes " << big << " (" << v1 << ") and " << small << " (" << v2 << "), area "
+                                 << r.status.area << " vs " << sphere << ": " << r.message);
+  CHECK(std::abs(big - v1) < 1e-9);
+  CHECK(std::abs(small - v2) < 1e-9);
+  CHECK(std::abs(r.status.volume - (v1 + v2)) < 1e-9);
+  CHECK(r.status.area == doctest::Approx(sphere).epsilon(5e-3));
+  CHECK(r.message.find("2 pieces, each holding its own volume") != std::string::npos);
+}
+
+TEST_CASE("contact: a bridge pulled past its stability limit drains to one drop on one plate") {
+  // The bridge between z = -h/2 and z = +h/2 with V = 2 and free contact lines, the gap h going
+  // from 1 to 4 in steps of 0.2, each step warm-started, polished and analysed for stability.
+  //  - While h <= 1.6 each step is the cylinder pi r^2 h = V, r = sqrt(2 / (pi h)), stable under
+  //    fixed volume (index 0). Its nullity is 2: the horizontal translations (a vertical one
+  //    would leave the plates).
+  //  - Its lowest Neumann mode along the axis, u = cos(pi z / h) (liquid from one end to the
+  //    other; volume-neutral), has the eigenvalue (pi / h)^2 - 1 / r^2, negative once h > pi r:
+  //    h^2 > pi^2 r^2 = 2 pi / h, h > (2 pi)^(1/3) = 1.845. From h = 2.0 on the bridge has
+  //    index >= 1 under fixed volume.
+  //  - There is no bridge touching both plates beyond that, so the liquid drains to one plate;
+  //    the other plate's contact line shrinks to nothing and is closed over (a topology event).
+  //    The end is one drop, the hemisphere of V: (2/3) pi R^3 = 2, R = (3 / pi)^(1/3) =
+  //    0.98475, with film area 2 pi R^2 = 2 pi (3 / pi)^(2/3) = 6.0929 (the dome; the plate
+  //    under it is no film).
+  Problem problem = bridge(1.0, 2.0, 450);
+  BoundaryProcess process;
+  process.supports_to = {Surface::plane(Vec3(0, 0, -2.0), Vec3::UnitZ()),
+                         Surface::plane(Vec3(0, 0, 2.0), -Vec3::UnitZ())};
+  process.steps = 15;
+  process.at_branch_end = AtBranchEnd::Continue;
+  problem.process = process;
+  problem.stability = true;
+  std::vector<int> loops(16, 0);
+  const ProcessResult pr = solve_process(
+      build_initial_model(problem), problem, SolverOptions{},
+      [&](int step, const Model& m, const IterationStatus&) {
+        loops[step] = static_cast<int>(build_topology(m.mesh).boundary_loops.size());
+      });
+  REQUIRE(pr.steps_done == 15);
+  REQUIRE(pr.result.converged());
+  int bridges_past_limit = 0;
+  for (int k = 0; k <= 15; ++k) {
+    const double h = 1.0 + 0.2 * k;
+    CAPTURE(k);
+    REQUIRE(pr.per_step_stability[k]);
+    REQUIRE(pr.per_step_stability[k]->fixed_volume);
+    const StabilityCount& fv = *pr.per_step_stability[k]->fixed_volume;
+    MESSAGE("h " << h << " area " << pr.per_step[k].area << " loops " << loops[k] << " index "
+                 << fv.index << " nullity " << fv.nullity << " lowest " << fv.lowest_nonrigid);
+    CHECK(std::abs(pr.per_step[k].volume - 2.0) < 1e-9);
+    CHECK(fv.nullity == 2);
+    if (h <= 1.6 + 1e-9) {
+      const double radius = std::sqrt(2.0 / (kPi * h));
+      CHECK(loops[k] == 2);
+      CHECK(fv.index == 0);
+      CHECK(pr.per_step[k].area == doctest::Approx(2.0 * kPi * radius * h).epsilon(0.01));
+    } else if (h >= 2.0 - 1e-9 && loops[k] == 2) {
+      ++bridges_past_limit;  // still the bridge (the drain has not started): unstable
+      CHECK(fv.index >= 1);
+    }
+  }
+  CHECK(bridges_past_limit >= 1);
+  CHECK(loops[15] == 1);
+  // The end: one drop on one plate.
+  const SolveResult& r = pr.result;
+  const double R = std::cbrt(3.0 / kPi), area = 2.0 * kPi * R * R;
+  REQUIRE(r.contacts.size() == 1);
+  const Topology t = build_topology(r.model.mesh);
+  CHECK(t.components == 1);
+  CHECK(t.boundary_loops.size() == 1);
+  MESSAGE("drop: area " << r.status.area << " (" << r.status.area / area - 1.0 << ") contact radius "
+                        << r.contacts[0].radius << " angle " << r.contacts[0].mean_deg << " on support "
+                        << r.contacts[0].surface);
+  CHECK(std::abs(r.status.area / area - 1.0) < 5e-3);
+  CHECK(std::abs(r.status.volume - 2.0) < 1e-9);
+  CHECK(std::abs(enclosed_volume(r.model) - 2.0) < 1e-9);
+  CHECK(r.contacts[0].radius == doctest::Approx(R).epsilon(0.01));
+  CHECK(std::abs(r.contacts[0].mean_deg - 90.0) < 2.0);
+  bool vanished = false;
+  for (const SolverEvent& ev : r.events)
+    if (ev.kind == SolverEvent::Kind::Topology && ev.description.find("vanished") != std::string::npos)
+      vanished = true;
+  CHECK(vanished);
 }
