@@ -23,6 +23,7 @@ add_library(plateau_engine
   src/solver.cpp
   src/warm_start.cpp
   src/process.cpp
+  src/solve.cpp
   src/polish.cpp
   src/stability.cpp
   src/forces.cpp

@@ -35,6 +35,7 @@ add_library(plateau_server
   src/pg_job_store.cpp
   src/jobs.cpp
   src/session.cpp
+  src/session_phase.cpp
   src/session_registry.cpp
   src/http_api.cpp
   src/openapi.cpp

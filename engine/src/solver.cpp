@@ -1165,6 +1165,7 @@ void Solver::coarse_level(const Observer& observer, const std::atomic<bool>* can
   co.coarse_to_fine = false;
   co.topology_changes = false;  // taken at the full resolution only
   co.polish_progress = {};
+  co.on_event = {};  // the coarse run's events are summed up in one (below)
   Solver solver(build_initial_model(coarse), coarse, co);
   const SolveResult cr = solver.run(observer, cancel);
   if (!cr.model.mesh.x.allFinite() || cr.model.mesh.num_vertices() < 4) return;  // keep model_
@@ -1210,6 +1211,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   SolveResult result;
   IterationStatus status;
   events_.clear();
+  std::size_t events_sent = 0;  // SolverOptions::on_event
+  const auto send_events = [&] {
+    if (!options_.on_event) return;
+    for (; events_sent < events_.size(); ++events_sent) {
+      SolverEvent e = events_[events_sent];
+      e.components = status.components;
+      e.orientable = status.orientable;
+      options_.on_event(e);
+    }
+  };
   if (coarse_level_applies()) coarse_level(observer, cancel, status);
   status.vertices = model_.mesh.num_vertices();
   status.faces = model_.mesh.num_faces();
@@ -1375,6 +1386,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       if (volume_mode) t_ = objective.stationary_t_last(xs);
       model_.mesh.x = xs;
       fill_status(f);
+      send_events();
       if (observer) observer(model_, status);
       if (cancel && cancel->load(std::memory_order_relaxed)) {
         reason = StopReason::Cancelled;
@@ -1793,6 +1805,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
   result.reason = reason;
   result.message = message;
   result.events = events_;
+  send_events();
   return result;
 }
 

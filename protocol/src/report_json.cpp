@@ -18,11 +18,20 @@ json number(double x) {
   return std::isfinite(x) ? json(x) : json(nullptr);
 }
 
+const char* kind_name(engine::SolverEvent::Kind kind) {
+  switch (kind) {
+    case engine::SolverEvent::Kind::Topology: return "topology";
+    case engine::SolverEvent::Kind::VertexCount: return "vertex_count";
+    case engine::SolverEvent::Kind::BranchEnd: return "branch_end";
+    case engine::SolverEvent::Kind::Step: return "step";
+    case engine::SolverEvent::Kind::WarmStart: return "warm_start";
+  }
+  return "topology";
+}
+
 json event_json(const engine::SolverEvent& e) {
   return {{"iteration", e.iteration},
-          {"kind", e.kind == engine::SolverEvent::Kind::Topology    ? "topology"
-                   : e.kind == engine::SolverEvent::Kind::BranchEnd ? "branch_end"
-                                                                    : "vertex_count"},
+          {"kind", kind_name(e.kind)},
           {"description", e.description},
           {"vertices_before", e.vertices_before},
           {"vertices_after", e.vertices_after}};
@@ -324,6 +333,15 @@ json make_sweep_report(const engine::ProcessResult& result, const engine::Sweep&
                      {"per_step", std::move(per_step)}};
   add_branch(report["sweep"], result);
   return report;
+}
+
+json make_report(const engine::SolveRun& run, const ReportExtras& extras) {
+  switch (run.kind) {
+    case engine::RunKind::Single: return make_report(run.result, extras);
+    case engine::RunKind::Process: return make_report(static_cast<const engine::ProcessResult&>(run), run.planned_steps, extras);
+    case engine::RunKind::Sweep: break;
+  }
+  return make_sweep_report(run, *run.sweep, extras);
 }
 
 }  // namespace plateau::protocol

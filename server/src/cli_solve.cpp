@@ -2,8 +2,7 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
-#include "plateau/engine/process.hpp"
-#include "plateau/engine/solver.hpp"
+#include "plateau/engine/solve.hpp"
 #include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
@@ -370,68 +369,45 @@ int solve(const SolveArgs& args, std::ostream& err) {
   }
 
   ProgressLine progress(err, !args.quiet);
+  // The last good state the CLI holds, should the solver throw: the start of the step being
+  // solved, kept when the step changes (a copy per step, not per iteration).
   engine::IterationStatus last_status;
-  const engine::Observer observer = [&](const engine::Model&, const engine::IterationStatus& s) {
+  engine::Model held = initial;
+  engine::SolveObserver observer;
+  observer.event = [&](const engine::SolverEvent& e) {
+    if (e.kind == engine::SolverEvent::Kind::Step) progress.set_step(e.step, e.steps);
+  };
+  int current = 0;
+  observer.iteration = [&](int step, const engine::Model& m, const engine::IterationStatus& s) {
+    if (step != current) {
+      current = step;
+      held = m;
+    }
     last_status = s;
     progress.update(s);
   };
 
-  engine::SolveResult result;
-  std::optional<engine::ProcessResult> process;
+  engine::SolveRun run;
+  engine::SolveResult& result = run.result;
   {
     SignalGuard signals;
     engine::SolverOptions options;
     options.polish_progress = [&](const engine::IterationStatus& s) { progress.update(s); };
     options.initial_from_problem = true;  // coarse to fine applies (solver.hpp)
-    if (problem.process || problem.sweep) {
-      // A boundary process: solve, then move the boundaries step by step (engine/process.hpp);
-      // a sweep steps the control the same way.
-      // The last good state the CLI holds is the start of the step being solved, kept when the
-      // step changes (a copy per step, not per iteration).
-      const int steps = problem.process ? problem.process->steps : problem.sweep->steps;
-      int current = -1;
-      engine::Model held = initial;
-      const engine::ProcessObserver step_observer =
-          [&](int step, const engine::Model& m, const engine::IterationStatus& s) {
-            if (step != current) {
-              current = step;
-              held = m;
-              progress.set_step(step, steps);
-            }
-            observer(m, s);
-          };
-      try {
-        process = problem.sweep ? engine::solve_sweep(std::move(initial), problem, options,
-                                                      step_observer, &g_cancel_requested)
-                                : engine::solve_process(std::move(initial), problem, options,
-                                                        step_observer, &g_cancel_requested);
-        result = process->result;
-      } catch (const engine::InvalidInput& e) {
-        progress.finish();
-        rethrow_in_document(e, sources);
-      } catch (const std::exception& e) {
-        progress.finish();
-        result.model = std::move(held);
-        result.status = last_status;
-        result.reason = engine::StopReason::NumericalFailure;
-        result.message = e.what();
-      }
-    } else {
-      engine::Solver solver(std::move(initial), problem, options);
-      try {
-        result = solver.run(observer, &g_cancel_requested);
-      } catch (const engine::InvalidInput& e) {
-        progress.finish();
-        rethrow_in_document(e, sources);
-      } catch (const std::exception& e) {
-        // The solver is meant to return NumericalFailure itself; should it throw instead, its
-        // model is still the last state it accepted, which the contract says to write.
-        progress.finish();
-        result.model = solver.model();
-        result.status = last_status;
-        result.reason = engine::StopReason::NumericalFailure;
-        result.message = e.what();
-      }
+    try {
+      // One entry point for a plain solve, a boundary process and a sweep (engine/solve.hpp).
+      run = engine::solve(problem, std::move(initial), observer, &g_cancel_requested, options);
+    } catch (const engine::InvalidInput& e) {
+      progress.finish();
+      rethrow_in_document(e, sources);
+    } catch (const std::exception& e) {
+      // The solver is meant to return NumericalFailure itself; should it throw instead, the
+      // last state held is written, as the contract says.
+      progress.finish();
+      result.model = std::move(held);
+      result.status = last_status;
+      result.reason = engine::StopReason::NumericalFailure;
+      result.message = e.what();
     }
   }
   progress.finish();
@@ -445,21 +421,17 @@ int solve(const SolveArgs& args, std::ostream& err) {
       extras.mesh_file = args.output_path;
       extras.vertex_mean_curvature = args.vertex_curvature;
       extras.sources = sources;
-      write_report(process && problem.sweep ? protocol::make_sweep_report(*process, *problem.sweep, extras)
-                   : process ? protocol::make_report(*process, problem.process->steps, extras)
-                             : protocol::make_report(result, extras),
-                   args.report_path);
+      write_report(protocol::make_report(run, extras), args.report_path);
     }
   } catch (const std::exception& e) {
     err << "plateau: " << one_line(e.what()) << "\n";
     code = kExitFailure;
   }
   std::string summary = summary_line(result);
-  if (process) {
-    summary += std::string(problem.sweep ? "; sweep: " : "; process: ") +
-               std::to_string(process->steps_done) + " of " +
-               std::to_string(problem.sweep ? problem.sweep->steps : problem.process->steps) + " steps";
-    if (process->branch_end) summary += "; " + process->branch_message;
+  if (run.stepped()) {
+    summary += std::string(run.kind == engine::RunKind::Sweep ? "; sweep: " : "; process: ") +
+               std::to_string(run.steps_done) + " of " + std::to_string(run.planned_steps) + " steps";
+    if (run.branch_end) summary += "; " + run.branch_message;
   }
   err << "plateau: " << summary << "\n";
   return code;

@@ -3,7 +3,7 @@
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/io.hpp"
-#include "plateau/engine/process.hpp"
+#include "plateau/engine/solve.hpp"
 #include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/problem_json.hpp"
 #include "plateau/protocol/report_json.hpp"
@@ -118,8 +118,12 @@ double progress_of(const engine::IterationStatus& s, int max_iterations) {
 
 // A boundary process solves steps + 1 times, each with up to max_iterations: the steps done
 // plus the share of the current one.
-double progress_of(const engine::IterationStatus& s, int max_iterations, int step, int steps) {
-  const double current = progress_of(s, max_iterations);
+// `step_start`: the global iteration count when the step began (status counts them all).
+double progress_of(const engine::IterationStatus& s, int max_iterations, int step, int steps,
+                   int step_start) {
+  engine::IterationStatus own = s;
+  own.iteration -= step_start;
+  const double current = progress_of(own, max_iterations);
   if (step < 0) return current;
   return std::clamp((step + current) / (steps + 1), 0.0, 1.0);
 }
@@ -318,7 +322,7 @@ void JobManager::heartbeat_main() {
         std::lock_guard<std::mutex> status_lock(running->mutex);
         if (running->has_status) {
           progress = progress_of(running->status, running->max_iterations, running->step,
-                                 running->steps);
+                                 running->steps, running->step_start);
         }
       }
       try {
@@ -417,7 +421,7 @@ std::optional<JobView> JobManager::get(const std::string& id) const {
       view.live = running->status;
       if (running->step >= 0) view.live_step = running->step;
       view.job.progress = progress_of(running->status, running->max_iterations, running->step,
-                                      running->steps);
+                                      running->steps, running->step_start);
     }
   }
   return view;
@@ -444,7 +448,7 @@ std::vector<JobView> JobManager::list(std::optional<JobState> state, int limit,
     const Running& r = *it->second;
     v.live = r.status;
     if (r.step >= 0) v.live_step = r.step;
-    v.job.progress = progress_of(r.status, r.max_iterations, r.step, r.steps);
+    v.job.progress = progress_of(r.status, r.max_iterations, r.step, r.steps, r.step_start);
   }
   return views;
 }
@@ -652,17 +656,15 @@ void JobManager::run_job(StoredJob job, Running& running) {
   }
   const auto started = std::chrono::steady_clock::now();
 
-  engine::SolveResult result;
-  std::optional<engine::ProcessResult> process;
+  engine::SolveRun run;
+  const engine::SolveResult& result = run.result;
   int planned_steps = 0;
   bool solved = false;
   std::optional<protocol::BoundarySources> job_sources;
-  std::optional<engine::Sweep> job_sweep;
   try {
     protocol::BoundarySources sources;
     const engine::Problem problem = protocol::parse_problem_text(problem_text, sources);
     job_sources = sources;
-    job_sweep = problem.sweep;
     check_vertex_limit(problem, limits_.max_vertices, "");
     planned_steps = problem.process ? problem.process->steps : problem.sweep ? problem.sweep->steps : 0;
     {
@@ -679,41 +681,29 @@ void JobManager::run_job(StoredJob job, Running& running) {
       // Iterations run on an engine slot that no live session wants (engine_scheduler.hpp).
       EngineLease lease(limits_.scheduler, EngineScheduler::Priority::Batch, &running.cancel,
                         limits_.omp_threads);
-      if (problem.process || problem.sweep) {
-        // A boundary process or a sweep (engine/process.hpp): each step's status carries its step.
-        const engine::ProcessObserver observer =
-            [&](int step, const engine::Model&, const engine::IterationStatus& s) {
-              metrics_.add_iteration();
-              {
-                std::lock_guard<std::mutex> lock(running.mutex);
-                running.status = s;
-                running.step = step;
-                running.has_status = true;
-              }
-              lease.checkpoint();
-            };
-        process = problem.sweep ? engine::solve_sweep(std::move(initial), problem, solver_options,
-                                                      observer, &running.cancel)
-                                : engine::solve_process(std::move(initial), problem, solver_options,
-                                                        observer, &running.cancel);
-        result = process->result;
-        job.progress = progress_of(result.status, problem.max_iterations, process->steps_done,
-                                   planned_steps);
-      } else {
-        engine::Solver solver(std::move(initial), problem, solver_options);
-        const engine::Observer observer = [&](const engine::Model&,
-                                              const engine::IterationStatus& s) {
-          metrics_.add_iteration();
-          {
-            std::lock_guard<std::mutex> lock(running.mutex);
-            running.status = s;
-            running.has_status = true;
-          }
-          lease.checkpoint();
-        };
-        result = solver.run(observer, &running.cancel);
-        job.progress = progress_of(result.status, problem.max_iterations);
-      }
+      // One entry point for a plain solve, a boundary process and a sweep (engine/solve.hpp):
+      // each status carries its step and the run's global iteration counter.
+      engine::SolveObserver observer;
+      observer.event = [&](const engine::SolverEvent& e) {
+        if (e.kind != engine::SolverEvent::Kind::Step) return;
+        std::lock_guard<std::mutex> lock(running.mutex);
+        running.step = e.step;
+        running.step_start = e.iteration;
+      };
+      observer.iteration = [&](int, const engine::Model&, const engine::IterationStatus& s) {
+        metrics_.add_iteration();
+        {
+          std::lock_guard<std::mutex> lock(running.mutex);
+          running.status = s;
+          running.has_status = true;
+        }
+        lease.checkpoint();
+      };
+      run = engine::solve(problem, std::move(initial), observer, &running.cancel, solver_options);
+      // The last solve's own iterations: a share of its max_iterations.
+      job.progress = run.stepped() ? progress_of(run.per_step.back(), problem.max_iterations,
+                                                 run.steps_done, planned_steps, 0)
+                                   : progress_of(run.result.status, problem.max_iterations);
     } catch (const protocol::ProblemError&) {
       throw;
     } catch (const engine::InvalidInput& e) {
@@ -738,9 +728,7 @@ void JobManager::run_job(StoredJob job, Running& running) {
     protocol::ReportExtras extras;
     extras.version = version();
     extras.sources = job_sources;
-    job.report = process && job_sweep ? protocol::make_sweep_report(*process, *job_sweep, extras)
-                 : process            ? protocol::make_report(*process, planned_steps, extras)
-                                      : protocol::make_report(result, extras);
+    job.report = protocol::make_report(run, extras);
     if (result.reason != engine::StopReason::Cancelled) {
       result_name = id + ".obj";
       FileWriter writer;

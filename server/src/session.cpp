@@ -2,15 +2,15 @@
 
 #include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
-#include "plateau/engine/process.hpp"
 #include "plateau/engine/quality.hpp"
-#include "plateau/engine/solver.hpp"
+#include "plateau/engine/solve.hpp"
 #include "plateau/engine/warm_start.hpp"
 #include "plateau/protocol/frame.hpp"
 #include "plateau/protocol/messages.hpp"
 #include "plateau/protocol/report_json.hpp"
 #include "plateau/server/api_error.hpp"
 #include "plateau/server/cli.hpp"
+#include "plateau/server/session_phase.hpp"
 
 #include <omp.h>
 #include <spdlog/spdlog.h>
@@ -233,23 +233,23 @@ class Session::Impl {
   }
 
   // ------------------------------------------------------------------------------------------
-  // Engine thread: the only thread that touches problem_, model_ and the solver.
+  // Engine thread: the only thread that touches problem_, model_ and the solver. Requests (the
+  // client's messages) wait in the inbox; the engine thread takes them between runs and at the
+  // running solver's observer points, and applies each through the transition table
+  // (session_phase.hpp) in handle(). Between runs every request acts at once; at an observer
+  // point only the light ones do (pause, resume, step, stop, export, ping): a start or set_* is
+  // prepared there (validated, its surface built) and applied once the run has ended.
 
   void engine_main() {
     omp_set_num_threads(limits_.omp_threads);
     try {
       while (!stop_.load()) {
-        if (run_pending_ && !paused_) {
-          run_solver();
+        if (phase_ == Phase::Solving) {
+          run();
           continue;
         }
-        if (model_changed_ && has_model_) {
-          // Held by a pause with a new surface (set_vertices while paused): show it anyway.
-          post_frame(model_, paused_ ? SessionState::Paused : SessionState::Stopped, true);
-        }
-        model_changed_ = false;
         wait_for_messages();
-        drain();
+        drain(false);
       }
     } catch (const std::exception& e) {
       // Out of memory or a bug: this session ends, the server and other sessions do not.
@@ -257,6 +257,7 @@ class Session::Impl {
       send_error({protocol::kErrorInternal, e.what(), ""});
       sink_->close(kCloseInternalError, "internal error");
     }
+    phase_ = Phase::Closed;
     solving_.store(false);
   }
 
@@ -265,29 +266,46 @@ class Session::Impl {
     inbox_cv_.wait(lock, [&] { return stop_.load() || !inbox_.empty(); });
   }
 
-  void drain() {
-    std::deque<std::string> messages;
-    {
-      std::lock_guard<std::mutex> lock(inbox_mutex_);
-      messages.swap(inbox_);
-      inbox_waiting_.store(false, std::memory_order_release);
-    }
-    for (std::string& text : messages) {
-      if (stop_.load()) return;
-      handle(text);
+  std::optional<std::string> next_request() {
+    std::lock_guard<std::mutex> lock(inbox_mutex_);
+    if (inbox_.empty()) return std::nullopt;
+    std::string text = std::move(inbox_.front());
+    inbox_.pop_front();
+    inbox_waiting_.store(!inbox_.empty(), std::memory_order_release);
+    return text;
+  }
+
+  // Handles requests in order until the inbox is empty or one of them ends this stretch: a run
+  // is to start (between runs) or the live run is to end (at an observer point, `live`). The
+  // rest wait for the next run's first observer point or for the end of this run.
+  void drain(bool live) {
+    while (!stop_.load()) {
+      std::optional<std::string> text = next_request();
+      if (!text) return;
+      handle(*text, live);
+      if (live ? cancel_run_.load() : phase_ == Phase::Solving) return;
     }
   }
 
-  void run_solver() {
-    run_pending_ = false;
-    restart_ = false;
-    stop_run_ = false;
+  // A start or set_* made ready: the problem and surface the next run starts from.
+  struct Change {
+    engine::Problem problem;
+    engine::Model model;
+    std::optional<protocol::BoundarySources> sources;  // a start's
+    std::optional<protocol::SessionOptions> options;   // a start's
+    std::vector<protocol::EventMessage> events;        // sent when it is applied
+    Phase next = Phase::Solving;
+  };
+
+  // The phase changes, all here: logged at debug level.
+  void enter(Phase next) {
+    if (next != phase_) spdlog::debug("session {}: {} -> {}", id_, to_string(phase_), to_string(next));
+    phase_ = next;
+  }
+
+  void run() {
     cancel_run_.store(stop_.load());
-    model_changed_ = false;
     run_base_ = status_.iteration;
-    run_surgeries_ = 0;
-    run_vertices_ = model_.mesh.num_vertices();
-    run_orientable_ = -1;
     if (status_.iteration == 0 && status_.area == 0.0) {
       // Nothing measured yet (a fresh start): the first frame shows the initial surface's own
       // figures, not zeros.
@@ -297,10 +315,8 @@ class Session::Impl {
       status_.faces = model_.mesh.num_faces();
     }
     step_ = -1;
-    announced_step_ = -1;
     post_frame(model_, SessionState::Running, false);
-    engine::SolveResult result;
-    std::optional<engine::ProcessResult> process;
+    engine::SolveRun run;
     solving_.store(true);
     // The solver iterates only on an engine slot (taken here, passed on between iterations
     // by on_iteration, given back while paused and when the run ends).
@@ -314,26 +330,15 @@ class Session::Impl {
       // A small edge_length must not grow the mesh past this server's vertex limit.
       engine::SolverOptions solver_options;
       solver_options.max_vertices = limits_.max_vertices;
-      if (problem_.process || problem_.sweep) {
-        // A boundary process or a sweep (engine/process.hpp): every step's iterations reach the
-        // client like one run's, with the step in status messages and a process_step event per
-        // step.
-        step_base_ = 0;
-        step_iterations_ = 0;
-        const auto step_observer = [this](int step, const engine::Model& m,
-                                          const engine::IterationStatus& s) {
-          on_process_iteration(step, m, s);
-        };
-        process = problem_.sweep
-                      ? engine::solve_sweep(model_, problem_, solver_options, step_observer, &cancel_run_)
-                      : engine::solve_process(model_, problem_, solver_options, step_observer, &cancel_run_);
-        result = process->result;
-      } else {
-        engine::Solver solver(model_, problem_, solver_options);
-        result = solver.run([this](const engine::Model& m,
-                                   const engine::IterationStatus& s) { on_iteration(m, s); },
-                            &cancel_run_);
-      }
+      // One entry point for a plain solve, a boundary process and a sweep (engine/solve.hpp):
+      // every step's iterations reach the client like one run's, with the step in status
+      // messages and the engine's typed events as session events.
+      engine::SolveObserver observer;
+      observer.iteration = [this](int step, const engine::Model& m, const engine::IterationStatus& s) {
+        on_iteration(step, m, s);
+      };
+      observer.event = [this](const engine::SolverEvent& e) { on_event(e); };
+      run = engine::solve(problem_, model_, observer, &cancel_run_, solver_options);
     } catch (const std::exception& e) {
       solving_.store(false);
       live_ = nullptr;
@@ -343,82 +348,85 @@ class Session::Impl {
       const auto* invalid = dynamic_cast<const engine::InvalidInput*>(&e);
       send_error(invalid ? protocol::make_error(protocol::in_document(*invalid, sources_))
                          : protocol::make_error(e));
-      finished_ = true;
+      if (pending_) {
+        apply_pending();
+      } else {
+        enter(Phase::Failed);
+      }
       return;
     }
     solving_.store(false);
     live_ = nullptr;
     if (stop_.load()) return;
-    if (restart_) {
+    if (pending_) {
+      // The run ended for a start or set_*: no done for it; the change starts the next one.
       step_ = -1;
-      run_pending_ = true;  // a handler already replaced model_ / problem_
+      apply_pending();
       return;
     }
     // A copy: done's report is measured on result.model, the next run starts from model_.
-    model_ = result.model;
-    engine::IterationStatus last = result.status;
-    if (process) {
-      // The last step's counter started at 0: add the steps before it.
-      for (std::size_t k = 0; k + 1 < process->per_step.size(); ++k) {
-        last.iteration += process->per_step[k].iteration;
-      }
-    }
-    update_status(last);
-    result.status = status_;
-    if (!process) {
-      finish(result);
-      return;
-    }
-    process->result.status = status_;
-    finish(result, &*process);
+    model_ = run.result.model;
+    update_status(run.result.status);
+    run.result.status = status_;
+    finish(run);
+    enter(Phase::Done);
+    if (!run.stepped()) return;
     // The process has run: the session now holds the surface at the boundaries it reached, and
     // resume, step, set_control and set_boundaries continue from there as for any problem.
-    const int steps = planned_steps();
     problem_.boundaries = model_.curves;
-    if (problem_.sweep && !process->per_step_parameter.empty()) {
+    if (problem_.sweep && !run.per_step_parameter.empty()) {
       // The session now holds the sweep's kept state: its control is that step's.
       const engine::Sweep::Kind k = problem_.sweep->control;
       problem_.control = {k == engine::Sweep::Kind::T          ? engine::Control::Kind::T
                           : k == engine::Sweep::Kind::Pressure ? engine::Control::Kind::Pressure
                                                                : engine::Control::Kind::Volume,
-                          process->stopped_at_branch_end && process->branch_end_step > 0
-                              ? process->last_stable_parameter
-                              : process->per_step_parameter.back()};
+                          run.stopped_at_branch_end && run.branch_end_step > 0
+                              ? run.last_stable_parameter
+                              : run.per_step_parameter.back()};
     }
     problem_.process.reset();
     problem_.sweep.reset();
     step_ = -1;
-    spdlog::info("session {}: process ended after {} of {} steps", id_, process->steps_done,
-                 steps);
+    spdlog::info("session {}: process ended after {} of {} steps", id_, run.steps_done,
+                 run.planned_steps);
   }
 
-  // Steps of the running process or sweep (0: none).
-  int planned_steps() const {
-    return problem_.process ? problem_.process->steps : problem_.sweep ? problem_.sweep->steps : 0;
-  }
-
-  void on_process_iteration(int step, const engine::Model& model, const engine::IterationStatus& s) {
-    if (step != announced_step_) {
-      // Each step's solver counts iterations and surgeries from 0.
-      if (announced_step_ >= 0) step_base_ += step_iterations_;
-      announced_step_ = step;
-      step_ = step;
-      run_surgeries_ = 0;
-      send_event(protocol::kEventProcessStep,
-                 "step " + std::to_string(step) + " of " + std::to_string(planned_steps()),
-                 {{"step", step},
-                  {"steps", planned_steps()},
-                  {"iteration", run_base_ + step_base_}});
+  // The engine's typed events as the session's event messages (docs/API.md).
+  void on_event(const engine::SolverEvent& e) {
+    const int iteration = run_base_ + e.iteration;
+    switch (e.kind) {
+      case engine::SolverEvent::Kind::Step:
+        send_event(protocol::kEventProcessStep, e.description,
+                   {{"step", e.step}, {"steps", e.steps}, {"iteration", iteration}});
+        return;
+      case engine::SolverEvent::Kind::WarmStart:
+        send_event(protocol::kEventWarmStart, e.description,
+                   {{"step", e.step}, {"iteration", iteration}});
+        return;
+      case engine::SolverEvent::Kind::Topology:
+        // The solver cut a neck, closed a hole, or the film changed sides.
+        send_event(protocol::kEventTopologyChange, e.description,
+                   {{"components", e.components},
+                    {"orientable", e.orientable},
+                    {"vertices_before", e.vertices_before},
+                    {"vertices_after", e.vertices_after},
+                    {"iteration", iteration}});
+        return;
+      case engine::SolverEvent::Kind::VertexCount:
+        // Density control added or removed vertices as the area changed.
+        send_event(protocol::kEventVertexCountChange, e.description,
+                   {{"vertices_before", e.vertices_before},
+                    {"vertices_after", e.vertices_after},
+                    {"iteration", iteration}});
+        return;
+      case engine::SolverEvent::Kind::BranchEnd:
+        return;  // in done's report ("events", "branch_message")
     }
-    step_iterations_ = s.iteration;
-    engine::IterationStatus total = s;
-    total.iteration += step_base_;
-    on_iteration(model, total);
   }
 
   // Sends the last frame, the converged event and done for a run that ended.
-  void finish(engine::SolveResult& result, const engine::ProcessResult* process = nullptr) {
-    finished_ = true;
+  void finish(engine::SolveRun& run) {
+    const engine::SolveResult& result = run.result;
     const bool converged = result.reason == engine::StopReason::Converged;
     frame_mode_ = protocol::mode_attribute(result);
     if (frame_mode_.size() != static_cast<std::size_t>(model_.mesh.num_vertices())) frame_mode_.clear();
@@ -431,68 +439,42 @@ class Session::Impl {
     protocol::ReportExtras extras;
     extras.version = version();
     extras.sources = sources_;
-    protocol::DoneMessage done{
-        engine::to_string(result.reason), result.message,
-        process && problem_.sweep
-            ? protocol::make_sweep_report(*process, *problem_.sweep, extras)
-        : process ? protocol::make_report(*process, problem_.process ? problem_.process->steps : 0,
-                                          extras)
-                  : protocol::make_report(result, extras)};
+    protocol::DoneMessage done{engine::to_string(result.reason), result.message,
+                               protocol::make_report(run, extras)};
     // Logged first: once the client holds done, the log already says so.
     spdlog::info("session {}: done ({}) after {} iterations", id_, done.reason,
                  status_.iteration);
     post_text(encode(done));
   }
 
-  void on_iteration(const engine::Model& model, const engine::IterationStatus& s) {
+  void on_iteration(int step, const engine::Model& model, const engine::IterationStatus& s) {
     metrics_.add_iteration();
     iterations_.fetch_add(1, std::memory_order_relaxed);
     live_ = &model;
+    step_ = step;
     update_status(s);
-    if (s.topology_events > run_surgeries_) {
-      // The solver cut a neck or closed a hole: the client's picture changes shape.
-      run_surgeries_ = s.topology_events;
-      send_event(protocol::kEventTopologyChange,
-                 "the surface now has " + std::to_string(s.components) + " component(s)",
-                 {{"components", s.components}, {"iteration", status_.iteration}});
-    }
-    if (run_orientable_ >= 0 && (s.orientable ? 1 : 0) != run_orientable_) {
-      // A one-sided film (a Moebius band) became two-sided, or the reverse.
-      send_event(protocol::kEventTopologyChange,
-                 s.orientable ? "the film became two-sided (orientable)"
-                              : "the film became one-sided (not orientable)",
-                 {{"orientable", s.orientable},
-                  {"components", s.components},
-                  {"iteration", status_.iteration}});
-    }
-    run_orientable_ = s.orientable ? 1 : 0;
-    if (s.vertices != run_vertices_) {
-      // Density control added or removed vertices as the area changed.
-      send_event(protocol::kEventVertexCountChange,
-                 std::to_string(run_vertices_) + " -> " + std::to_string(s.vertices) + " vertices",
-                 {{"vertices_before", run_vertices_}, {"vertices_after", s.vertices},
-                  {"iteration", status_.iteration}});
-      run_vertices_ = s.vertices;
-    }
-    if (steps_left_ > 0 && --steps_left_ == 0) paused_ = true;
-    if (inbox_waiting_.load(std::memory_order_acquire)) drain();
-    if (!paused_) post_frame(model, SessionState::Running, false);
-    if (paused_ && !restart_ && !stop_run_ && !stop_.load()) {
-      solving_.store(false);
-      post_frame(model, SessionState::Paused, true);
-      spdlog::info("session {}: paused at iteration {}", id_, status_.iteration);
-      if (lease_) lease_->suspend();  // a paused session holds no engine slot
-      while (paused_ && !restart_ && !stop_run_ && !stop_.load()) {
-        wait_for_messages();
-        drain();
-      }
-      solving_.store(true);
-      if (restart_ || stop_run_ || stop_.load()) cancel_run_.store(true);
-      if (lease_) lease_->resume();
-    }
-    if (restart_ || stop_run_ || stop_.load()) cancel_run_.store(true);
+    // A step request's count ran out: the run itself moves to Paused.
+    if (steps_left_ > 0 && --steps_left_ == 0) enter(Phase::Paused);
+    if (inbox_waiting_.load(std::memory_order_acquire)) drain(true);
+    if (phase_ == Phase::Solving) post_frame(model, SessionState::Running, false);
+    if (phase_ == Phase::Paused && !cancel_run_.load()) park(model);
     // The frame of this iteration is posted: a good moment to let the next session in.
     if (lease_ && !cancel_run_.load()) lease_->checkpoint();
+  }
+
+  // Paused: the run waits at this observer point (its solver state is on this thread's stack)
+  // for a request that moves it on: resume or step continue, stop or a start / set_* end it.
+  void park(const engine::Model& model) {
+    solving_.store(false);
+    post_frame(model, SessionState::Paused, true);
+    spdlog::info("session {}: paused at iteration {}", id_, status_.iteration);
+    if (lease_) lease_->suspend();  // a paused session holds no engine slot
+    while (phase_ == Phase::Paused && !cancel_run_.load() && !stop_.load()) {
+      wait_for_messages();
+      drain(true);
+    }
+    solving_.store(true);
+    if (lease_) lease_->resume();
   }
 
   void update_status(const engine::IterationStatus& s) {
@@ -550,26 +532,25 @@ class Session::Impl {
     post_text(encode(protocol::EventMessage{kind, message, std::move(data)}));
   }
 
-  void require_started(const char* what) const {
-    if (!has_model_) {
-      throw ApiError(409, protocol::kErrorBadState,
-                     std::string(what) + " needs a session that was started (send start first)",
-                     "/type");
-    }
+  static Request request_of(const protocol::ClientMessage& message) {
+    struct Of {
+      Request operator()(const protocol::StartMessage&) const { return Request::Start; }
+      Request operator()(const protocol::SetControlMessage&) const { return Request::SetControl; }
+      Request operator()(const protocol::SetBoundariesMessage&) const { return Request::SetBoundaries; }
+      Request operator()(const protocol::SetVerticesMessage&) const { return Request::SetVertices; }
+      Request operator()(const protocol::PauseMessage&) const { return Request::Pause; }
+      Request operator()(const protocol::ResumeMessage&) const { return Request::Resume; }
+      Request operator()(const protocol::StepMessage&) const { return Request::Step; }
+      Request operator()(const protocol::StopMessage&) const { return Request::Stop; }
+      Request operator()(const protocol::ExportMessage&) const { return Request::Export; }
+      Request operator()(const protocol::PingMessage&) const { return Request::Ping; }
+    };
+    return std::visit(Of{}, message);
   }
 
-  // Replaces the surface (and problem) the next run starts from; a running solver is ended so
-  // the change takes effect after the current iteration.
-  void replace(engine::Model model) {
-    model_ = std::move(model);
-    has_model_ = true;
-    model_changed_ = true;
-    run_pending_ = true;
-    finished_ = false;
-    if (live_) restart_ = true;
-  }
-
-  void handle(const std::string& text) {
+  // One request: the transition table says what it does in the current phase, and this is
+  // the one place that does it. `live`: at an observer point of the running solver.
+  void handle(const std::string& text, bool live) {
     protocol::ClientMessage message;
     try {
       message = protocol::parse_client_message(text);
@@ -577,8 +558,65 @@ class Session::Impl {
       send_error(protocol::make_error(e));
       return;
     }
+    const Request request = request_of(message);
+    const Transition t = transition(phase_, request);
     try {
-      std::visit([&](auto& m) { apply(m); }, message);
+      switch (t.action) {
+        case Action::Refuse:
+          throw ApiError(409, protocol::kErrorBadState, t.refusal, "/type");
+        case Action::Reply:
+          reply(message);
+          return;
+        case Action::Replace: {
+          Change change = std::visit([&](auto& m) { return prepare(m); }, message);
+          change.next = t.next;
+          if (live) {
+            // Applied once the run has ended (it ends after this observer point).
+            pending_ = std::move(change);
+            cancel_run_.store(true);
+          } else {
+            pending_ = std::move(change);
+            apply_pending();
+          }
+          return;
+        }
+        case Action::Park:
+          steps_left_ = 0;
+          enter(Phase::Paused);
+          return;
+        case Action::Keep:
+          if (request == Request::Pause) steps_left_ = 0;
+          enter(t.next);
+          return;
+        case Action::Continue:
+        case Action::Run: {
+          const auto* step = std::get_if<protocol::StepMessage>(&message);
+          steps_left_ = step ? step->count : 0;
+          if (step) {
+            spdlog::info("session {}: step {}", id_, step->count);
+          } else {
+            spdlog::info("session {}: resume", id_);
+          }
+          enter(Phase::Solving);  // Run: from the surface held, Continue: the run goes on
+          return;
+        }
+        case Action::EndRun:
+          spdlog::info("session {}: stop", id_);
+          cancel_run_.store(true);  // the run ends after this observer point and sends done
+          return;
+        case Action::EndHeld: {
+          // A run waiting behind a pause never started: end it with the surface as it stands.
+          spdlog::info("session {}: stop", id_);
+          engine::SolveRun held;
+          held.result.model = model_;
+          held.result.status = status_;
+          held.result.reason = engine::StopReason::Cancelled;
+          held.result.message = "stopped before the run resumed";
+          finish(held);
+          enter(Phase::Done);
+          return;
+        }
+      }
     } catch (const ApiError& e) {
       send_error(e.error());
     } catch (const std::exception& e) {
@@ -589,6 +627,42 @@ class Session::Impl {
       }
       send_error(error);
     }
+  }
+
+  void reply(protocol::ClientMessage& message) {
+    if (auto* ping = std::get_if<protocol::PingMessage>(&message)) {
+      post_text(encode(protocol::PongMessage{ping->token}));
+      return;
+    }
+    if (auto* e = std::get_if<protocol::ExportMessage>(&message)) {
+      spdlog::info("session {}: export {}", id_, protocol::to_string(e->format));
+      post_text(encode(protocol::make_export_result(current_model().mesh, e->format)));
+    }
+  }
+
+  // Applies the prepared start or set_*: the surface and problem the next run starts from.
+  void apply_pending() {
+    Change change = std::move(*pending_);
+    pending_.reset();
+    if (change.options) {
+      // A start: a new problem with its own counters and frame rate.
+      options_ = *change.options;
+      const double rate = std::min(limits_.max_frame_rate, options_.max_frame_rate);
+      frame_interval_ = std::chrono::duration_cast<Clock::duration>(
+          std::chrono::duration<double>(1.0 / std::max(rate, 1e-3)));
+      next_frame_ = Clock::time_point();
+      status_ = engine::IterationStatus{};
+      run_base_ = 0;
+      started_at_ = Clock::now();
+      steps_left_ = 0;
+    }
+    if (change.sources) sources_ = std::move(*change.sources);
+    problem_ = std::move(change.problem);
+    model_ = std::move(change.model);
+    for (protocol::EventMessage& e : change.events) post_text(encode(e));
+    enter(change.next);
+    // Held by a pause with a new surface (set_vertices while paused): show it anyway.
+    if (phase_ == Phase::Held) post_frame(model_, SessionState::Paused, true);
   }
 
   // set_boundaries replaces fixed curves; set_control a film's control. Problems held
@@ -618,45 +692,45 @@ class Session::Impl {
     }
   }
 
-  void apply(protocol::StartMessage& m) {
+  // The Replace requests made ready (validated, the surface built) without touching the
+  // session's problem or surface: those change only in apply_pending.
+  template <class M>
+  Change prepare(M&) {
+    throw std::logic_error("not a start or set_* message");
+  }
+
+  Change prepare(protocol::StartMessage& m) {
     check_vertex_limit(m.problem, limits_.max_vertices, "/problem");
-    engine::Model model;
+    Change c;
     try {
-      model = engine::build_initial_model(m.problem);
+      c.model = engine::build_initial_model(m.problem);
     } catch (const engine::InvalidInput& e) {
       throw protocol::in_document(e, m.sources);
     }
-    problem_ = std::move(m.problem);
-    sources_ = std::move(m.sources);
-    options_ = m.options;
-    const double rate = std::min(limits_.max_frame_rate, options_.max_frame_rate);
-    frame_interval_ = std::chrono::duration_cast<Clock::duration>(
-        std::chrono::duration<double>(1.0 / std::max(rate, 1e-3)));
-    next_frame_ = Clock::time_point();
-    status_ = engine::IterationStatus{};
-    run_base_ = 0;
-    started_at_ = Clock::now();
-    paused_ = false;
-    steps_left_ = 0;
-    replace(std::move(model));
+    c.problem = std::move(m.problem);
+    c.sources = std::move(m.sources);
+    c.options = m.options;
+    const double rate = std::min(limits_.max_frame_rate, m.options.max_frame_rate);
     spdlog::info("session {}: start, {} vertices, {} faces, {:.0f} frames/s", id_,
-                 model_.mesh.num_vertices(), model_.mesh.num_faces(), rate);
-    send_event(protocol::kEventStarted, "solving",
-               {{"vertices", model_.mesh.num_vertices()}, {"faces", model_.mesh.num_faces()}});
+                 c.model.mesh.num_vertices(), c.model.mesh.num_faces(), rate);
+    c.events.push_back({protocol::kEventStarted, "solving",
+                        {{"vertices", c.model.mesh.num_vertices()},
+                         {"faces", c.model.mesh.num_faces()}}});
+    return c;
   }
 
-  void apply(protocol::SetControlMessage& m) {
-    require_started("set_control");
+  Change prepare(protocol::SetControlMessage& m) {
     check_changeable("set_control");
-    engine::Model current = current_model();
-    problem_.control = m.control;
+    Change c;
+    c.model = current_model();
+    c.problem = problem_;
+    c.problem.control = m.control;
     spdlog::info("session {}: set_control {}", id_,
                  dump_json(protocol::control_to_json(m.control)));
-    replace(std::move(current));
+    return c;
   }
 
-  void apply(protocol::SetBoundariesMessage& m) {
-    require_started("set_boundaries");
+  Change prepare(protocol::SetBoundariesMessage& m) {
     check_changeable("set_boundaries");
     // Supports move all together or not at all, each staying the same kind of surface.
     const std::size_t supports = problem_.surface_boundaries.size();
@@ -674,94 +748,38 @@ class Session::Impl {
                        "/boundaries");
       }
     }
-    engine::Model moved;
+    Change c;
+    c.problem = problem_;
+    c.problem.boundaries = m.boundaries;
+    for (std::size_t k = 0; k < m.supports.size(); ++k)
+      c.problem.surface_boundaries[k].surface = m.supports[k];
     if (m.warm_start) {
-      moved = engine::with_boundaries(current_model(), m.boundaries);
-      if (!m.supports.empty()) moved = engine::with_supports(moved, m.supports);
-      problem_.boundaries = m.boundaries;
-      for (std::size_t k = 0; k < m.supports.size(); ++k)
-        problem_.surface_boundaries[k].surface = m.supports[k];
-      send_event(protocol::kEventWarmStart, "the surface follows the new boundary",
-                 {{"iteration", status_.iteration}});
+      c.model = engine::with_boundaries(current_model(), m.boundaries);
+      if (!m.supports.empty()) c.model = engine::with_supports(c.model, m.supports);
+      c.events.push_back({protocol::kEventWarmStart, "the surface follows the new boundary",
+                          {{"iteration", status_.iteration}}});
     } else {
-      engine::Problem problem = problem_;
-      problem.boundaries = m.boundaries;
-      for (std::size_t k = 0; k < m.supports.size(); ++k)
-        problem.surface_boundaries[k].surface = m.supports[k];
-      moved = engine::build_initial_model(problem);
-      problem_ = std::move(problem);
+      c.model = engine::build_initial_model(c.problem);
     }
     spdlog::info("session {}: set_boundaries ({} curves, warm start {})", id_,
                  m.boundaries.size(), m.warm_start);
-    replace(std::move(moved));
+    return c;
   }
 
-  void apply(protocol::SetVerticesMessage& m) {
-    require_started("set_vertices");
-    engine::Problem problem = problem_;
-    problem.vertices = m.vertices;
+  Change prepare(protocol::SetVerticesMessage& m) {
+    Change c;
+    c.problem = problem_;
+    c.problem.vertices = m.vertices;
     // The client's mesh is resampled to the new count.
-    if (problem.initial.kind == engine::InitialSpec::Kind::Mesh) problem.initial.mesh_vertices = m.vertices;
-    check_vertex_limit(problem, limits_.max_vertices, "");
-    engine::Model model = engine::build_initial_model(problem);
-    problem_ = std::move(problem);
+    if (c.problem.initial.kind == engine::InitialSpec::Kind::Mesh) c.problem.initial.mesh_vertices = m.vertices;
+    check_vertex_limit(c.problem, limits_.max_vertices, "");
+    c.model = engine::build_initial_model(c.problem);
     spdlog::info("session {}: set_vertices {} -> {} vertices", id_, m.vertices,
-                 model.mesh.num_vertices());
-    send_event(protocol::kEventVertexCountChange, "a new initial surface",
-               {{"vertices", model.mesh.num_vertices()}, {"faces", model.mesh.num_faces()}});
-    replace(std::move(model));
-  }
-
-  void apply(protocol::PauseMessage&) {
-    require_started("pause");
-    paused_ = true;
-    steps_left_ = 0;
-  }
-
-  void apply(protocol::ResumeMessage&) {
-    require_started("resume");
-    paused_ = false;
-    steps_left_ = 0;
-    spdlog::info("session {}: resume", id_);
-    if (finished_ && !live_) run_pending_ = true;  // continue from the final surface
-  }
-
-  void apply(protocol::StepMessage& m) {
-    require_started("step");
-    spdlog::info("session {}: step {}", id_, m.count);
-    paused_ = false;
-    steps_left_ = m.count;
-    if (finished_ && !live_) run_pending_ = true;
-  }
-
-  void apply(protocol::StopMessage&) {
-    require_started("stop");
-    spdlog::info("session {}: stop", id_);
-    if (live_) {
-      stop_run_ = true;
-      return;
-    }
-    if (!run_pending_) {
-      throw ApiError(409, protocol::kErrorBadState, "nothing is running (the run has ended)",
-                     "/type");
-    }
-    // A run waiting behind a pause never started: end it with the surface as it stands.
-    run_pending_ = false;
-    paused_ = false;
-    engine::SolveResult result;
-    result.model = model_;
-    result.status = status_;
-    result.reason = engine::StopReason::Cancelled;
-    result.message = "stopped before the run resumed";
-    finish(result);
-  }
-
-  void apply(protocol::PingMessage& m) { post_text(encode(protocol::PongMessage{m.token})); }
-
-  void apply(protocol::ExportMessage& m) {
-    require_started("export");
-    spdlog::info("session {}: export {}", id_, protocol::to_string(m.format));
-    post_text(encode(protocol::make_export_result(current_model().mesh, m.format)));
+                 c.model.mesh.num_vertices());
+    c.events.push_back({protocol::kEventVertexCountChange, "a new initial surface",
+                        {{"vertices", c.model.mesh.num_vertices()},
+                         {"faces", c.model.mesh.num_faces()}}});
+    return c;
   }
 
   // ------------------------------------------------------------------------------------------
@@ -825,33 +843,22 @@ class Session::Impl {
   Outbox outbox_;
 
   // Engine thread only.
+  Phase phase_ = Phase::Idle;             // session_phase.hpp; every change goes through enter()
+  std::optional<Change> pending_;         // a start or set_* waiting for the live run to end
   engine::Problem problem_;
   protocol::BoundarySources sources_;  // where problem_'s boundaries sit in the start message
   engine::Model model_;
-  bool has_model_ = false;
   const engine::Model* live_ = nullptr;  // the running solver's model, during on_iteration
-  EngineLease* lease_ = nullptr;          // the run's engine slot, during run_solver
+  EngineLease* lease_ = nullptr;          // the run's engine slot, during run()
   engine::IterationStatus status_;
   protocol::SessionOptions options_;
   Clock::duration frame_interval_ = std::chrono::milliseconds(33);
   Clock::time_point next_frame_;
   Clock::time_point started_at_ = Clock::now();
   int run_base_ = 0;        // iterations of earlier runs of this start (cumulative counter)
-  int steps_left_ = 0;      // > 0: pause after this many more iterations
-  int run_surgeries_ = 0;   // topology events of the current run already reported
-  int run_vertices_ = 0;    // vertex count last reported in the current run
-  int run_orientable_ = -1; // orientability last seen in the current run (-1: none yet)
+  int steps_left_ = 0;      // > 0: pause after this many more iterations (a step request)
   int step_ = -1;           // the process step being solved, else -1
-  int announced_step_ = -1; // the last step a process_step event announced
   std::vector<float> frame_mode_;  // _MODE for the next frame posted (the final one)
-  int step_base_ = 0;       // iterations of the process's earlier steps
-  int step_iterations_ = 0; // iterations of the current step so far
-  bool run_pending_ = false;
-  bool paused_ = false;
-  bool restart_ = false;    // the model or problem changed: end this run, start another
-  bool stop_run_ = false;   // the client sent stop
-  bool finished_ = false;   // the last run ended (done was sent)
-  bool model_changed_ = false;
 
   std::mutex join_mutex_;
   std::thread engine_thread_;

@@ -49,15 +49,24 @@ struct IterationStatus {
   double polish_residual = 0.0;  ///< scaled (dimensionless) residual, PolishResult
 };
 
-/// A change of topology during a run, for reports and session events.
+/// Something that happened during a run, for reports and session events.
 struct SolverEvent {
-  /// BranchEnd: a sweep or process passed the end of its branch and went on (AtBranchEnd::Continue).
-  enum class Kind { Topology, VertexCount, BranchEnd };
+  /// Topology: a mesh surgery, bridge cut, contact closure or change of sidedness. VertexCount:
+  /// density control or the coarse-to-fine refinement. BranchEnd: a sweep or process passed the
+  /// end of its branch and went on (AtBranchEnd::Continue). Step and WarmStart come from
+  /// engine::solve only (solve.hpp), to its observer, never into SolveResult::events: a process
+  /// or sweep begins a step, and a step after the first starts from the last step's surface.
+  enum class Kind { Topology, VertexCount, BranchEnd, Step, WarmStart };
   int iteration = 0;
   std::string description;
   Kind kind = Kind::Topology;
   int vertices_before = 0;  ///< vertex counts around the event
   int vertices_after = 0;
+  // Filled for the observers (SolverOptions::on_event, engine::solve), not kept in reports:
+  int components = 0;       ///< connected components after the event
+  bool orientable = true;   ///< the film after the event is two-sided
+  int step = 0;             ///< the process or sweep step (0: the first solve, or a plain solve)
+  int steps = 0;            ///< Step: the planned steps
 };
 
 /// Converged: gradient tolerance met and a flip pass changed nothing. Stalled: the line search
@@ -187,6 +196,10 @@ struct SolverOptions {
   /// polish_residual set; the other fields those of the converged state). The run's observer is
   /// not called during the polish; cancel and the time limit still stop it.
   std::function<void(const IterationStatus&)> polish_progress;
+  /// Called with each event as the run records it (the events of SolveResult::events, in
+  /// order), just before the observer sees the next iteration, or at the end of the run; with
+  /// components and orientable of the film at that moment.
+  std::function<void(const SolverEvent&)> on_event;
 };
 
 /// Runs the CVT-CMC optimisation. Only the calling thread touches the model; `cancel` may be set

@@ -1,6 +1,7 @@
 // The solve report: metrics of a finished run and quality measures of its mesh, as JSON.
 #pragma once
 #include "plateau/engine/process.hpp"
+#include "plateau/engine/solve.hpp"
 #include "plateau/engine/solver.hpp"
 #include "plateau/protocol/problem_json.hpp"
 
@@ -54,6 +55,10 @@ void add_branch(nlohmann::json& out, const engine::ProcessResult& result);
 /// "sweep": {control, from, to, steps, steps_done, at_branch_end, per_step, and the branch fields}.
 nlohmann::json make_sweep_report(const engine::ProcessResult& result, const engine::Sweep& sweep,
                                  const ReportExtras& extras = {});
+/// The report of any run of engine::solve, the one the CLI, jobs and sessions write: a plain
+/// solve's is make_report(run.result), a process's make_report(run, run.planned_steps), a
+/// sweep's make_sweep_report(run, *run.sweep). "iterations" is the run's global counter.
+nlohmann::json make_report(const engine::SolveRun& run, const ReportExtras& extras = {});
 /// "stability" of a report: {stable, judged_under, pressure, unknowns, constraints, message,
 /// fixed_pressure: {index, nullity, rigid, lowest: [...], lowest_nonrigid, complete},
 /// fixed_volume (when the problem defines a volume)}.

@@ -142,6 +142,7 @@ class JobManager {
     int max_iterations = 0;
     int step = -1;   // a boundary process's current step, else -1
     int steps = 0;   // its planned steps
+    int step_start = 0;  // the global iteration count when that step began
   };
 
   void worker_main();
