@@ -57,6 +57,7 @@ add_executable(plateau_tests
   server/http_test.cpp
   server/session_test.cpp
   server/session_phase_test.cpp
+  server/solve_entry_test.cpp
   server/scheduling_test.cpp
   server/ws_path_test.cpp
   server/process_test.cpp
