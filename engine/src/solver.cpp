@@ -752,8 +752,9 @@ Multipliers measure_multipliers(const Model& model) {
 // The border phase of a cluster (docs/METHOD.md section 7): area minimisation with the bodies' volumes held, in
 // which the Plateau borders move and the sheets follow only along their normals. A border vertex
 // moves in the plane normal to its border (moving along the border only redistributes the
-// vertices), and where the border meets the support, along the support in that plane; junctions
-// of several borders stay fixed. Pressure-controlled bodies: A - sum_b p_b Vol_b.
+// vertices); junctions of several borders move freely, and a border's foot on the support along
+// the support (redistribute_borders then evens the spacing along each border). Pressure-controlled
+// bodies: A - sum_b p_b Vol_b.
 class StripObjective final : public ConstrainedProblem {
  public:
   StripObjective(const Model& model, const Holds& holds, std::vector<Move> moves, Eigen::VectorXd dirs)
@@ -820,12 +821,20 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
     if (nb[v].empty() || c.kind == VertexKind::Pinned || c.kind == VertexKind::OnCurve) continue;
     const bool on_support = c.kind == VertexKind::OnSurface;
     Vec3 t;
-    if (nb[v].size() == 2)
+    if (nb[v].size() == 2) {
       t = model.mesh.point(nb[v][1]) - model.mesh.point(nb[v][0]);
-    else if (nb[v].size() == 1 && on_support)
-      t = model.mesh.point(nb[v][0]) - model.mesh.point(v);
-    else
-      continue;  // a junction of borders
+    } else {
+      // A junction (several borders meeting, or a border's foot on the support) is a point of
+      // the cluster's own: it moves freely (on the support), as the area pulls it. Held fixed,
+      // the borders' first vertices crowd into it while the rest of the border travels (three
+      // bubbles on a table: the top junction rises from z = 0.53 to 0.76 and its neighbours
+      // collapsed onto it, 0-degree triangles).
+      if (on_support || c.kind == VertexKind::Free) {
+        moves[v] = on_support ? Move::Surface : Move::Free;
+        any = true;
+      }
+      continue;
+    }
     if (!(t.norm() > 0.0)) continue;
     t.normalize();
     if (on_support) {
@@ -888,6 +897,107 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   return report;
 }
 
+// Even spacing along the Plateau borders: the border phase moves border vertices only across
+// their border and the CVT rounds hold them, so nothing else keeps them apart; a border that
+// travels (a junction rising, a wall widening) drags its vertices unevenly. Each chain of border
+// vertices between two junctions (or feet on the support; a closed border is one chain) is
+// re-sampled at equal arc length on the centripetal Catmull-Rom spline through its vertices (it
+// passes through them, so a chain already even does not move, and the curve's shape changes by
+// O(h^4)). Returns the largest displacement.
+double redistribute_borders(Model& model) {
+  Mesh& mesh = model.mesh;
+  const int n = mesh.num_vertices();
+  const std::vector<std::vector<int>> nb = border_neighbours(mesh);
+  std::vector<char> done(n, 0);
+  double max_move = 0.0;
+  const auto respace = [&](std::vector<int> chain, bool closed) {
+    const int m = static_cast<int>(chain.size());
+    if (m < (closed ? 4 : 3)) return;
+    std::vector<Vec3> p(m);
+    for (int i = 0; i < m; ++i) p[i] = mesh.point(chain[i]);
+    const int segments = closed ? m : m - 1;
+    std::vector<double> s(segments + 1, 0.0);  // cumulative chord length
+    for (int i = 0; i < segments; ++i) s[i + 1] = s[i] + (p[(i + 1) % m] - p[i]).norm();
+    const double total = s[segments];
+    if (!(total > 0.0)) return;
+    const auto at = [&](int i) -> Vec3 {  // the chain's points, extended past open ends
+      if (closed) return p[((i % m) + m) % m];
+      if (i < 0) return 2.0 * p[0] - p[1];
+      if (i > m - 1) return 2.0 * p[m - 1] - p[m - 2];
+      return p[i];
+    };
+    // Centripetal Catmull-Rom on segment i (from at(i) to at(i+1)) at u in [0, 1].
+    const auto spline = [&](int i, double u) -> Vec3 {
+      const Vec3 p0 = at(i - 1), p1 = at(i), p2 = at(i + 1), p3 = at(i + 2);
+      const double t0 = 0.0, t1 = t0 + std::sqrt(std::max((p1 - p0).norm(), 1e-300));
+      const double t2 = t1 + std::sqrt(std::max((p2 - p1).norm(), 1e-300));
+      const double t3 = t2 + std::sqrt(std::max((p3 - p2).norm(), 1e-300));
+      const double t = t1 + u * (t2 - t1);
+      const Vec3 a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0);
+      const Vec3 a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1);
+      const Vec3 a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2);
+      const Vec3 b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0);
+      const Vec3 b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1);
+      return ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1);
+    };
+    std::vector<Vec3> out(m);
+    int seg = 0;
+    for (int k = 0; k < m; ++k) {
+      out[k] = p[k];
+      if (!closed && (k == 0 || k == m - 1)) continue;
+      const double target = total * static_cast<double>(k) / segments;
+      while (seg + 1 < segments && s[seg + 1] < target) ++seg;
+      const double len = s[seg + 1] - s[seg];
+      const double u = len > 0.0 ? std::clamp((target - s[seg]) / len, 0.0, 1.0) : 0.0;
+      out[k] = spline(seg, u);
+    }
+    for (int k = 0; k < m; ++k) {
+      if (!out[k].allFinite()) return;
+    }
+    for (int k = 0; k < m; ++k) {
+      max_move = std::max(max_move, (out[k] - p[k]).norm());
+      mesh.x.segment<3>(3 * chain[k]) = out[k];
+    }
+  };
+  const auto is_chain = [&](int v) {
+    return nb[v].size() == 2 && model.constraints[v].kind == VertexKind::Free;
+  };
+  // Open chains from each end (a junction, a foot or a constrained vertex).
+  for (int v = 0; v < n; ++v) {
+    if (nb[v].empty() || is_chain(v)) continue;
+    for (int first : nb[v]) {
+      if (!is_chain(first) || done[first]) continue;
+      std::vector<int> chain{v};
+      int prev = v, cur = first;
+      while (is_chain(cur) && !done[cur]) {
+        done[cur] = 1;
+        chain.push_back(cur);
+        const int next = nb[cur][0] == prev ? nb[cur][1] : nb[cur][0];
+        prev = cur;
+        cur = next;
+      }
+      if (is_chain(cur)) continue;  // ran into a chain already done (cannot happen)
+      chain.push_back(cur);
+      respace(std::move(chain), false);
+    }
+  }
+  // Closed borders (every vertex a chain vertex: a double bubble's ring).
+  for (int v = 0; v < n; ++v) {
+    if (!is_chain(v) || done[v]) continue;
+    std::vector<int> chain;
+    int prev = nb[v][0], cur = v;
+    while (!done[cur] && is_chain(cur)) {
+      done[cur] = 1;
+      chain.push_back(cur);
+      const int next = nb[cur][0] == prev ? nb[cur][1] : nb[cur][0];
+      prev = cur;
+      cur = next;
+    }
+    if (cur == v) respace(std::move(chain), true);
+  }
+  return max_move;
+}
+
 // The film's unit tangent at vertex v leaving v into the film, in the plane normal to `line`
 // (the boundary or border direction at v), from a quadratic fit of `points` (nearby film
 // vertices): in the frame of the mean chord direction u0 the film is the graph
@@ -941,6 +1051,94 @@ std::vector<Vec3> nearby_points(const Mesh& mesh, const Topology& topo, int v, A
   return points;
 }
 
+// The sheets of a cluster: faces connected through two-face edges, labelled 0 .. count - 1.
+std::vector<int> sheet_labels(const Mesh& mesh, const Topology& topo, int& sheet_count) {
+  std::vector<int> sheet(mesh.num_faces(), -1);
+  int sheets = 0;
+  for (int f0 = 0; f0 < mesh.num_faces(); ++f0) {
+    if (sheet[f0] >= 0) continue;
+    std::vector<int> stack{f0};
+    sheet[f0] = sheets;
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
+        for (int j = topo.vertex_face_offsets[a]; j < topo.vertex_face_offsets[a + 1]; ++j) {
+          const int g = topo.vertex_face_list[j][0];
+          if (sheet[g] >= 0) continue;
+          const Face& tg = mesh.faces[g];
+          if (std::find(tg.begin(), tg.end(), b) == tg.end()) continue;
+          // Shared edge (a, b): cross it only when it has exactly two faces.
+          int count = 0;
+          for (int i = topo.vertex_face_offsets[a]; i < topo.vertex_face_offsets[a + 1]; ++i) {
+            const Face& ti = mesh.faces[topo.vertex_face_list[i][0]];
+            if (std::find(ti.begin(), ti.end(), b) != ti.end()) ++count;
+          }
+          if (count != 2) continue;
+          sheet[g] = sheet[f];
+          stack.push_back(g);
+        }
+      }
+    }
+    ++sheets;
+  }
+  sheet_count = sheets;
+  return sheet;
+}
+
+// A cluster's contact angles at contact vertex v, one per sheet that meets the support there:
+// each sheet's own fitted tangent across its own contact line (at a border's foot the contact
+// lines of three sheets meet, and a fit over all of them measures none).
+void cluster_contact_angles(const Model& model, const Topology& topo, const std::vector<int>& sheet,
+                            int v, std::vector<double>& angles) {
+  const Mesh& mesh = model.mesh;
+  const Vec3 p = mesh.point(v);
+  const Vec3 ns = model.surfaces[model.constraints[v].surface].normal_at(p);
+  // The sheets at v with their contact edges: (sheet, the edge's other end).
+  std::vector<std::pair<int, int>> ends;
+  for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+    const int f = topo.vertex_face_list[k][0];
+    for (int w : mesh.faces[f]) {
+      if (w == v || model.constraints[w].kind != VertexKind::OnSurface) continue;
+      int count = 0;  // faces on edge (v, w)
+      for (int j = topo.vertex_face_offsets[v]; j < topo.vertex_face_offsets[v + 1]; ++j) {
+        const Face& g = mesh.faces[topo.vertex_face_list[j][0]];
+        if (std::find(g.begin(), g.end(), w) != g.end()) ++count;
+      }
+      if (count == 1) ends.push_back({sheet[f], w});
+    }
+  }
+  std::vector<int> seen;
+  for (const auto& [s, w0] : ends) {
+    if (std::find(seen.begin(), seen.end(), s) != seen.end()) continue;
+    seen.push_back(s);
+    std::vector<int> others;
+    for (const auto& [s2, w] : ends)
+      if (s2 == s) others.push_back(w);
+    Vec3 t = others.size() >= 2 ? Vec3(mesh.point(others[1]) - mesh.point(others[0]))
+                                : Vec3(mesh.point(others[0]) - p);
+    t -= t.dot(ns) * ns;
+    if (!(t.norm() > 0.0)) continue;
+    t.normalize();
+    const Vec3 tangent =
+        film_tangent(p, t, nearby_points(mesh, topo, v, [&](int f) { return sheet[f] == s; }));
+    if (!(tangent.norm() > 0.0)) continue;
+    // Measured inside the body the sheet's faces enclose (opposite their normal): the bubble
+    // for an outer sheet, the face's inside body for a wall (its other side sees 180 minus it).
+    Vec3 nf = Vec3::Zero();
+    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+      const int f = topo.vertex_face_list[k][0];
+      if (sheet[f] != s) continue;
+      const Face& g = mesh.faces[f];
+      nf += (mesh.point(g[1]) - mesh.point(g[0])).cross(mesh.point(g[2]) - mesh.point(g[0]));
+    }
+    Vec3 m = ns.cross(t);
+    if (m.dot(-nf) < 0.0) m = -m;
+    angles.push_back(std::atan2(tangent.dot(ns), tangent.dot(m)) * 180.0 / kPi);
+  }
+}
+
 // Contact angles per contact line (ContactResult): at each contact-line vertex, the angle
 // inside the enclosed side (opposite the film's normal) between the support's tangent plane and
 // the film's fitted tangent; 90 deg for a hemisphere on a plane. One entry per boundary loop of
@@ -957,6 +1155,9 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
   }
   // One contact line per boundary loop; a cluster's sheets meet its support in arcs joined at
   // the borders, one contact network per support, so there the loops of a support are merged.
+  int num_sheets = 0;
+  const std::vector<int> sheet =
+      model.is_cluster() ? sheet_labels(mesh, topo, num_sheets) : std::vector<int>{};
   std::vector<std::vector<int>> lines;
   std::vector<int> line_of_surface(model.surfaces.size(), -1);
   for (const std::vector<int>& loop : topo.boundary_loops) {
@@ -997,6 +1198,10 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
       if (c.kind != VertexKind::OnSurface) continue;
       centroid += mesh.point(v);
       ++on;
+      if (model.is_cluster()) {
+        cluster_contact_angles(model, topo, sheet, v, angles);
+        continue;
+      }
       if (along[v][0] < 0 || along[v][1] < 0) continue;
       const Vec3 p = mesh.point(v);
       const Vec3 ns = model.surfaces[c.surface].normal_at(p);
@@ -1050,37 +1255,8 @@ std::optional<AngleSummary> measure_borders(const Model& model) {
   const Mesh& mesh = model.mesh;
   const Topology topo = build_topology(mesh);
   const std::vector<std::vector<int>> nb = border_neighbours(mesh);
-  // Sheets: faces connected through two-face edges.
-  std::vector<int> sheet(mesh.num_faces(), -1);
   int sheets = 0;
-  for (int f0 = 0; f0 < mesh.num_faces(); ++f0) {
-    if (sheet[f0] >= 0) continue;
-    std::vector<int> stack{f0};
-    sheet[f0] = sheets;
-    while (!stack.empty()) {
-      const int f = stack.back();
-      stack.pop_back();
-      for (int k = 0; k < 3; ++k) {
-        const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
-        for (int j = topo.vertex_face_offsets[a]; j < topo.vertex_face_offsets[a + 1]; ++j) {
-          const int g = topo.vertex_face_list[j][0];
-          if (sheet[g] >= 0) continue;
-          const Face& tg = mesh.faces[g];
-          if (std::find(tg.begin(), tg.end(), b) == tg.end()) continue;
-          // Shared edge (a, b): cross it only when it has exactly two faces.
-          int count = 0;
-          for (int i = topo.vertex_face_offsets[a]; i < topo.vertex_face_offsets[a + 1]; ++i) {
-            const Face& ti = mesh.faces[topo.vertex_face_list[i][0]];
-            if (std::find(ti.begin(), ti.end(), b) != ti.end()) ++count;
-          }
-          if (count != 2) continue;
-          sheet[g] = sheet[f];
-          stack.push_back(g);
-        }
-      }
-    }
-    ++sheets;
-  }
+  const std::vector<int> sheet = sheet_labels(mesh, topo, sheets);
   std::vector<double> angles;
   for (int v = 0; v < mesh.num_vertices(); ++v) {
     if (nb[v].size() != 2) continue;
@@ -1420,6 +1596,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       const StripReport sr = relax_borders(model_, holds, border_tolerance,
                                            options_.max_round_iterations, sheets_follow);
       strip_iterations += sr.iterations;
+      redistribute_borders(model_);
       // Settled when the borders alone gain next to nothing: the cluster may drift as a rigid
       // body (no energy change), so displacements say nothing.
       borders_moved = sheets_follow || (sr.iterations > 0 && sr.decrease > kBorderSettled);

@@ -184,3 +184,35 @@ TEST_CASE("solver: double bubble with equal volumes meets at 120 degrees with th
 TEST_CASE("solver: double bubble with volumes 1 and 0.5 meets at 120 degrees with the standard area") {
   check_double_bubble(1.0, 0.5, 0.75);
 }
+
+TEST_CASE("solver: three bubbles of volume 1 on a table meet it at 90 and each other at 120 degrees") {
+  // examples/cluster_on_table.json: three unit volumes about the corners of a triangle on the
+  // plane z = 0. Mirrored in the table this is a symmetric cluster of six bubbles, so every sheet
+  // meets the table at 90 degrees and every Plateau border (also the central vertical one and the
+  // junction where four borders meet at the top) carries three sheets at 120 degrees.
+  Problem problem;
+  const double s = 1.0 / std::sqrt(3.0);
+  problem.bodies.push_back({Vec3(s, 0.0, 0.0), 0.0, {BodyControl::Kind::Volume, 1.0}});
+  problem.bodies.push_back({Vec3(-0.5 * s, 0.5, 0.0), 0.0, {BodyControl::Kind::Volume, 1.0}});
+  problem.bodies.push_back({Vec3(-0.5 * s, -0.5, 0.0), 0.0, {BodyControl::Kind::Volume, 1.0}});
+  problem.support = Surface::plane(Vec3::Zero(), Vec3(0.0, 0.0, 1.0));
+  problem.vertices = 800;
+  problem.seed = 1;
+  Solver solver(build_initial_model(problem), problem);
+  const SolveResult r = solver.run();
+  REQUIRE(r.converged());
+  REQUIRE(r.contacts.size() == 1);
+  REQUIRE(r.border_angles.has_value());
+  const AngleStats q = angle_stats(r.model.mesh);
+  MESSAGE("N " << r.status.vertices << " area " << r.status.area << " contact angles ["
+               << r.contacts[0].min_deg << ", " << r.contacts[0].max_deg << "] border angles ["
+               << r.border_angles->min_deg << ", " << r.border_angles->max_deg
+               << "] smallest angle " << q.min_angle_deg << " iterations " << r.status.iteration
+               << " seconds " << r.status.seconds << " (" << r.message << ")");
+  for (const BodyResult& b : r.bodies) CHECK(b.volume == doctest::Approx(1.0).epsilon(1e-6));
+  CHECK(r.contacts[0].min_deg > 88.0);
+  CHECK(r.contacts[0].max_deg < 92.0);
+  CHECK(r.border_angles->min_deg > 118.5);
+  CHECK(r.border_angles->max_deg < 121.5);
+  CHECK(q.min_angle_deg >= 35.0);
+}
