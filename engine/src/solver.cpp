@@ -62,6 +62,15 @@ constexpr double kDivergenceFactor = 1000.0;
 // fraction. Border and CVT rounds keep trading about 1e-7 of the area (each moves the other's
 // first row of triangles), so a tighter bound is never met; the polish settles the rest.
 constexpr double kBorderSettled = 1e-6;
+// A border chain is re-sampled at even spacing once one of its edges is this fraction longer or
+// shorter than the chain's mean edge.
+constexpr double kBorderSpacingSlack = 0.25;
+// ... or when the border phase moves no border vertex farther than this many mean edge lengths
+// (the trade between border and CVT rounds above is some 1e-6 of the area on a 500-vertex triple
+// bubble, and it never falls below 1e-6 there while the borders move 0.01 edges a round).
+constexpr double kBorderSettledMove = 0.01;
+// L-BFGS iterations of a cluster's CVT round while its borders still move.
+constexpr int kClusterMovingRoundIterations = 200;
 // The border phase's scaled gradient tolerance when the problem sets none.
 constexpr double kBorderTolerance = 1e-7;
 // The border phase lets the sheets follow along their normals until it lowers the area by less
@@ -920,6 +929,12 @@ double redistribute_borders(Model& model) {
     for (int i = 0; i < segments; ++i) s[i + 1] = s[i] + (p[(i + 1) % m] - p[i]).norm();
     const double total = s[segments];
     if (!(total > 0.0)) return;
+    // Only a chain gone uneven is re-sampled: re-sampling an even one moves it by the spline's
+    // own error each round, which the border phase then undoes, and the two never settle.
+    double worst = 0.0;
+    for (int i = 0; i < segments; ++i)
+      worst = std::max(worst, std::abs((s[i + 1] - s[i]) * segments / total - 1.0));
+    if (worst < kBorderSpacingSlack) return;
     const auto at = [&](int i) -> Vec3 {  // the chain's points, extended past open ends
       if (closed) return p[((i % m) + m) % m];
       if (i < 0) return 2.0 * p[0] - p[1];
@@ -1308,12 +1323,38 @@ double t_for_pressure(EnergyForm form, double p, double area, double ecvt) {
   return form == EnergyForm::Ecvt ? 2.0 * p * ecvt / (3.0 * area) : p * std::sqrt(ecvt) / (3.0 * area);
 }
 
+// A surface under fixed pressure with nothing to hold it is an unstable equilibrium: A - p Vol
+// has its stationary point at R = 2/p as a maximum along the radial mode (A grows as R^2, p Vol
+// as R^3), so the run either runs away or, started on it, stops there as if converged. A cluster's
+// body is always such a case (its sheets end on other sheets or on the support, which holds
+// nothing: a pressure-controlled hemisphere on a table is a maximum of 2 pi R^2 - p 2 pi R^3 / 3),
+// and so is a closed film. Both are refused before the run; a cap on a ring is stable below the
+// hemisphere and runs (docs/USAGE.md, bubble clusters).
+void refuse_unstable_pressure(const Model& model, const Problem& problem) {
+  if (model.is_cluster()) {
+    for (std::size_t b = 0; b < model.bodies.size(); ++b)
+      if (model.bodies[b].kind == BodyControl::Kind::Pressure)
+        throw InvalidInput("/bodies/" + std::to_string(b) + "/pressure",
+                           "a bubble under fixed pressure has no stable equilibrium (A - p Vol has "
+                           "a maximum at R = 2/p along the radial mode; it inflates or collapses "
+                           "without bound): hold its volume instead");
+    return;
+  }
+  if (problem.control.kind == Control::Kind::Pressure && model.surfaces.empty() &&
+      build_topology(model.mesh).boundary.empty())
+    throw InvalidInput("/control/pressure",
+                       "a closed bubble under fixed pressure has no stable equilibrium (the sphere "
+                       "R = 2/p is a maximum of A - p Vol along the radial mode): hold its volume "
+                       "instead, or span a boundary (a cap on a ring is stable below the hemisphere)");
+}
+
 }  // namespace
 
 Solver::Solver(Model model, const Problem& problem, SolverOptions options)
     : model_(std::move(model)), problem_(problem), options_(options) {
   check_model(model_);
   if (model_.mesh.num_faces() == 0) throw InvalidInput("mesh", "has no faces");
+  refuse_unstable_pressure(model_, problem_);
   pin_feature_corners(model_);
   if (problem_.control.kind == Control::Kind::T) t_ = problem_.control.value;
 }
@@ -1436,6 +1477,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       if (model_.bodies[b].kind == BodyControl::Kind::Volume) body_targets[b] = v0[b];
   }
   int strip_iterations = 0;
+  bool cluster_borders_moving = cluster;  // until a border phase finds them settled
   bool sheets_follow = true;
   // Density control: the count that a fixed edge length needs on the current
   // area, or the count the run starts with (a generated mesh has about problem.vertices; the
@@ -1501,6 +1543,11 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     optim::LbfgsOptions ro = lopt;
     ro.max_iterations =
         std::min(remaining, continuing ? continuation_iterations : options_.max_round_iterations);
+    // A cluster's CVT round holds the borders where the last border phase left them: while they
+    // still travel, running it to the tolerance relaxes sheets about borders that move next
+    // (measured: 2000-iteration rounds on the unequal double bubble, 4114 iterations in all).
+    if (cluster && cluster_borders_moving)
+      ro.max_iterations = std::min(ro.max_iterations, kClusterMovingRoundIterations);
     // The pairs of the last round stay when the coordinates still mean the same vertices.
     ro.keep_history = options_.preconditioner && kept_count == model_.mesh.num_vertices();
     kept_count = model_.mesh.num_vertices();
@@ -1596,11 +1643,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       const StripReport sr = relax_borders(model_, holds, border_tolerance,
                                            options_.max_round_iterations, sheets_follow);
       strip_iterations += sr.iterations;
-      redistribute_borders(model_);
-      // Settled when the borders alone gain next to nothing: the cluster may drift as a rigid
-      // body (no energy change), so displacements say nothing.
-      borders_moved = sheets_follow || (sr.iterations > 0 && sr.decrease > kBorderSettled);
+      const double respaced = redistribute_borders(model_);
+      // Settled when the borders alone gain next to nothing or barely move (the sheets are held
+      // in this phase, so the cluster cannot drift as a rigid body here) and no border needed
+      // re-spacing.
+      borders_moved = sheets_follow ||
+                      (sr.iterations > 0 && sr.decrease > kBorderSettled &&
+                       sr.max_move > kBorderSettledMove * mean_edge_length(model_.mesh)) ||
+                      respaced > 0.0;
       if (sheets_follow && sr.decrease < kSheetsFollowUntil) sheets_follow = false;
+      cluster_borders_moving = borders_moved;
       x = model_.mesh.x;
     }
 
@@ -1872,16 +1924,37 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     holds.body_t.assign(num_bodies, 0.0);
     Model polished = model_;
     const double before = status.area;
-    const StripReport sr = relax_borders(polished, holds, 1e-9, options_.polish.max_iterations, true);
+    // The film polish's tolerance on |2H - p| sqrt(A) (PolishOptions::tolerance) in this
+    // phase's units: a sheet vertex's area gradient is (2H - p) m_i n_i with m_i about A / N, so
+    // max |g_i| / sqrt(A) is about |2H - p| sqrt(A) / N.
+    const double polish_tolerance =
+        options_.polish.tolerance / std::max(1, model_.mesh.num_vertices());
+    const StripReport sr =
+        relax_borders(polished, holds, polish_tolerance, options_.polish.max_iterations, true);
     if (polished.mesh.x.allFinite()) {
+      PolishResult pr;
+      pr.iterations = sr.iterations;
+      pr.passes = 1;
+      pr.area_before = before;
+      pr.min_angle_before_deg = angle_stats(model_.mesh).min_angle_deg;
+      const std::vector<double> vb = body_volumes(model_);
+      for (double v : vb) pr.volume_before += v;
+      pr.max_displacement = sr.max_move;
       model_.mesh.x = polished.mesh.x;
       energy::Assembler probe(model_);
       status.area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
+      pr.area_after = status.area;
+      for (double v : body_volumes(model_)) pr.volume_after += v;
+      pr.min_angle_after_deg = angle_stats(model_.mesh).min_angle_deg;
+      pr.converged = sr.converged;
       std::ostringstream os;
-      os << "; polish: borders and sheets along their normals, area " << before << " -> "
-         << status.area << " in " << sr.iterations << " iterations"
-         << (sr.converged ? "" : " (stopped above its tolerance)");
-      message += os.str();
+      os << "borders and sheets along their normals, area " << before << " -> " << status.area
+         << " in " << sr.iterations << " iterations, "
+         << (sr.converged ? "converged: scaled gradient <= " : "stopped above its tolerance ")
+         << polish_tolerance;
+      pr.message = os.str();
+      message += "; polish: " + pr.message;
+      result.polish = std::move(pr);
     }
   } else if (problem_.polish && reason == StopReason::Converged) {
     Model polished = model_;

@@ -2,6 +2,7 @@
 // against the standard double bubble (docs/METHOD.md section 8).
 #include "plateau/engine/solver.hpp"
 
+#include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 
@@ -215,4 +216,91 @@ TEST_CASE("solver: three bubbles of volume 1 on a table meet it at 90 and each o
   CHECK(r.border_angles->min_deg > 118.5);
   CHECK(r.border_angles->max_deg < 121.5);
   CHECK(q.min_angle_deg >= 35.0);
+}
+
+namespace {
+
+// Centre and radius of the sphere A |x|^2 + d.x + e = 0 (A != 0): |x + d / 2A|^2 = |d|^2 / 4A^2 - e/A.
+double sphere_radius(const Quadric& q) {
+  return std::sqrt(q.d.squaredNorm() / (4.0 * q.a * q.a) - q.e / q.a);
+}
+
+// The vertices of the faces with the given (inside, outside) bodies (-1: the outside world).
+std::vector<Vec3> sheet_points(const Model& model, int inside, int outside) {
+  std::vector<char> used(model.mesh.num_vertices(), 0);
+  std::vector<Vec3> pts;
+  for (int f = 0; f < model.mesh.num_faces(); ++f) {
+    const FaceBodies& fb = model.face_bodies[f];
+    if (!((fb.inside == inside && fb.outside == outside) ||
+          (fb.inside == outside && fb.outside == inside)))
+      continue;
+    for (int v : model.mesh.faces[f])
+      if (!used[v]) {
+        used[v] = 1;
+        pts.push_back(model.mesh.point(v));
+      }
+  }
+  return pts;
+}
+
+}  // namespace
+
+TEST_CASE("solver: double bubble of volumes 1 and 0.4: pressures against fitted radii") {
+  // The standard double bubble for volumes 1 and 0.4 (double_bubble_for above, solved by Newton
+  // on the cap formulas): R1 = 0.640090, R2 = 0.501066, the wall r3 = R1 R2 / (R1 - R2) = 2.307002
+  // (1/r3 = 1/R2 - 1/R1), pressures p = 2/R: p1 = 3.124562, p2 = 3.991488, area 7.081737.
+  const DoubleBubble expected = double_bubble_for(1.0, 0.4);
+  CHECK(expected.v1 == doctest::Approx(1.0).epsilon(1e-12));
+  CHECK(expected.v2 == doctest::Approx(0.4).epsilon(1e-12));
+  CHECK(expected.area == doctest::Approx(7.081737).epsilon(1e-6));
+  Problem problem;
+  problem.bodies.push_back({Vec3(-0.35, 0.0, 0.0), 0.0, {BodyControl::Kind::Volume, 1.0}});
+  problem.bodies.push_back({Vec3(0.42, 0.0, 0.0), 0.0, {BodyControl::Kind::Volume, 0.4}});
+  problem.vertices = 1500;
+  problem.seed = 1;
+  Solver solver(build_initial_model(problem), problem);
+  const SolveResult r = solver.run();
+  REQUIRE(r.converged());
+  REQUIRE(r.bodies.size() == 2);
+  const double r1 = sphere_radius(fit_quadric(sheet_points(r.model, 0, -1)));
+  const double r2 = sphere_radius(fit_quadric(sheet_points(r.model, 1, -1)));
+  const double r3 = sphere_radius(fit_quadric(sheet_points(r.model, 0, 1)));
+  const double p1 = r.bodies[0].pressure, p2 = r.bodies[1].pressure;
+  MESSAGE("N " << r.status.vertices << " area " << r.status.area << " (rel "
+               << r.status.area / expected.area - 1.0 << ") fitted R1 " << r1 << " R2 " << r2
+               << " r3 " << r3 << " pressures " << p1 << ", " << p2 << " (2/p: " << 2.0 / p1
+               << ", " << 2.0 / p2 << ") iterations " << r.status.iteration << " seconds "
+               << r.status.seconds << " (" << r.message << ")");
+  CHECK(r.bodies[0].volume == doctest::Approx(1.0).epsilon(1e-6));
+  CHECK(r.bodies[1].volume == doctest::Approx(0.4).epsilon(1e-6));
+  CHECK(std::abs(2.0 / p1 / r1 - 1.0) < 5e-3);
+  CHECK(std::abs(2.0 / p2 / r2 - 1.0) < 5e-3);
+  CHECK(std::abs((1.0 / r2 - 1.0 / r1) * r3 - 1.0) < 1e-2);
+  CHECK(std::abs(r1 / 0.640090 - 1.0) < 5e-3);
+  CHECK(std::abs(r2 / 0.501066 - 1.0) < 5e-3);
+  CHECK(std::abs(r3 / 2.307002 - 1.0) < 2e-2);
+  CHECK(std::abs(p1 / 3.124562 - 1.0) < 5e-3);
+  CHECK(std::abs(p2 / 3.991488 - 1.0) < 5e-3);
+  CHECK(std::abs(r.status.area / expected.area - 1.0) < 3e-3);
+}
+
+TEST_CASE("solver: a cluster body under fixed pressure is refused, naming the body") {
+  // A free bubble (and a bubble on a table) under fixed pressure is a maximum of A - p Vol along
+  // its radial mode: refused before the run, never reported converged.
+  for (bool on_table : {false, true}) {
+    Problem problem;
+    problem.bodies.push_back({Vec3(-0.35, 0.0, 0.0), 0.0, {BodyControl::Kind::Volume, 1.0}});
+    problem.bodies.push_back({Vec3(0.45, 0.0, 0.0), 0.55, {BodyControl::Kind::Pressure, 3.6}});
+    if (on_table) problem.support = Surface::plane(Vec3::Zero(), Vec3(0.0, 0.0, 1.0));
+    problem.vertices = 400;
+    CAPTURE(on_table);
+    const Model model = build_initial_model(problem);
+    try {
+      Solver solver(model, problem);
+      FAIL("a pressure-controlled body was accepted");
+    } catch (const InvalidInput& e) {
+      CHECK(e.field() == "/bodies/1/pressure");
+      CHECK(std::string(e.what()).find("no stable equilibrium") != std::string::npos);
+    }
+  }
 }

@@ -1,6 +1,7 @@
 // The CVT-CMC solver against analytic answers (docs/METHOD.md section 8).
 #include "plateau/engine/solver.hpp"
 
+#include "plateau/engine/errors.hpp"
 #include "plateau/engine/initial.hpp"
 #include "plateau/engine/quality.hpp"
 #include "plateau/engine/warm_start.hpp"
@@ -131,14 +132,33 @@ TEST_CASE("solver: a cube of volume 1 becomes a sphere of area 4.835976") {
   CHECK(std::abs(r.status.volume - 1.0) <= 1e-9);
 }
 
-TEST_CASE("solver: a closed bubble under pressure control runs away, stops and keeps a finite state") {
-  // A sphere under fixed pressure is an unstable equilibrium (R = 2 / p): started outside it,
-  // it inflates without bound. The solver must stop, say so, and return finite positions.
-  Problem problem;
-  problem.control = {Control::Kind::Pressure, 2.0};
+TEST_CASE("solver: a closed bubble under fixed pressure is refused before the run") {
+  // A sphere under fixed pressure is an unstable equilibrium (R = 2 / p, a maximum of A - p Vol
+  // along the radial mode): the solver refuses it, naming the control, rather than run away or,
+  // started on the sphere itself, stop there as if converged.
+  for (double radius : {1.3, 1.0}) {  // outside the equilibrium, and on it
+    Problem problem;
+    problem.control = {Control::Kind::Pressure, 2.0};
+    CAPTURE(radius);
+    try {
+      Solver solver(free_model(icosphere(2, radius)), problem);
+      FAIL("a closed bubble under pressure was accepted");
+    } catch (const InvalidInput& e) {
+      CHECK(e.field() == "/control/pressure");
+      CHECK(std::string(e.what()).find("no stable equilibrium") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("solver: a cap under a pressure no cap on its ring can take runs away and stops finite") {
+  // On the unit ring a cap has at most the pressure of the hemisphere, p = 2 (R = 2 / p >= 1):
+  // at p = 3 there is no equilibrium, the film inflates without bound, and the solver must stop,
+  // say so, and return finite positions.
+  Problem problem = cap_problem(1.0, 300);
+  problem.control = {Control::Kind::Pressure, 3.0};
   problem.max_iterations = 200000;
   int observed = 0, non_finite = 0;
-  Solver solver(free_model(icosphere(2, 1.3)), problem);
+  Solver solver(build_initial_model(problem), problem);
   const SolveResult r = solver.run([&](const Model& m, const IterationStatus&) {
     ++observed;
     non_finite += !m.mesh.x.allFinite();
