@@ -871,6 +871,30 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   // round on a 1500-vertex double bubble) and never settle: the solver lets the sheets follow
   // only while the border is far off, then moves the borders alone.
   const Topology topo = build_topology(model.mesh);
+  // Contact-line vertices of the sheets (not feet of borders) follow too, along the support
+  // across their contact line: the contact angle is then part of the balance, as in the film
+  // polish (the CVT rounds leave it to the ECVT's natural condition, 86-91 degrees on three
+  // bubbles on a table).
+  if (sheets_follow && !model.surfaces.empty()) {
+    std::vector<std::vector<int>> along(n);
+    for (const BoundaryHalfedge& h : topo.boundary) {
+      along[h.from].push_back(h.to);
+      along[h.to].push_back(h.from);
+    }
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model.constraints[v];
+      if (moves[v] != Move::Fixed || !nb[v].empty() || c.kind != VertexKind::OnSurface ||
+          along[v].size() != 2)
+        continue;
+      const Vec3 p = model.mesh.point(v);
+      Vec3 t = model.mesh.point(along[v][1]) - model.mesh.point(along[v][0]);
+      const Vec3 ns = model.surfaces[c.surface].normal_at(p);
+      const Vec3 line = ns.cross(t);
+      if (!(line.norm() > 1e-12)) continue;
+      moves[v] = Move::Line;
+      dirs.segment<3>(3 * v) = line.normalized();
+    }
+  }
   for (int v = 0; v < n && sheets_follow; ++v) {
     if (moves[v] != Move::Fixed || !nb[v].empty() || model.constraints[v].kind != VertexKind::Free)
       continue;
