@@ -307,3 +307,55 @@ TEST_CASE("solver: a cluster body under fixed pressure is refused, naming the bo
     }
   }
 }
+
+TEST_CASE("solver: the symmetric triple bubble is solved, and matches three half bubbles on a table") {
+  // Three unit volumes about the corners of a triangle, free. By the mirror symmetry in the plane
+  // of the centres, each half is three bubbles of volume 0.5 on a table meeting it at 90 degrees,
+  // so the area is twice that cluster's (the table adds none): solved here at about half the
+  // vertices, the two must agree to the discretisation error (3e-3).
+  const double s = 0.45;
+  const auto corners = [&]() {
+    return std::vector<Vec3>{Vec3(s, 0.0, 0.0), Vec3(-0.5 * s, 0.5 * std::sqrt(3.0) * s, 0.0),
+                             Vec3(-0.5 * s, -0.5 * std::sqrt(3.0) * s, 0.0)};
+  };
+  Problem triple;
+  for (const Vec3& c : corners()) triple.bodies.push_back({c, 0.0, {BodyControl::Kind::Volume, 1.0}});
+  triple.vertices = 1000;
+  triple.seed = 1;
+  Solver solver(build_initial_model(triple), triple);
+  const SolveResult r = solver.run();
+  REQUIRE(r.converged());
+  REQUIRE(r.border_angles.has_value());
+  Problem half;
+  for (const Vec3& c : corners()) half.bodies.push_back({c, 0.0, {BodyControl::Kind::Volume, 0.5}});
+  half.support = Surface::plane(Vec3::Zero(), Vec3(0.0, 0.0, 1.0));
+  half.vertices = 500;
+  half.seed = 1;
+  Solver half_solver(build_initial_model(half), half);
+  const SolveResult h = half_solver.run();
+  REQUIRE(h.converged());
+  const AngleStats q = angle_stats(r.model.mesh);
+  MESSAGE("triple: N " << r.status.vertices << " area " << r.status.area << " (twice the half: "
+                       << 2.0 * h.status.area << ", rel "
+                       << r.status.area / (2.0 * h.status.area) - 1.0 << ") pressures "
+                       << r.bodies[0].pressure << ", " << r.bodies[1].pressure << ", "
+                       << r.bodies[2].pressure << " border angles [" << r.border_angles->min_deg
+                       << ", " << r.border_angles->max_deg << "] smallest angle "
+                       << q.min_angle_deg << " iterations " << r.status.iteration << " seconds "
+                       << r.status.seconds << " (" << r.message << ")");
+  for (const BodyResult& b : r.bodies) {
+    CHECK(b.volume == doctest::Approx(1.0).epsilon(1e-6));
+    CHECK(b.pressure == doctest::Approx(r.bodies[0].pressure).epsilon(5e-3));
+  }
+  CHECK(std::abs(r.status.area / (2.0 * h.status.area) - 1.0) < 3e-3);
+  // The sheets are spheres and planes here, so their fits give the border angles; the report's
+  // local two-ring fits scatter more about the two points where four borders meet.
+  const ClusterAngles fitted = fitted_border_angles(r.model);
+  MESSAGE("border angles from sheet fits [" << fitted.min_deg << ", " << fitted.max_deg << "]");
+  CHECK(fitted.min_deg > 118.5);
+  CHECK(fitted.max_deg < 121.5);
+  CHECK(std::abs(r.border_angles->mean_deg - 120.0) < 1.0);
+  CHECK(q.min_angle_deg >= 30.0);
+  REQUIRE(r.polish.has_value());
+  CHECK(r.polish->converged);
+}
