@@ -34,11 +34,15 @@ Run run_plateau(const TempDir& dir, const std::string& args) {
 // No boundary: the automatic initial surface is a sphere; t = 0 shrinks it to nothing.
 const json kClosedAtZeroT = {{"vertices", 200}, {"control", {{"t", 0}}}, {"max_iterations", 100000}};
 
-// A sphere of radius 1.3 under p = 2 (balance at R = 2 / p = 1, unstable) inflates without bound.
-const json kRunaway = {{"initial", {{"type", "sphere"}, {"radius", 1.3}}},
-                       {"vertices", 200},
-                       {"control", {{"pressure", 2}}},
-                       {"max_iterations", 200000}};
+// A cap on the unit ring under p = 3: no cap on it has a pressure above 2 (the hemisphere), so
+// the film inflates without bound. (A closed bubble under pressure is refused before the run.)
+const json kRunaway = {
+    {"boundaries",
+     json::array({{{"type", "circle"}, {"center", {0, 0, 0}}, {"normal", {0, 0, 1}}, {"radius", 1}}})},
+    {"initial", {{"type", "disk"}}},
+    {"vertices", 300},
+    {"control", {{"pressure", 3}}},
+    {"max_iterations", 200000}};
 
 json wait_finished(int port, const std::string& id) {
   json last;
