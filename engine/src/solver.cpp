@@ -814,6 +814,7 @@ struct StripReport {
   int iterations = 0;
   double max_move = 0.0;  ///< largest vertex displacement
   double decrease = 0.0;  ///< of the objective (the area, less pressure terms), relative
+  double scaled_gradient = 0.0;  ///< max |g_i| / sqrt(A) at the last convergence test
   bool converged = false;
 };
 
@@ -917,7 +918,8 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   const double f0 = objective.evaluate(x, g0);
   optim::LbfgsCallbacks cb;
   cb.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
-    return objective.scaled_gradient(g) <= tolerance;
+    report.scaled_gradient = objective.scaled_gradient(g);
+    return report.scaled_gradient <= tolerance;
   };
   const optim::LbfgsResult r = lbfgs.minimize(objective, x, cb);
   if (std::isfinite(r.value) && std::abs(f0) > 0.0) report.decrease = (f0 - r.value) / std::abs(f0);
@@ -1971,6 +1973,9 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       for (double v : body_volumes(model_)) pr.volume_after += v;
       pr.min_angle_after_deg = angle_stats(model_.mesh).min_angle_deg;
       pr.converged = sr.converged;
+      // In the film polish's units (see polish_tolerance): |2H - p| sqrt(A) ~ N max |g_i| / sqrt(A).
+      pr.scaled_residual = sr.scaled_gradient * std::max(1, model_.mesh.num_vertices());
+      pr.residual = status.area > 0.0 ? pr.scaled_residual / std::sqrt(status.area) : 0.0;
       std::ostringstream os;
       os << "borders and sheets along their normals, area " << before << " -> " << status.area
          << " in " << sr.iterations << " iterations, "
