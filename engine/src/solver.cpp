@@ -64,6 +64,15 @@ constexpr double kDivergenceFactor = 1000.0;
 // fraction. Border and CVT rounds keep trading about 1e-7 of the area (each moves the other's
 // first row of triangles), so a tighter bound is never met; the polish settles the rest.
 constexpr double kBorderSettled = 1e-6;
+// A border chain is re-sampled at even spacing once one of its edges is this fraction longer or
+// shorter than the chain's mean edge.
+constexpr double kBorderSpacingSlack = 0.25;
+// ... or when the border phase moves no border vertex farther than this many mean edge lengths
+// (the trade between border and CVT rounds above is some 1e-6 of the area on a 500-vertex triple
+// bubble, and it never falls below 1e-6 there while the borders move 0.01 edges a round).
+constexpr double kBorderSettledMove = 0.01;
+// L-BFGS iterations of a cluster's CVT round while its borders still move.
+constexpr int kClusterMovingRoundIterations = 200;
 // The border phase's scaled gradient tolerance when the problem sets none.
 constexpr double kBorderTolerance = 1e-7;
 // The border phase lets the sheets follow along their normals until it lowers the area by less
@@ -896,8 +905,9 @@ Multipliers measure_multipliers(const Model& model) {
 // The border phase of a cluster (docs/METHOD.md section 7): area minimisation with the bodies' volumes held, in
 // which the Plateau borders move and the sheets follow only along their normals. A border vertex
 // moves in the plane normal to its border (moving along the border only redistributes the
-// vertices), and where the border meets the support, along the support in that plane; junctions
-// of several borders stay fixed. Pressure-controlled bodies: A - sum_b p_b Vol_b.
+// vertices); junctions of several borders move freely, and a border's foot on the support along
+// the support (redistribute_borders then evens the spacing along each border). Pressure-controlled
+// bodies: A - sum_b p_b Vol_b.
 class StripObjective final : public ConstrainedProblem {
  public:
   StripObjective(const Model& model, const Holds& holds, std::vector<Move> moves, Eigen::VectorXd dirs)
@@ -948,6 +958,7 @@ struct StripReport {
   int iterations = 0;
   double max_move = 0.0;  ///< largest vertex displacement
   double decrease = 0.0;  ///< of the objective (the area, less pressure terms), relative
+  double scaled_gradient = 0.0;  ///< max |g_i| / sqrt(A) at the last convergence test
   bool converged = false;
 };
 
@@ -964,12 +975,20 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
     if (nb[v].empty() || c.kind == VertexKind::Pinned || c.kind == VertexKind::OnCurve) continue;
     const bool on_support = c.kind == VertexKind::OnSurface;
     Vec3 t;
-    if (nb[v].size() == 2)
+    if (nb[v].size() == 2) {
       t = model.mesh.point(nb[v][1]) - model.mesh.point(nb[v][0]);
-    else if (nb[v].size() == 1 && on_support)
-      t = model.mesh.point(nb[v][0]) - model.mesh.point(v);
-    else
-      continue;  // a junction of borders
+    } else {
+      // A junction (several borders meeting, or a border's foot on the support) is a point of
+      // the cluster's own: it moves freely (on the support), as the area pulls it. Held fixed,
+      // the borders' first vertices crowd into it while the rest of the border travels (three
+      // bubbles on a table: the top junction rises from z = 0.53 to 0.76 and its neighbours
+      // collapsed onto it, 0-degree triangles).
+      if (on_support || c.kind == VertexKind::Free) {
+        moves[v] = on_support ? Move::Surface : Move::Free;
+        any = true;
+      }
+      continue;
+    }
     if (!(t.norm() > 0.0)) continue;
     t.normalize();
     if (on_support) {
@@ -997,6 +1016,30 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   // round on a 1500-vertex double bubble) and never settle: the solver lets the sheets follow
   // only while the border is far off, then moves the borders alone.
   const Topology topo = build_topology(model.mesh);
+  // Contact-line vertices of the sheets (not feet of borders) follow too, along the support
+  // across their contact line: the contact angle is then part of the balance, as in the film
+  // polish (the CVT rounds leave it to the ECVT's natural condition, 86-91 degrees on three
+  // bubbles on a table).
+  if (sheets_follow && !model.surfaces.empty()) {
+    std::vector<std::vector<int>> along(n);
+    for (const BoundaryHalfedge& h : topo.boundary) {
+      along[h.from].push_back(h.to);
+      along[h.to].push_back(h.from);
+    }
+    for (int v = 0; v < n; ++v) {
+      const VertexConstraint& c = model.constraints[v];
+      if (moves[v] != Move::Fixed || !nb[v].empty() || c.kind != VertexKind::OnSurface ||
+          along[v].size() != 2)
+        continue;
+      const Vec3 p = model.mesh.point(v);
+      Vec3 t = model.mesh.point(along[v][1]) - model.mesh.point(along[v][0]);
+      const Vec3 ns = model.surfaces[c.surface].normal_at(p);
+      const Vec3 line = ns.cross(t);
+      if (!(line.norm() > 1e-12)) continue;
+      moves[v] = Move::Line;
+      dirs.segment<3>(3 * v) = line.normalized();
+    }
+  }
   for (int v = 0; v < n && sheets_follow; ++v) {
     if (moves[v] != Move::Fixed || !nb[v].empty() || model.constraints[v].kind != VertexKind::Free)
       continue;
@@ -1019,7 +1062,8 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   const double f0 = objective.evaluate(x, g0);
   optim::LbfgsCallbacks cb;
   cb.converged = [&](const Eigen::VectorXd&, double, const Eigen::VectorXd& g) {
-    return objective.scaled_gradient(g) <= tolerance;
+    report.scaled_gradient = objective.scaled_gradient(g);
+    return report.scaled_gradient <= tolerance;
   };
   const optim::LbfgsResult r = lbfgs.minimize(objective, x, cb);
   if (std::isfinite(r.value) && std::abs(f0) > 0.0) report.decrease = (f0 - r.value) / std::abs(f0);
@@ -1030,6 +1074,113 @@ StripReport relax_borders(Model& model, const Holds& holds, double tolerance, in
   report.iterations = r.iterations;
   report.converged = r.status == optim::LbfgsStatus::Converged;
   return report;
+}
+
+// Even spacing along the Plateau borders: the border phase moves border vertices only across
+// their border and the CVT rounds hold them, so nothing else keeps them apart; a border that
+// travels (a junction rising, a wall widening) drags its vertices unevenly. Each chain of border
+// vertices between two junctions (or feet on the support; a closed border is one chain) is
+// re-sampled at equal arc length on the centripetal Catmull-Rom spline through its vertices (it
+// passes through them, so a chain already even does not move, and the curve's shape changes by
+// O(h^4)). Returns the largest displacement.
+double redistribute_borders(Model& model) {
+  Mesh& mesh = model.mesh;
+  const int n = mesh.num_vertices();
+  const std::vector<std::vector<int>> nb = border_neighbours(mesh);
+  std::vector<char> done(n, 0);
+  double max_move = 0.0;
+  const auto respace = [&](std::vector<int> chain, bool closed) {
+    const int m = static_cast<int>(chain.size());
+    if (m < (closed ? 4 : 3)) return;
+    std::vector<Vec3> p(m);
+    for (int i = 0; i < m; ++i) p[i] = mesh.point(chain[i]);
+    const int segments = closed ? m : m - 1;
+    std::vector<double> s(segments + 1, 0.0);  // cumulative chord length
+    for (int i = 0; i < segments; ++i) s[i + 1] = s[i] + (p[(i + 1) % m] - p[i]).norm();
+    const double total = s[segments];
+    if (!(total > 0.0)) return;
+    // Only a chain gone uneven is re-sampled: re-sampling an even one moves it by the spline's
+    // own error each round, which the border phase then undoes, and the two never settle.
+    double worst = 0.0;
+    for (int i = 0; i < segments; ++i)
+      worst = std::max(worst, std::abs((s[i + 1] - s[i]) * segments / total - 1.0));
+    if (worst < kBorderSpacingSlack) return;
+    const auto at = [&](int i) -> Vec3 {  // the chain's points, extended past open ends
+      if (closed) return p[((i % m) + m) % m];
+      if (i < 0) return 2.0 * p[0] - p[1];
+      if (i > m - 1) return 2.0 * p[m - 1] - p[m - 2];
+      return p[i];
+    };
+    // Centripetal Catmull-Rom on segment i (from at(i) to at(i+1)) at u in [0, 1].
+    const auto spline = [&](int i, double u) -> Vec3 {
+      const Vec3 p0 = at(i - 1), p1 = at(i), p2 = at(i + 1), p3 = at(i + 2);
+      const double t0 = 0.0, t1 = t0 + std::sqrt(std::max((p1 - p0).norm(), 1e-300));
+      const double t2 = t1 + std::sqrt(std::max((p2 - p1).norm(), 1e-300));
+      const double t3 = t2 + std::sqrt(std::max((p3 - p2).norm(), 1e-300));
+      const double t = t1 + u * (t2 - t1);
+      const Vec3 a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0);
+      const Vec3 a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1);
+      const Vec3 a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2);
+      const Vec3 b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0);
+      const Vec3 b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1);
+      return ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1);
+    };
+    std::vector<Vec3> out(m);
+    int seg = 0;
+    for (int k = 0; k < m; ++k) {
+      out[k] = p[k];
+      if (!closed && (k == 0 || k == m - 1)) continue;
+      const double target = total * static_cast<double>(k) / segments;
+      while (seg + 1 < segments && s[seg + 1] < target) ++seg;
+      const double len = s[seg + 1] - s[seg];
+      const double u = len > 0.0 ? std::clamp((target - s[seg]) / len, 0.0, 1.0) : 0.0;
+      out[k] = spline(seg, u);
+    }
+    for (int k = 0; k < m; ++k) {
+      if (!out[k].allFinite()) return;
+    }
+    for (int k = 0; k < m; ++k) {
+      max_move = std::max(max_move, (out[k] - p[k]).norm());
+      mesh.x.segment<3>(3 * chain[k]) = out[k];
+    }
+  };
+  const auto is_chain = [&](int v) {
+    return nb[v].size() == 2 && model.constraints[v].kind == VertexKind::Free;
+  };
+  // Open chains from each end (a junction, a foot or a constrained vertex).
+  for (int v = 0; v < n; ++v) {
+    if (nb[v].empty() || is_chain(v)) continue;
+    for (int first : nb[v]) {
+      if (!is_chain(first) || done[first]) continue;
+      std::vector<int> chain{v};
+      int prev = v, cur = first;
+      while (is_chain(cur) && !done[cur]) {
+        done[cur] = 1;
+        chain.push_back(cur);
+        const int next = nb[cur][0] == prev ? nb[cur][1] : nb[cur][0];
+        prev = cur;
+        cur = next;
+      }
+      if (is_chain(cur)) continue;  // ran into a chain already done (cannot happen)
+      chain.push_back(cur);
+      respace(std::move(chain), false);
+    }
+  }
+  // Closed borders (every vertex a chain vertex: a double bubble's ring).
+  for (int v = 0; v < n; ++v) {
+    if (!is_chain(v) || done[v]) continue;
+    std::vector<int> chain;
+    int prev = nb[v][0], cur = v;
+    while (!done[cur] && is_chain(cur)) {
+      done[cur] = 1;
+      chain.push_back(cur);
+      const int next = nb[cur][0] == prev ? nb[cur][1] : nb[cur][0];
+      prev = cur;
+      cur = next;
+    }
+    if (cur == v) respace(std::move(chain), true);
+  }
+  return max_move;
 }
 
 // The film's unit tangent at vertex v leaving v into the film, in the plane normal to `line`
@@ -1085,6 +1236,94 @@ std::vector<Vec3> nearby_points(const Mesh& mesh, const Topology& topo, int v, A
   return points;
 }
 
+// The sheets of a cluster: faces connected through two-face edges, labelled 0 .. count - 1.
+std::vector<int> sheet_labels(const Mesh& mesh, const Topology& topo, int& sheet_count) {
+  std::vector<int> sheet(mesh.num_faces(), -1);
+  int sheets = 0;
+  for (int f0 = 0; f0 < mesh.num_faces(); ++f0) {
+    if (sheet[f0] >= 0) continue;
+    std::vector<int> stack{f0};
+    sheet[f0] = sheets;
+    while (!stack.empty()) {
+      const int f = stack.back();
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
+        for (int j = topo.vertex_face_offsets[a]; j < topo.vertex_face_offsets[a + 1]; ++j) {
+          const int g = topo.vertex_face_list[j][0];
+          if (sheet[g] >= 0) continue;
+          const Face& tg = mesh.faces[g];
+          if (std::find(tg.begin(), tg.end(), b) == tg.end()) continue;
+          // Shared edge (a, b): cross it only when it has exactly two faces.
+          int count = 0;
+          for (int i = topo.vertex_face_offsets[a]; i < topo.vertex_face_offsets[a + 1]; ++i) {
+            const Face& ti = mesh.faces[topo.vertex_face_list[i][0]];
+            if (std::find(ti.begin(), ti.end(), b) != ti.end()) ++count;
+          }
+          if (count != 2) continue;
+          sheet[g] = sheet[f];
+          stack.push_back(g);
+        }
+      }
+    }
+    ++sheets;
+  }
+  sheet_count = sheets;
+  return sheet;
+}
+
+// A cluster's contact angles at contact vertex v, one per sheet that meets the support there:
+// each sheet's own fitted tangent across its own contact line (at a border's foot the contact
+// lines of three sheets meet, and a fit over all of them measures none).
+void cluster_contact_angles(const Model& model, const Topology& topo, const std::vector<int>& sheet,
+                            int v, std::vector<double>& angles) {
+  const Mesh& mesh = model.mesh;
+  const Vec3 p = mesh.point(v);
+  const Vec3 ns = model.surfaces[model.constraints[v].surface].normal_at(p);
+  // The sheets at v with their contact edges: (sheet, the edge's other end).
+  std::vector<std::pair<int, int>> ends;
+  for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+    const int f = topo.vertex_face_list[k][0];
+    for (int w : mesh.faces[f]) {
+      if (w == v || model.constraints[w].kind != VertexKind::OnSurface) continue;
+      int count = 0;  // faces on edge (v, w)
+      for (int j = topo.vertex_face_offsets[v]; j < topo.vertex_face_offsets[v + 1]; ++j) {
+        const Face& g = mesh.faces[topo.vertex_face_list[j][0]];
+        if (std::find(g.begin(), g.end(), w) != g.end()) ++count;
+      }
+      if (count == 1) ends.push_back({sheet[f], w});
+    }
+  }
+  std::vector<int> seen;
+  for (const auto& [s, w0] : ends) {
+    if (std::find(seen.begin(), seen.end(), s) != seen.end()) continue;
+    seen.push_back(s);
+    std::vector<int> others;
+    for (const auto& [s2, w] : ends)
+      if (s2 == s) others.push_back(w);
+    Vec3 t = others.size() >= 2 ? Vec3(mesh.point(others[1]) - mesh.point(others[0]))
+                                : Vec3(mesh.point(others[0]) - p);
+    t -= t.dot(ns) * ns;
+    if (!(t.norm() > 0.0)) continue;
+    t.normalize();
+    const Vec3 tangent =
+        film_tangent(p, t, nearby_points(mesh, topo, v, [&](int f) { return sheet[f] == s; }));
+    if (!(tangent.norm() > 0.0)) continue;
+    // Measured inside the body the sheet's faces enclose (opposite their normal): the bubble
+    // for an outer sheet, the face's inside body for a wall (its other side sees 180 minus it).
+    Vec3 nf = Vec3::Zero();
+    for (int k = topo.vertex_face_offsets[v]; k < topo.vertex_face_offsets[v + 1]; ++k) {
+      const int f = topo.vertex_face_list[k][0];
+      if (sheet[f] != s) continue;
+      const Face& g = mesh.faces[f];
+      nf += (mesh.point(g[1]) - mesh.point(g[0])).cross(mesh.point(g[2]) - mesh.point(g[0]));
+    }
+    Vec3 m = ns.cross(t);
+    if (m.dot(-nf) < 0.0) m = -m;
+    angles.push_back(std::atan2(tangent.dot(ns), tangent.dot(m)) * 180.0 / kPi);
+  }
+}
+
 // Contact angles per contact line (ContactResult): at each contact-line vertex, the angle
 // inside the enclosed side (opposite the film's normal) between the support's tangent plane and
 // the film's fitted tangent; 90 deg for a hemisphere on a plane. One entry per boundary loop of
@@ -1101,6 +1340,9 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
   }
   // One contact line per boundary loop; a cluster's sheets meet its support in arcs joined at
   // the borders, one contact network per support, so there the loops of a support are merged.
+  int num_sheets = 0;
+  const std::vector<int> sheet =
+      model.is_cluster() ? sheet_labels(mesh, topo, num_sheets) : std::vector<int>{};
   std::vector<std::vector<int>> lines;
   std::vector<int> line_of_surface(model.surfaces.size(), -1);
   for (const std::vector<int>& loop : topo.boundary_loops) {
@@ -1141,6 +1383,10 @@ std::vector<ContactResult> measure_contacts(const Model& model) {
       if (c.kind != VertexKind::OnSurface) continue;
       centroid += mesh.point(v);
       ++on;
+      if (model.is_cluster()) {
+        cluster_contact_angles(model, topo, sheet, v, angles);
+        continue;
+      }
       if (along[v][0] < 0 || along[v][1] < 0) continue;
       const Vec3 p = mesh.point(v);
       const Vec3 ns = model.surfaces[c.surface].normal_at(p);
@@ -1194,37 +1440,8 @@ std::optional<AngleSummary> measure_borders(const Model& model) {
   const Mesh& mesh = model.mesh;
   const Topology topo = build_topology(mesh);
   const std::vector<std::vector<int>> nb = border_neighbours(mesh);
-  // Sheets: faces connected through two-face edges.
-  std::vector<int> sheet(mesh.num_faces(), -1);
   int sheets = 0;
-  for (int f0 = 0; f0 < mesh.num_faces(); ++f0) {
-    if (sheet[f0] >= 0) continue;
-    std::vector<int> stack{f0};
-    sheet[f0] = sheets;
-    while (!stack.empty()) {
-      const int f = stack.back();
-      stack.pop_back();
-      for (int k = 0; k < 3; ++k) {
-        const int a = mesh.faces[f][k], b = mesh.faces[f][(k + 1) % 3];
-        for (int j = topo.vertex_face_offsets[a]; j < topo.vertex_face_offsets[a + 1]; ++j) {
-          const int g = topo.vertex_face_list[j][0];
-          if (sheet[g] >= 0) continue;
-          const Face& tg = mesh.faces[g];
-          if (std::find(tg.begin(), tg.end(), b) == tg.end()) continue;
-          // Shared edge (a, b): cross it only when it has exactly two faces.
-          int count = 0;
-          for (int i = topo.vertex_face_offsets[a]; i < topo.vertex_face_offsets[a + 1]; ++i) {
-            const Face& ti = mesh.faces[topo.vertex_face_list[i][0]];
-            if (std::find(ti.begin(), ti.end(), b) != ti.end()) ++count;
-          }
-          if (count != 2) continue;
-          sheet[g] = sheet[f];
-          stack.push_back(g);
-        }
-      }
-    }
-    ++sheets;
-  }
+  const std::vector<int> sheet = sheet_labels(mesh, topo, sheets);
   std::vector<double> angles;
   for (int v = 0; v < mesh.num_vertices(); ++v) {
     if (nb[v].size() != 2) continue;
@@ -1276,12 +1493,38 @@ double t_for_pressure(EnergyForm form, double p, double area, double ecvt) {
   return form == EnergyForm::Ecvt ? 2.0 * p * ecvt / (3.0 * area) : p * std::sqrt(ecvt) / (3.0 * area);
 }
 
+// A surface under fixed pressure with nothing to hold it is an unstable equilibrium: A - p Vol
+// has its stationary point at R = 2/p as a maximum along the radial mode (A grows as R^2, p Vol
+// as R^3), so the run either runs away or, started on it, stops there as if converged. A cluster's
+// body is always such a case (its sheets end on other sheets or on the support, which holds
+// nothing: a pressure-controlled hemisphere on a table is a maximum of 2 pi R^2 - p 2 pi R^3 / 3),
+// and so is a closed film. Both are refused before the run; a cap on a ring is stable below the
+// hemisphere and runs (docs/USAGE.md, bubble clusters).
+void refuse_unstable_pressure(const Model& model, const Problem& problem) {
+  if (model.is_cluster()) {
+    for (std::size_t b = 0; b < model.bodies.size(); ++b)
+      if (model.bodies[b].kind == BodyControl::Kind::Pressure)
+        throw InvalidInput("/bodies/" + std::to_string(b) + "/pressure",
+                           "a bubble under fixed pressure has no stable equilibrium (A - p Vol has "
+                           "a maximum at R = 2/p along the radial mode; it inflates or collapses "
+                           "without bound): hold its volume instead");
+    return;
+  }
+  if (problem.control.kind == Control::Kind::Pressure && model.surfaces.empty() &&
+      build_topology(model.mesh).boundary.empty())
+    throw InvalidInput("/control/pressure",
+                       "a closed bubble under fixed pressure has no stable equilibrium (the sphere "
+                       "R = 2/p is a maximum of A - p Vol along the radial mode): hold its volume "
+                       "instead, or span a boundary (a cap on a ring is stable below the hemisphere)");
+}
+
 }  // namespace
 
 Solver::Solver(Model model, const Problem& problem, SolverOptions options)
     : model_(std::move(model)), problem_(problem), options_(options) {
   check_model(model_);
   if (model_.mesh.num_faces() == 0) throw InvalidInput("mesh", "has no faces");
+  refuse_unstable_pressure(model_, problem_);
   pin_feature_corners(model_);
   if (problem_.control.kind == Control::Kind::T) t_ = problem_.control.value;
 }
@@ -1421,6 +1664,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       if (model_.bodies[b].kind == BodyControl::Kind::Volume) body_targets[b] = v0[b];
   }
   int strip_iterations = 0;
+  bool cluster_borders_moving = cluster;  // until a border phase finds them settled
   bool sheets_follow = true;
   // Density control: the count that a fixed edge length needs on the current
   // area, or the count the run starts with (a generated mesh has about problem.vertices; the
@@ -1487,6 +1731,11 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     optim::LbfgsOptions ro = lopt;
     ro.max_iterations =
         std::min(remaining, continuing ? continuation_iterations : options_.max_round_iterations);
+    // A cluster's CVT round holds the borders where the last border phase left them: while they
+    // still travel, running it to the tolerance relaxes sheets about borders that move next
+    // (measured: 2000-iteration rounds on the unequal double bubble, 4114 iterations in all).
+    if (cluster && cluster_borders_moving)
+      ro.max_iterations = std::min(ro.max_iterations, kClusterMovingRoundIterations);
     // The pairs of the last round stay when the coordinates still mean the same vertices.
     ro.keep_history = options_.preconditioner && kept_count == model_.mesh.num_vertices();
     kept_count = model_.mesh.num_vertices();
@@ -1583,10 +1832,16 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
       const StripReport sr = relax_borders(model_, holds, border_tolerance,
                                            options_.max_round_iterations, sheets_follow);
       strip_iterations += sr.iterations;
-      // Settled when the borders alone gain next to nothing: the cluster may drift as a rigid
-      // body (no energy change), so displacements say nothing.
-      borders_moved = sheets_follow || (sr.iterations > 0 && sr.decrease > kBorderSettled);
+      const double respaced = redistribute_borders(model_);
+      // Settled when the borders alone gain next to nothing or barely move (the sheets are held
+      // in this phase, so the cluster cannot drift as a rigid body here) and no border needed
+      // re-spacing.
+      borders_moved = sheets_follow ||
+                      (sr.iterations > 0 && sr.decrease > kBorderSettled &&
+                       sr.max_move > kBorderSettledMove * mean_edge_length(model_.mesh)) ||
+                      respaced > 0.0;
       if (sheets_follow && sr.decrease < kSheetsFollowUntil) sheets_follow = false;
+      cluster_borders_moving = borders_moved;
       x = model_.mesh.x;
     }
 
@@ -1872,16 +2127,40 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
     holds.body_t.assign(num_bodies, 0.0);
     Model polished = model_;
     const double before = status.area;
-    const StripReport sr = relax_borders(polished, holds, 1e-9, options_.polish.max_iterations, true);
+    // The film polish's tolerance on |2H - p| sqrt(A) (PolishOptions::tolerance) in this
+    // phase's units: a sheet vertex's area gradient is (2H - p) m_i n_i with m_i about A / N, so
+    // max |g_i| / sqrt(A) is about |2H - p| sqrt(A) / N.
+    const double polish_tolerance =
+        options_.polish.tolerance / std::max(1, model_.mesh.num_vertices());
+    const StripReport sr =
+        relax_borders(polished, holds, polish_tolerance, options_.polish.max_iterations, true);
     if (polished.mesh.x.allFinite()) {
+      PolishResult pr;
+      pr.iterations = sr.iterations;
+      pr.passes = 1;
+      pr.area_before = before;
+      pr.min_angle_before_deg = angle_stats(model_.mesh).min_angle_deg;
+      const std::vector<double> vb = body_volumes(model_);
+      for (double v : vb) pr.volume_before += v;
+      pr.max_displacement = sr.max_move;
       model_.mesh.x = polished.mesh.x;
       energy::Assembler probe(model_);
       status.area = probe.evaluate(model_.mesh.x, {nullptr, nullptr, nullptr, false}).area;
+      pr.area_after = status.area;
+      for (double v : body_volumes(model_)) pr.volume_after += v;
+      pr.min_angle_after_deg = angle_stats(model_.mesh).min_angle_deg;
+      pr.converged = sr.converged;
+      // In the film polish's units (see polish_tolerance): |2H - p| sqrt(A) ~ N max |g_i| / sqrt(A).
+      pr.scaled_residual = sr.scaled_gradient * std::max(1, model_.mesh.num_vertices());
+      pr.residual = status.area > 0.0 ? pr.scaled_residual / std::sqrt(status.area) : 0.0;
       std::ostringstream os;
-      os << "; polish: borders and sheets along their normals, area " << before << " -> "
-         << status.area << " in " << sr.iterations << " iterations"
-         << (sr.converged ? "" : " (stopped above its tolerance)");
-      message += os.str();
+      os << "borders and sheets along their normals, area " << before << " -> " << status.area
+         << " in " << sr.iterations << " iterations, "
+         << (sr.converged ? "converged: scaled gradient <= " : "stopped above its tolerance ")
+         << polish_tolerance;
+      pr.message = os.str();
+      message += "; polish: " + pr.message;
+      result.polish = std::move(pr);
     }
   } else if (problem_.polish && reason == StopReason::Converged && pieces.active()) {
     message += "; polish skipped: the film is in " + std::to_string(pieces.targets.size()) +
