@@ -40,3 +40,10 @@ add_executable(plateau_bench_polish polish_bench.cpp ../tests/support/solver_cas
                                     ../tests/support/test_meshes.cpp)
 target_include_directories(plateau_bench_polish PRIVATE ../engine/src ../tests)
 target_link_libraries(plateau_bench_polish PRIVATE plateau::engine OpenMP::OpenMP_CXX plateau_warnings)
+
+# The per-example table (example, vertices, smallest angle, share below 40 deg, polish, stop,
+# seconds): the tests' mesh-quality tool (tests/tools/film_quality.cpp) without --check.
+#   build/bench/plateau_bench_examples [examples/*.json]   (OMP_NUM_THREADS as for any bench)
+add_executable(plateau_bench_examples ../tests/tools/film_quality.cpp)
+target_compile_definitions(plateau_bench_examples PRIVATE PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(plateau_bench_examples PRIVATE plateau::protocol plateau::engine plateau_warnings)

@@ -86,6 +86,31 @@ add_dependencies(plateau_tests plateau)
 # spinning 2-thread teams per core made a 1.5 s solve take 70 s.
 doctest_discover_tests(plateau_tests PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 
+# Mesh quality of every example and every web preset (docs/METHOD.md section "Angle floor"):
+# each solved as `plateau solve` does, with the smallest angle at least 35 deg, at most 2 % of
+# triangles with a smallest angle below 40 deg, the run and its polish converged, at the end of
+# every step of a process or sweep. The same program prints the bench's per-example table.
+add_executable(plateau_film_quality tools/film_quality.cpp)
+target_compile_definitions(plateau_film_quality PRIVATE PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(plateau_film_quality PRIVATE plateau::protocol plateau::engine plateau_warnings)
+# Clusters are not held to the floor yet: their sheets and borders have no density control and
+# their polish is the border phase. Remove a name once its cluster meets the floor.
+set(PLATEAU_QUALITY_CLUSTERS cluster_on_table double_bubble double_bubble_unequal triple_bubble)
+file(GLOB PLATEAU_EXAMPLE_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/*.json)
+foreach(file ${PLATEAU_EXAMPLE_FILES})
+  get_filename_component(name ${file} NAME_WE)
+  if(NOT name IN_LIST PLATEAU_QUALITY_CLUSTERS)
+    add_test(NAME example_quality_${name} COMMAND plateau_film_quality --check ${file})
+    set_tests_properties(example_quality_${name} PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1"
+                                                            TIMEOUT 180)
+  endif()
+endforeach()
+# The web presets: problemJson of each preset (web/src), written as files and solved the same way.
+add_test(NAME web_presets_quality
+  COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/presets_quality_test.mjs
+          $<TARGET_FILE:plateau_film_quality> ${CMAKE_CURRENT_BINARY_DIR}/presets)
+set_tests_properties(web_presets_quality PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1" TIMEOUT 600)
+
 # Real-browser test of the web client: Debian chromium driven by npm playwright-core
 # (web/node_modules, installed by docker/install-deps.sh) against `plateau serve` on free ports.
 find_program(PLATEAU_NODE node REQUIRED)

@@ -14,11 +14,13 @@
 
 #include <algorithm>
 #include <chrono>
-#include <limits>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <map>
 #include <optional>
 #include <sstream>
+#include <unordered_map>
 
 namespace plateau::engine {
 
@@ -43,6 +45,11 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Weight of the boundary's 1D centroidal term relative to N h (see CmcObjective::evaluate).
 constexpr double kSlideWeight = 2.0;
+// The contact lines' spacing term (CmcObjective::evaluate) at this share of the curves' weight:
+// uneven spacing there also pushes vertices off the line's own shape (the chord forces of a
+// long and a short edge do not cancel across the line): at the full weight the half catenoid's
+// contact radii spread by 1.6 %, at a quarter by 0.16 %, with the spacing as even.
+constexpr double kContactSpacingShare = 0.25;
 // Volume continuation: largest volume change per step, as a normal displacement in edge lengths,
 // and the L-BFGS iterations spent on each intermediate target.
 constexpr double kVolumeStepEdges = 0.5;
@@ -89,6 +96,25 @@ std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area,
     return os.str();
   }
   return std::nullopt;
+}
+
+// Mean length of the edges with two faces (the film's own spacing), 0 when there are none.
+double mean_interior_edge_length(const Mesh& mesh) {
+  std::unordered_map<std::uint64_t, std::pair<int, double>> edges;
+  edges.reserve(3 * mesh.faces.size());
+  for (const Face& t : mesh.faces)
+    for (int k = 0; k < 3; ++k) {
+      int a = t[k], b = t[(k + 1) % 3];
+      if (a > b) std::swap(a, b);
+      auto& e = edges[(static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b)];
+      ++e.first;
+      e.second = (mesh.point(a) - mesh.point(b)).norm();
+    }
+  double sum = 0.0;
+  int count = 0;
+  for (const auto& [key, e] : edges)
+    if (e.first == 2) sum += e.second, ++count;
+  return count > 0 ? sum / count : 0.0;
 }
 
 double mean_edge_length(const Mesh& mesh) {
@@ -518,18 +544,35 @@ class CmcObjective final : public ConstrainedProblem {
     // vertex next to it keeps its spacing instead of drifting off and leaving a long edge.
     const auto slides = [&](int v) { return model.constraints[v].kind == VertexKind::OnCurve; };
     const auto held = [&](int v) { return model.constraints[v].kind == VertexKind::Pinned; };
+    // Contact lines of a single film: their edges, per boundary loop (see evaluate()).
+    const auto on_support = [&](int a, int b) {
+      const VertexConstraint& ca = model.constraints[a];
+      const VertexConstraint& cb = model.constraints[b];
+      return ca.kind == VertexKind::OnSurface && cb.kind == VertexKind::OnSurface &&
+             ca.surface == cb.surface;
+    };
+    std::map<int, int> contact_loop_of;
+    int spaced_edges = 0;
     for (const BoundaryHalfedge& h : topo.boundary) {
       if ((slides(h.from) && (slides(h.to) || held(h.to))) || (held(h.from) && slides(h.to))) {
         sliding_edges_.push_back({h.from, h.to});
-        boundary_length += (model.mesh.point(h.from) - model.mesh.point(h.to)).norm();
+      } else if (!model.is_cluster() && on_support(h.from, h.to)) {
+        const auto [it, fresh] =
+            contact_loop_of.emplace(h.loop, static_cast<int>(contact_loops_.size()));
+        if (fresh) contact_loops_.emplace_back();
+        contact_loops_[it->second].push_back({h.from, h.to});
+      } else {
+        continue;
       }
+      boundary_length += (model.mesh.point(h.from) - model.mesh.point(h.to)).norm();
+      ++spaced_edges;
     }
     if (slide_weight >= 0.0) {
       slide_weight_ = slide_weight;
-    } else if (!sliding_edges_.empty()) {
+    } else if (spaced_edges > 0) {
       // Scale so that a boundary vertex's 1D cell energy is comparable with a 2D cell's
       // N sigma m^2 ~ 0.12 N h^4: w h^3 / 12 ~ N h^4, i.e. w ~ N h (see evaluate()).
-      const double h = boundary_length / static_cast<double>(sliding_edges_.size());
+      const double h = boundary_length / static_cast<double>(spaced_edges);
       slide_weight_ = kSlideWeight * model.mesh.num_vertices() * h;
     }
     for (double tb : holds_.body_t)
@@ -578,6 +621,33 @@ class CmcObjective final : public ConstrainedProblem {
       const Vec3 gd = (slide_weight_ * len / 4.0) * d;  // d(L^3/12)/da = L (a - b) / 4
       g_ecvt_.segment<3>(3 * a) += gd;
       g_ecvt_.segment<3>(3 * b) -= gd;
+    }
+    // Contact lines: their vertices move on the support, so w sum L^3 / 12 would pull the line
+    // inward like a line tension and bias the contact angle. Per loop of n edges of total length
+    // S, w (sum_e L_e^3 - S^3 / n^2) / 12 is >= 0 (power means), zero exactly at even spacing
+    // whatever the line's shape and length, so it evens out the spacing and leaves the shape
+    // to the film: gradient d/da = (w / 4)(L_e - S^2 / (n^2 L_e))(a - b). Without it a contact
+    // line keeps whatever spacing the density steps leave (an edge of 1.5 spacings after a
+    // collapse, apex angles near 130 deg and base angles of 24 deg under it).
+    for (const auto& loop : contact_loops_) {
+      double sum = 0.0, cubes = 0.0;
+      for (const auto& [a, b] : loop) {
+        const double len = (x.segment<3>(3 * a) - x.segment<3>(3 * b)).norm();
+        sum += len;
+        cubes += len * len * len;
+      }
+      const double n = static_cast<double>(loop.size());
+      const double w = kContactSpacingShare * slide_weight_;
+      fe += w * (cubes - sum * sum * sum / (n * n)) / 12.0;
+      const double mean_sq = sum * sum / (n * n);
+      for (const auto& [a, b] : loop) {
+        const Vec3 d = x.segment<3>(3 * a) - x.segment<3>(3 * b);
+        const double len = d.norm();
+        if (!(len > 0.0)) continue;
+        const Vec3 gd = (w / 4.0) * (len - mean_sq / len) * d;
+        g_ecvt_.segment<3>(3 * a) += gd;
+        g_ecvt_.segment<3>(3 * b) -= gd;
+      }
     }
     fe_total_ = fe;
     double f;
@@ -691,6 +761,7 @@ class CmcObjective final : public ConstrainedProblem {
   double scale_ = 1.0;
   std::vector<std::array<int, 2>> sliding_edges_;
   double slide_weight_ = 0.0;
+  std::vector<std::vector<std::array<int, 2>>> contact_loops_;
   double fe_total_ = 0.0;  // F_ECVT plus the boundary term at the last evaluate()
   std::vector<double> cell_scale_;
 };
@@ -1455,7 +1526,12 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         const int now = model_.mesh.num_vertices();
         step.max_change_fraction = (std::abs(count) + 0.5) / now;
         step.target_edge_length = h;
-        step.split_ratio = count > 0 ? 1.0 : 4.0 / 3.0;
+        // A boundary collapse between evenly spaced row vertices leaves one edge of 1.5 times
+        // the spacing until the boundary term evens the row out again; under 4/3 h that would
+        // forbid every collapse of a row spaced above 0.89 h, so a row a little too dense stayed
+        // so. The row only loses vertices while it has more than its length needs.
+        const bool row = edges == remesh::DensityOptions::EdgeSet::Boundary;
+        step.split_ratio = count > 0 ? 1.0 : (row ? 1.75 : 4.0 / 3.0);
         step.collapse_ratio = count > 0 ? 0.5 : 1.0;
         step.splits = count > 0;
         step.collapses = count < 0;
@@ -1474,6 +1550,17 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         const int cap = std::max(1, static_cast<int>(options_.max_change_fraction * of));
         return gap > 0 ? std::min(gap, cap) : -std::min(-gap, cap);
       };
+      // The boundary rows' spacing: the film's own edge length at the target count. h assumes
+      // 2N faces, but a film with a boundary has 2N - b - 2, so its edges are longer than h (4 %
+      // on a 1000-vertex cap); boundary edges of length h then sit under a sparser film, and
+      // the triangles on them are flat (apex angles down to 34 deg). The measured mean interior
+      // edge, scaled from the current count to the target, is what the boundary rows must match.
+      double h_rows = h;
+      {
+        const double h_now = std::sqrt(2.0 * status.area / (std::sqrt(3.0) * n));
+        const double interior = mean_interior_edge_length(model_.mesh);
+        if (interior > 0.0 && std::isfinite(h_now) && h_now > 0.0) h_rows = h * interior / h_now;
+      }
       if (std::isfinite(h) && h > 0.0) {
         // Sliding boundaries first: each curve keeps about length / h vertices (as the initial
         // meshes do), else a warm start that stretches the surface between fixed curves (rings
@@ -1485,12 +1572,12 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
             if (c.curve >= 0 && c.kind == VertexKind::OnCurve) ++on_curve[c.curve];
           double wanted_total = 0.0;
           for (std::size_t c = 0; c < model_.curves.size(); ++c)
-            if (on_curve[c] > 0) wanted_total += model_.curves[c].length() / h;
+            if (on_curve[c] > 0) wanted_total += model_.curves[c].length() / h_rows;
           // At most half the vertices on boundaries, as the initial meshes have it.
           const double scale = wanted_total > 0.5 * n ? 0.5 * n / wanted_total : 1.0;
           for (std::size_t c = 0; c < model_.curves.size() && density_on; ++c) {
             if (on_curve[c] < 3) continue;
-            const double want = std::max(3.0, scale * model_.curves[c].length() / h);
+            const double want = std::max(3.0, scale * model_.curves[c].length() / h_rows);
             const int gap = static_cast<int>(std::lround(want)) - on_curve[c];
             if (std::abs(gap) >= 1 && std::abs(gap) > options_.boundary_band * want)
               edit(budget(gap, on_curve[c]), remesh::DensityOptions::EdgeSet::Boundary,
@@ -1512,7 +1599,7 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
           }
           for (std::size_t k = 0; k < model_.surfaces.size() && density_on; ++k) {
             if (on_support[k] < 4) continue;
-            const double want = std::max(3.0, length[k] / h);
+            const double want = std::max(3.0, length[k] / h_rows);
             const int gap = static_cast<int>(std::lround(want)) - on_support[k];
             if (std::abs(gap) >= 1 && std::abs(gap) > options_.boundary_band * want)
               edit(budget(gap, on_support[k]), remesh::DensityOptions::EdgeSet::Boundary, -1,

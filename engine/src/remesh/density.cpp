@@ -292,16 +292,10 @@ class DensityEditor {
       p = mid;
       return true;
     }
-    const Curve& curve = curves_[ca.curve];
-    const double sa = curve.parameter_of(points_[a]);
-    double gap = curve.parameter_of(points_[b]) - sa;
-    gap -= std::round(gap);  // shorter way round, in [-1/2, 1/2]
     // The shorter arc is the edge's own unless the loop has very few, uneven vertices; the
     // edge's arc is the one whose middle lies near the chord's middle, which settles both the
     // wrap at s = 0 and that case.
-    const Vec3 p0 = curve.point_at(sa + 0.5 * gap);
-    const Vec3 p1 = curve.point_at(sa + 0.5 * gap + 0.5);
-    p = (p0 - mid).squaredNorm() <= (p1 - mid).squaredNorm() ? p0 : p1;
+    p = curve_midpoint(ca.curve, a, b);
     return true;
   }
 
@@ -368,6 +362,55 @@ class DensityEditor {
            cv.kind != VertexKind::Cable && cv.curve == cu.curve;
   }
 
+  // Where u and v meet when the collapse may move v: halfway between two Free vertices on the
+  // same side of the boundary, and halfway along the curve, support or cable that two sliding
+  // boundary vertices share (a boundary edge). Otherwise v stays (false). Keeping v in place on
+  // a boundary doubles the boundary edge there, which the split-length check then refuses
+  // whenever the boundary spacing is above 2/3 of the split length: a boundary row denser than
+  // the film (a ring under a cap that inflates, a contact line that shrinks) could never shed
+  // vertices, and its triangles stayed flat (smallest angles near 30 deg).
+  bool meeting_point(int u, int v, bool u_boundary, bool v_boundary, bool boundary_edge,
+                     Vec3& p) const {
+    const VertexConstraint& cu = constraints_[u];
+    const VertexConstraint& cv = constraints_[v];
+    const Vec3 mid = 0.5 * (points_[u] + points_[v]);
+    if (cu.kind == VertexKind::Free && cv.kind == VertexKind::Free) {
+      if (u_boundary != v_boundary) return false;
+      p = mid;
+      return true;
+    }
+    if (!boundary_edge || cu.kind != cv.kind) return false;
+    switch (cu.kind) {
+      case VertexKind::OnSurface:
+        if (cu.surface != cv.surface) return false;
+        p = surfaces_[cu.surface].closest_point(mid);
+        return true;
+      case VertexKind::Cable:
+        if (cu.cable != cv.cable) return false;
+        p = mid;
+        return true;
+      case VertexKind::OnCurve:
+        if (cu.curve != cv.curve || cu.curve < 0) return false;
+        p = curve_midpoint(cu.curve, u, v);
+        return true;
+      default:
+        return false;
+    }
+  }
+
+  // The point of curve c halfway in arc length between vertices a and b on it, on the arc whose
+  // middle lies nearer the chord's middle (the edge's own arc, also across the wrap at s = 0).
+  Vec3 curve_midpoint(int c, int a, int b) const {
+    const Curve& curve = curves_[c];
+    const Vec3 mid = 0.5 * (points_[a] + points_[b]);
+    const double sa = curve.parameter_of(points_[a]);
+    double gap = curve.parameter_of(points_[b]) - sa;
+    gap -= std::round(gap);  // shorter way round, in [-1/2, 1/2]
+    const Vec3 p0 = curve.point_at(sa + 0.5 * gap);
+    const Vec3 p1 = curve.point_at(sa + 0.5 * gap + 0.5);
+    return (p0 - mid).squaredNorm() <= (p1 - mid).squaredNorm() ? p0 : p1;
+  }
+
   bool collapse_edge(int u, int v) {
     const EdgeRecord* found = edge(u, v);
     if (found == nullptr || found->frozen || found->count < 1 || found->count > 2) return false;
@@ -393,11 +436,8 @@ class DensityEditor {
       if (uo->count == 1 && vo->count == 1) return false;
     }
 
-    const VertexConstraint& cu = constraints_[u];
-    const VertexConstraint& cv = constraints_[v];
-    const bool midpoint =
-        cu.kind == VertexKind::Free && cv.kind == VertexKind::Free && fu.boundary == fv.boundary;
-    const Vec3 p = midpoint ? Vec3(0.5 * (points_[u] + points_[v])) : points_[v];
+    Vec3 p = points_[v];
+    const bool midpoint = meeting_point(u, v, fu.boundary, fv.boundary, boundary_edge, p);
 
     // Every face that survives with a moved corner: u's (u becomes v at p), and v's when v moves.
     const auto faces_ok = [&](int moved) {

@@ -55,7 +55,8 @@ double target_edge_length_for_count(const Mesh& mesh, int vertices);
 ///    along a boundary edge of one curve (or between Free ones), and is refused when it breaks
 ///    the link condition, duplicates a face, turns a face by more than max_normal_turn_degrees,
 ///    creates a face below min_face_quality or an edge longer than split_ratio * h. The kept
-///    vertex stays where it is, except that two Free vertices meet at their midpoint;
+///    vertex stays where it is, except that two Free vertices meet at their midpoint and two
+///    boundary vertices sliding on the same curve, support or cable meet halfway along it;
 ///  - vertices on an edge with more than two faces, or whose faces form several fans, are never
 ///    collapsed, and such edges are never split, so Plateau borders pass through unchanged.
 /// New vertices are appended (reorder_spatially restores memory locality if wanted). A call that
