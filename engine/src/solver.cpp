@@ -2,6 +2,7 @@
 
 #include "energy/constraints.hpp"
 #include "energy/objective.hpp"
+#include "energy/terms/boundary_spacing_term.hpp"
 #include "optim/lbfgs.hpp"
 #include "optim/preconditioner.hpp"
 #include "plateau/engine/errors.hpp"
@@ -45,11 +46,13 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Weight of the boundary's 1D centroidal term relative to N h (see CmcObjective::evaluate).
 constexpr double kSlideWeight = 2.0;
-// The contact lines' spacing term (CmcObjective::evaluate) at this share of the curves' weight:
-// uneven spacing there also pushes vertices off the line's own shape (the chord forces of a
-// long and a short edge do not cancel across the line): at the full weight the half catenoid's
-// contact radii spread by 1.6 %, at a quarter by 0.16 %, with the spacing as even.
-constexpr double kContactSpacingShare = 0.25;
+// The contact lines' spacing term (CmcObjective::evaluate) at this share of the curves' weight.
+// Uneven spacing there also pushes vertices off the line's own shape (the chord forces of a long
+// and a short edge do not cancel across the line). Measured spread of the contact radii (half
+// catenoid, 878 vertices; liquid bridge, 692): share 0 (no term) 0.2 % and 6 %, 0.25: 0.16 % and
+// 7 %, 0.4: 1.7 % and under 2 %, 0.5: 0.27 % and under 2 %, 0.6: 0.38 % and under 2 %, 1: 1.6 %
+// and under 2 %. The spread follows the mesh's history more than the weight; 0.5 holds both.
+constexpr double kContactSpacingShare = 0.5;
 // Volume continuation: largest volume change per step, as a normal displacement in edge lengths,
 // and the L-BFGS iterations spent on each intermediate target.
 constexpr double kVolumeStepEdges = 0.5;
@@ -629,26 +632,8 @@ class CmcObjective final : public ConstrainedProblem {
     // to the film: gradient d/da = (w / 4)(L_e - S^2 / (n^2 L_e))(a - b). Without it a contact
     // line keeps whatever spacing the density steps leave (an edge of 1.5 spacings after a
     // collapse, apex angles near 130 deg and base angles of 24 deg under it).
-    for (const auto& loop : contact_loops_) {
-      double sum = 0.0, cubes = 0.0;
-      for (const auto& [a, b] : loop) {
-        const double len = (x.segment<3>(3 * a) - x.segment<3>(3 * b)).norm();
-        sum += len;
-        cubes += len * len * len;
-      }
-      const double n = static_cast<double>(loop.size());
-      const double w = kContactSpacingShare * slide_weight_;
-      fe += w * (cubes - sum * sum * sum / (n * n)) / 12.0;
-      const double mean_sq = sum * sum / (n * n);
-      for (const auto& [a, b] : loop) {
-        const Vec3 d = x.segment<3>(3 * a) - x.segment<3>(3 * b);
-        const double len = d.norm();
-        if (!(len > 0.0)) continue;
-        const Vec3 gd = (w / 4.0) * (len - mean_sq / len) * d;
-        g_ecvt_.segment<3>(3 * a) += gd;
-        g_ecvt_.segment<3>(3 * b) -= gd;
-      }
-    }
+    for (const auto& loop : contact_loops_)
+      fe += energy::contact_spacing_energy(x, loop, kContactSpacingShare * slide_weight_, &g_ecvt_);
     fe_total_ = fe;
     double f;
     if (form_ == EnergyForm::Ecvt) {

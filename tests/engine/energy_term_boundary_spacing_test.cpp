@@ -6,7 +6,10 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 using namespace plateau;
 using namespace plateau::engine;
@@ -66,4 +69,43 @@ TEST_CASE("boundary spacing term: a random mesh; the weight is 2 N h; pinned-pin
   const Model fixed = free_model(jittered_grid(4, 0.2, 0.1, 1));
   CHECK(BoundarySpacingTerm(fixed).num_elements() == 0);
   CHECK(BoundarySpacingTerm(fixed).spacing_weight() == 0.0);
+}
+
+TEST_CASE("contact spacing energy: central differences, >= 0, zero with no gradient at even spacing") {
+  // A loop of 9 edges through jittered points on an ellipse, weight 3.
+  const int n = 9;
+  Eigen::VectorXd x(3 * n);
+  std::vector<std::array<int, 2>> loop;
+  for (int k = 0; k < n; ++k) {
+    const double s = 2.0 * 3.14159265358979323846 * k / n + 0.2 * std::sin(3.0 * k + 1.0);
+    x.segment<3>(3 * k) = Vec3(1.5 * std::cos(s), std::sin(s), 0.1 * std::cos(2.0 * k));
+    loop.push_back({k, (k + 1) % n});
+  }
+  const double w = 3.0;
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(3 * n);
+  const double f = contact_spacing_energy(x, loop, w, &g);
+  CHECK(f > 0.0);
+  double worst = 0.0;
+  const double eps = 1e-6;
+  for (int i = 0; i < 3 * n; ++i) {
+    Eigen::VectorXd xp = x, xm = x;
+    xp[i] += eps;
+    xm[i] -= eps;
+    const double fd = (contact_spacing_energy(xp, loop, w, nullptr) -
+                       contact_spacing_energy(xm, loop, w, nullptr)) / (2.0 * eps);
+    worst = std::max(worst, std::abs(fd - g[i]));
+  }
+  CAPTURE(g.norm());
+  CHECK(worst <= 1e-7 * std::max(1.0, g.norm()));
+  // Evenly spaced loops of any size: zero energy and zero gradient (no pull on the line).
+  for (double radius : {0.5, 2.0}) {
+    Eigen::VectorXd y(3 * n);
+    for (int k = 0; k < n; ++k) {
+      const double s = 2.0 * 3.14159265358979323846 * k / n;
+      y.segment<3>(3 * k) = Vec3(radius * std::cos(s), radius * std::sin(s), 0.0);
+    }
+    Eigen::VectorXd gy = Eigen::VectorXd::Zero(3 * n);
+    CHECK(std::abs(contact_spacing_energy(y, loop, w, &gy)) <= 1e-12 * radius * radius * radius);
+    CHECK(gy.norm() <= 1e-12);
+  }
 }

@@ -666,3 +666,36 @@ TEST_CASE("density: edge sets and switches restrict the edits to boundary or int
     CHECK(model.mesh.x == start.mesh.x);
   }
 }
+
+TEST_CASE("density: a boundary row denser than its film sheds vertices, meeting halfway on the curve") {
+  // A unit disk's row of sliding vertices, collapsed as the solver does when the row holds more
+  // vertices than its length needs (boundary edges only, new edges up to 1.75 h): with the kept
+  // vertex left in place every collapse doubled a boundary edge and was refused once the spacing
+  // passed 2/3 of the split length; meeting halfway along the arc, the row loses vertices and
+  // every vertex stays on the circle.
+  const auto boundary_count = [](const Model& m) {
+    int nb = 0;
+    for (const VertexConstraint& c : m.constraints) nb += c.kind == VertexKind::OnCurve;
+    return nb;
+  };
+  Model model = unit_disk(400, BoundaryMode::Slide, 3);
+  const Shape shape = shape_of(model.mesh);
+  const int b0 = boundary_count(model);
+  const double spacing = 2.0 * 3.14159265358979323846 / b0;
+  DensityOptions options;
+  options.target_edge_length = 1.1 * spacing;  // every row edge is "short"
+  options.split_ratio = 1.75;
+  options.collapse_ratio = 1.0;
+  options.splits = false;
+  options.edges = DensityOptions::EdgeSet::Boundary;
+  options.boundary_curve = 0;
+  options.max_change_fraction = 5.5 / model.mesh.num_vertices();
+  const DensityReport r = adjust_density(model, options);
+  CHECK(r.collapses == 5);
+  CHECK(boundary_count(model) == b0 - 5);
+  check_valid(model, shape);
+  check_constraints_follow_boundary(model, VertexKind::OnCurve);
+  for (int v = 0; v < model.mesh.num_vertices(); ++v)
+    if (model.constraints[v].kind == VertexKind::OnCurve)
+      CHECK(std::abs(model.mesh.point(v).head<2>().norm() - 1.0) < 1e-9);
+}

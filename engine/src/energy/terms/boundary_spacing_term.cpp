@@ -4,6 +4,30 @@
 
 namespace plateau::engine::energy {
 
+double contact_spacing_energy(const Eigen::VectorXd& x, const std::vector<std::array<int, 2>>& loop,
+                              double w, Eigen::VectorXd* grad) {
+  if (loop.empty()) return 0.0;
+  double sum = 0.0, cubes = 0.0;
+  for (const auto& [a, b] : loop) {
+    const double len = (x.segment<3>(3 * a) - x.segment<3>(3 * b)).norm();
+    sum += len;
+    cubes += len * len * len;
+  }
+  const double n = static_cast<double>(loop.size());
+  if (grad) {
+    const double mean_sq = sum * sum / (n * n);
+    for (const auto& [a, b] : loop) {
+      const Vec3 d = x.segment<3>(3 * a) - x.segment<3>(3 * b);
+      const double len = d.norm();
+      if (!(len > 0.0)) continue;
+      const Vec3 gd = (w / 4.0) * (len - mean_sq / len) * d;
+      grad->segment<3>(3 * a) += gd;
+      grad->segment<3>(3 * b) -= gd;
+    }
+  }
+  return w * (cubes - sum * sum * sum / (n * n)) / 12.0;
+}
+
 BoundarySpacingTerm::BoundarySpacingTerm(const Model& model, double spacing_weight)
     : n_(model.mesh.num_vertices()) {
   const Topology topo = build_topology(model.mesh);

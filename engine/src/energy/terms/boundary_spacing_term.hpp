@@ -20,6 +20,14 @@ namespace plateau::engine::energy {
 /// The factor of the default weight (the solver's boundary term uses the same).
 constexpr double kBoundarySpacingFactor = 2.0;
 
+/// The spacing energy of one contact line (a boundary loop of vertices on a support), the
+/// edges (a, b) of the loop: w (sum_e L_e^3 - S^3 / n^2) / 12, S the loop's length and n its
+/// edges. It is >= 0 (power means) and zero exactly at even spacing whatever the line's shape
+/// and length, so unlike w sum L^3 / 12 it puts no line tension on a line that is free to move.
+/// Gradient d/da = (w / 4)(L_e - S^2 / (n^2 L_e))(a - b), added to *grad when given.
+double contact_spacing_energy(const Eigen::VectorXd& x, const std::vector<std::array<int, 2>>& loop,
+                              double w, Eigen::VectorXd* grad);
+
 class BoundarySpacingTerm final : public Term {
  public:
   /// spacing_weight < 0: derive w from this mesh as above; a run passes the weight of its first
