@@ -21,7 +21,6 @@
 #include <map>
 #include <optional>
 #include <sstream>
-#include <unordered_map>
 
 namespace plateau::engine {
 
@@ -99,25 +98,6 @@ std::optional<std::string> film_vanished(const Mesh& mesh, double initial_area,
     return os.str();
   }
   return std::nullopt;
-}
-
-// Mean length of the edges with two faces (the film's own spacing), 0 when there are none.
-double mean_interior_edge_length(const Mesh& mesh) {
-  std::unordered_map<std::uint64_t, std::pair<int, double>> edges;
-  edges.reserve(3 * mesh.faces.size());
-  for (const Face& t : mesh.faces)
-    for (int k = 0; k < 3; ++k) {
-      int a = t[k], b = t[(k + 1) % 3];
-      if (a > b) std::swap(a, b);
-      auto& e = edges[(static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b)];
-      ++e.first;
-      e.second = (mesh.point(a) - mesh.point(b)).norm();
-    }
-  double sum = 0.0;
-  int count = 0;
-  for (const auto& [key, e] : edges)
-    if (e.first == 2) sum += e.second, ++count;
-  return count > 0 ? sum / count : 0.0;
 }
 
 double mean_edge_length(const Mesh& mesh) {
@@ -1536,15 +1516,18 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         return gap > 0 ? std::min(gap, cap) : -std::min(-gap, cap);
       };
       // The boundary rows' spacing: the film's own edge length at the target count. h assumes
-      // 2N faces, but a film with a boundary has 2N - b - 2, so its edges are longer than h (4 %
-      // on a 1000-vertex cap); boundary edges of length h then sit under a sparser film, and
-      // the triangles on them are flat (apex angles down to 34 deg). The measured mean interior
-      // edge, scaled from the current count to the target, is what the boundary rows must match.
+      // 2N faces, but a film with b boundary edges has 2N - b - 2 chi (Euler), so its triangles
+      // are larger and its edges longer than h (4 % on a 1000-vertex cap); boundary edges of
+      // length h then sit under a sparser film, and the triangles on them are flat (apex angles
+      // down to 34 deg). The rows take the edge of an equilateral triangle of the film's mean
+      // face area, scaled from the current count to the target. (The mean interior edge length
+      // says the same on smooth films, but a band cut at a pinch has slivers that shorten it.)
       double h_rows = h;
-      {
-        const double h_now = std::sqrt(2.0 * status.area / (std::sqrt(3.0) * n));
-        const double interior = mean_interior_edge_length(model_.mesh);
-        if (interior > 0.0 && std::isfinite(h_now) && h_now > 0.0) h_rows = h * interior / h_now;
+      if (model_.mesh.num_faces() > 0) {
+        const double face = status.area / model_.mesh.num_faces();
+        const double h_face = std::sqrt(4.0 * face / std::sqrt(3.0)) *
+                              std::sqrt(static_cast<double>(n) / target);
+        if (std::isfinite(h_face) && h_face > 0.0) h_rows = std::max(h, h_face);
       }
       if (std::isfinite(h) && h > 0.0) {
         // Sliding boundaries first: each curve keeps about length / h vertices (as the initial
