@@ -69,6 +69,9 @@ constexpr int kMetricContinuationIterations = 15;
 constexpr int kMaxContinuationSteps = 1000;
 // A run whose area exceeds this multiple of the initial area has diverged.
 constexpr double kDivergenceFactor = 1000.0;
+// A run under a pressure or t control whose line search fails after the area has grown past this
+// factor of its start has run away too (reported as diverged, not stalled).
+constexpr double kStalledRunawayFactor = 4.0;
 // A cluster's borders count as settled when the border phase lowers the area by less than this
 // fraction. Border and CVT rounds keep trading about 1e-7 of the area (each moves the other's
 // first row of triangles), so a tighter bound is never met; the polish settles the rest.
@@ -2121,11 +2124,22 @@ SolveResult Solver::run(const Observer& observer, const std::atomic<bool>* cance
         break;
       }
       if (lr.status == optim::LbfgsStatus::LineSearchFailed && ++stalled_rounds >= 2) {
-        reason = StopReason::Stalled;
         std::ostringstream os;
-        os << "stalled: the line search made no progress at gradient " << status.grad_norm
-           << ", centroid distance " << status.centroid_residual << " h, curvature residual "
-           << status.normal_residual;
+        const double area_now = surface_area(model_.mesh);
+        if (!volume_mode && !cluster && area_now > kStalledRunawayFactor * initial_area) {
+          // Under a pressure or t control a film that inflated far past its start and then
+          // cannot be followed (its triangles stretched past what the line search can move) is a
+          // runaway, not a stall near an equilibrium: say so.
+          reason = StopReason::Diverged;
+          os << "diverged: the area grew from " << initial_area << " to " << area_now
+             << " and the optimisation could not follow it further (the shape control has no "
+                "stable equilibrium here)";
+        } else {
+          reason = StopReason::Stalled;
+          os << "stalled: the line search made no progress at gradient " << status.grad_norm
+             << ", centroid distance " << status.centroid_residual << " h, curvature residual "
+             << status.normal_residual;
+        }
         message = os.str();
         break;
       }

@@ -220,13 +220,15 @@ class ProgressLine {
       return;
     }
     prefix_ = "step " + std::to_string(step) + "/" + std::to_string(steps) + "  ";
+    step_changed_ = true;  // each step shows at least one line, however fast it solves
   }
 
   void update(const engine::IterationStatus& s) {
     if (!enabled_) return;
     const Clock::time_point now = Clock::now();
-    if (shown_ && now - last_ < kProgressInterval) return;
+    if (shown_ && !step_changed_ && now - last_ < kProgressInterval) return;
     last_ = now;
+    step_changed_ = false;
     char buf[256];
     if (s.polishing) {
       // The polish after convergence (engine/polish.hpp): its own iterations and residual.
@@ -255,6 +257,7 @@ class ProgressLine {
   std::ostream& err_;
   bool enabled_;
   bool shown_ = false;
+  bool step_changed_ = false;
   std::size_t width_ = 0;
   Clock::time_point last_;
   std::string prefix_;

@@ -13,6 +13,7 @@
 
 #include "support/test_meshes.hpp"
 
+#include <Eigen/Dense>
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -27,24 +28,31 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// Distance of each contact vertex from the z axis through the contact line's centroid, min and max.
+// Distance of each contact vertex from the centre of the circle fitted to them (least squares in
+// the xy plane: x^2 + y^2 + D x + E y + F = 0, centre (-D/2, -E/2)), min and max. A film free to
+// slide on its plates may drift sideways (a translation costs nothing), so the centre is fitted;
+// the vertex centroid would not do: a contact line whose spacing varies smoothly by a few percent
+// moves it by 0.02 while every vertex stays within 2e-4 of the circle.
 std::pair<double, double> contact_radii(const Model& model, int surface) {
-  Vec3 c = Vec3::Zero();
-  int n = 0;
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  std::vector<Vec3> points;
   for (int v = 0; v < model.mesh.num_vertices(); ++v)
-    if (model.constraints[v].kind == VertexKind::OnSurface && model.constraints[v].surface == surface) {
-      c += model.mesh.point(v);
-      ++n;
-    }
-  c /= n;
+    if (model.constraints[v].kind == VertexKind::OnSurface && model.constraints[v].surface == surface)
+      points.push_back(model.mesh.point(v));
+  for (const Vec3& p : points) {
+    const Eigen::Vector3d row(p.x(), p.y(), 1.0);
+    ata += row * row.transpose();
+    atb -= row * (p.x() * p.x() + p.y() * p.y());
+  }
+  const Eigen::Vector3d def = ata.ldlt().solve(atb);
+  const double cx = -0.5 * def[0], cy = -0.5 * def[1];
   double lo = 1e300, hi = 0.0;
-  for (int v = 0; v < model.mesh.num_vertices(); ++v)
-    if (model.constraints[v].kind == VertexKind::OnSurface && model.constraints[v].surface == surface) {
-      const Vec3 d = model.mesh.point(v) - c;
-      const double r = std::hypot(d.x(), d.y());
-      lo = std::min(lo, r);
-      hi = std::max(hi, r);
-    }
+  for (const Vec3& p : points) {
+    const double r = std::hypot(p.x() - cx, p.y() - cy);
+    lo = std::min(lo, r);
+    hi = std::max(hi, r);
+  }
   return {lo, hi};
 }
 
