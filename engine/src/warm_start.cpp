@@ -134,6 +134,10 @@ Model with_body_controls(const Model& model, const std::vector<BodyControl>& bod
                                       " body controls, one per body, got " +
                                       std::to_string(bodies.size()));
   for (std::size_t b = 0; b < bodies.size(); ++b) {
+    if (bodies[b].kind == BodyControl::Kind::Pressure)
+      throw InvalidInput("/bodies/" + std::to_string(b) + "/pressure",
+                         "a bubble under fixed pressure has no stable equilibrium (it inflates or "
+                         "collapses without bound): hold its volume instead");
     if (!(bodies[b].value > 0.0) || !std::isfinite(bodies[b].value))
       throw InvalidInput("/bodies/" + std::to_string(b),
                          bodies[b].kind == BodyControl::Kind::Volume ? "expected a positive volume"

@@ -85,6 +85,9 @@ TEST_CASE("session live edits: a cluster's body volumes change without a restart
   CHECK(e["message"].get<std::string>().find("2 body controls") != std::string::npos);
   e = error_for(c, msg("set_control", {{"bodies", {{{"volume", 1}}, {{"volume", -1}}}}}));
   CHECK(e["pointer"] == "/bodies/1/volume");
+  e = error_for(c, msg("set_control", {{"bodies", {{{"volume", 1}}, {{"pressure", 3}}}}}));
+  CHECK(e["pointer"] == "/bodies/1/pressure");
+  CHECK(e["message"].get<std::string>().find("no stable equilibrium") != std::string::npos);
   e = error_for(c, msg("set_control", {{"cables", {{{"length", 2}}}}}));
   CHECK(e["pointer"] == "/cables");
   e = error_for(c, msg("set_boundaries", {{"boundaries", catenoid_rings()}}));

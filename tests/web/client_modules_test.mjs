@@ -299,7 +299,11 @@ function selfIntersections(positions, indices) {
   const bodies = PRESETS.double_bubble.make();
   bodies.bodies[1] = { center: [0.33, 0, 0], mode: 'pressure', value: 3, radius: 0 };
   const f4 = checkProblem(bodies);
-  check('a body under pressure without a radius is found at /bodies/1/radius', f4.length === 1 && f4[0].pointer === '/bodies/1/radius', JSON.stringify(f4));
+  // A cluster's body under fixed pressure has no stable equilibrium (the engine refuses it at
+  // /bodies/K/pressure): the client says so beside the field, and asks for the radius too.
+  check('a body under pressure is refused at /bodies/1/pressure and without a radius at /bodies/1/radius',
+    f4.length === 2 && f4[0].pointer === '/bodies/1/pressure' && /no stable equilibrium/.test(f4[0].message) &&
+      f4[1].pointer === '/bodies/1/radius', JSON.stringify(f4));
   const cylinder = PRESETS.cluster_table.make();
   cylinder.support = { type: 'cylinder', point: [0, 0, 0], axis: [1, 0, 0], radius: 1 };
   const f5 = checkProblem(cylinder);

@@ -106,7 +106,9 @@ export function checkProblem(state) {
     bodies.forEach((b, i) => {
       const at = `/bodies/${i}`;
       if (b.mode === 'volume' && !(b.value > 0)) out.push({ pointer: `${at}/volume`, message: 'must be positive' });
-      if (b.mode === 'pressure' && !Number.isFinite(b.value)) out.push({ pointer: `${at}/pressure`, message: 'must be a number' });
+      if (b.mode === 'pressure') {
+        out.push({ pointer: `${at}/pressure`, message: 'a bubble under fixed pressure has no stable equilibrium (it inflates or collapses without bound): hold its volume instead' });
+      }
       if (b.mode === 'pressure' && !(b.radius > 0)) {
         out.push({ pointer: `${at}/radius`, message: 'a body under pressure needs its starting radius' });
       } else if (!(b.radius >= 0)) {

@@ -23,10 +23,10 @@ Model with_boundaries(const Model& model, const std::vector<Curve>& curves);
 /// of surfaces differs.
 Model with_supports(const Model& model, const std::vector<Surface>& surfaces);
 
-/// Returns the cluster model with new body controls (one per body, in order; a volume or a
-/// pressure each). The mesh stays as it is: the solver's continuation carries each body from the
-/// volume it has to its new target. Throws InvalidInput("/bodies"...) for a film, a wrong count,
-/// or a value that is not positive.
+/// Returns the cluster model with new body controls (one per body, in order). The mesh stays as
+/// it is: the solver's continuation carries each body from the volume it has to its new target.
+/// Throws InvalidInput("/bodies"...) for a film, a wrong count, a value that is not positive, or a
+/// pressure (a cluster's body under fixed pressure has no stable equilibrium, as at the start).
 Model with_body_controls(const Model& model, const std::vector<BodyControl>& bodies);
 
 /// Returns the model with new cable lengths (one per cable, in order). Each cable's vertices keep
