@@ -89,6 +89,9 @@ add_dependencies(plateau_tests plateau)
 # spinning 2-thread teams per core made a 1.5 s solve take 70 s.
 doctest_discover_tests(plateau_tests PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 
+# Node runs the web client's tests and the presets' quality check below.
+find_program(PLATEAU_NODE node REQUIRED)
+
 # Mesh quality of every example and every web preset (docs/METHOD.md section "Angle floor"):
 # each solved as `plateau solve` does, with the smallest angle at least 35 deg, at most 2 % of
 # triangles with a smallest angle below 40 deg, the run and its polish converged, at the end of
@@ -123,7 +126,6 @@ set_tests_properties(web_presets_quality PROPERTIES ENVIRONMENT "OMP_NUM_THREADS
 
 # Real-browser test of the web client: Debian chromium driven by npm playwright-core
 # (web/node_modules, installed by docker/install-deps.sh) against `plateau serve` on free ports.
-find_program(PLATEAU_NODE node REQUIRED)
 add_test(NAME web_client
   COMMAND ${PLATEAU_NODE} ${PROJECT_SOURCE_DIR}/tests/web/client_test.mjs $<TARGET_FILE:plateau>
           --out ${CMAKE_CURRENT_BINARY_DIR}/web)
