@@ -133,6 +133,16 @@ StoredJob read_row(const Statement& s, bool with_problem) {
 
 }  // namespace
 
+std::map<std::string, int> zero_state_counts() {
+  std::map<std::string, int> counts;
+  for (protocol::JobState s :
+       {protocol::JobState::Queued, protocol::JobState::Running, protocol::JobState::Done,
+        protocol::JobState::Failed, protocol::JobState::Cancelled}) {
+    counts[protocol::to_string(s)] = 0;
+  }
+  return counts;
+}
+
 std::string error_text(const std::optional<protocol::ErrorMessage>& error) {
   if (!error) return {};
   return json{{"code", error->code}, {"message", error->message}, {"pointer", error->pointer}}
@@ -372,12 +382,7 @@ std::vector<StoredJob> SqliteJobStore::list(std::optional<protocol::JobState> st
 }
 
 std::map<std::string, int> SqliteJobStore::count_by_state() const {
-  std::map<std::string, int> counts;
-  for (protocol::JobState s :
-       {protocol::JobState::Queued, protocol::JobState::Running, protocol::JobState::Done,
-        protocol::JobState::Failed, protocol::JobState::Cancelled}) {
-    counts[protocol::to_string(s)] = 0;
-  }
+  std::map<std::string, int> counts = zero_state_counts();
   std::lock_guard<std::mutex> lock(mutex_);
   Statement s(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
   while (s.step()) counts[s.text(0)] = static_cast<int>(s.integer(1));

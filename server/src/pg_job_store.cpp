@@ -142,12 +142,7 @@ class PgJobStore final : public JobStore {
   }
 
   std::map<std::string, int> count_by_state() const override {
-    std::map<std::string, int> counts;
-    for (protocol::JobState s :
-         {protocol::JobState::Queued, protocol::JobState::Running, protocol::JobState::Done,
-          protocol::JobState::Failed, protocol::JobState::Cancelled}) {
-      counts[protocol::to_string(s)] = 0;
-    }
+    std::map<std::string, int> counts = zero_state_counts();
     std::lock_guard<std::mutex> lock(mutex_);
     Result r = run("count jobs", "SELECT state, COUNT(*) FROM plateau_jobs GROUP BY state", {});
     for (int i = 0; i < PQntuples(r.get()); ++i) {

@@ -23,15 +23,21 @@ using namespace plateau::test;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
+
+// Solves `p` from its initial model; the run must converge and report forces.
+SolveResult solve_with_forces(const Problem& p) {
+  Solver solver(build_initial_model(p), p);
+  SolveResult r = solver.run();
+  REQUIRE(r.converged());
+  REQUIRE(r.forces.has_value());
+  return r;
+}
 }
 
 TEST_CASE("forces: catenoid rings pulled together with 2 pi T, balanced") {
   Problem p = catenoid_problem(0.6, 1500);
   p.units = Units{Units::Length::Metre, 1.0};
-  Solver solver(build_initial_model(p), p);
-  const SolveResult r = solver.run();
-  REQUIRE(r.converged());
-  REQUIRE(r.forces.has_value());
+  const SolveResult r = solve_with_forces(p);
   const ForcesResult& f = *r.forces;
   REQUIRE(f.curves.size() == 2);
   // Which ring is on top.
@@ -63,10 +69,7 @@ TEST_CASE("forces: a hemisphere bubble on a table, p = 2 Pa, pull and gas load c
   p.control = {Control::Kind::Volume, 2.0 * kPi / 3.0};
   p.vertices = 800;
   p.units = Units{Units::Length::Metre, 1.0};
-  Solver solver(build_initial_model(p), p);
-  const SolveResult r = solver.run();
-  REQUIRE(r.converged());
-  REQUIRE(r.forces.has_value());
+  const SolveResult r = solve_with_forces(p);
   const ForcesResult& f = *r.forces;
   REQUIRE(f.surfaces.size() == 1);
   const SupportForce& s = f.surfaces[0];
@@ -88,10 +91,7 @@ TEST_CASE("forces: a cable's tension is its multiplier times T") {
   problem.control = {Control::Kind::T, 0.0};
   problem.vertices = 500;
   problem.units = Units{Units::Length::Millimetre, 0.05};  // 50 mN/m, lengths in mm
-  Solver solver(build_initial_model(problem), problem);
-  const SolveResult r = solver.run();
-  REQUIRE(r.converged());
-  REQUIRE(r.forces.has_value());
+  const SolveResult r = solve_with_forces(problem);
   REQUIRE(r.forces->cable_tensions.size() == 1);
   CHECK(r.forces->cable_tensions[0] == doctest::Approx(r.cables[0].tension * 0.05 * 1e-3));
   // The film pulls the cable toward the frame (-x) and the frame's pull balances it.

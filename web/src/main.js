@@ -12,7 +12,7 @@ import { boundaryPoints, boundaryCloses, angleHistogram, sub, norm, add, scale, 
   bodyStartRadius, cableLengthsFromMesh } from './geometry.js';
 import { checkProblem } from './checks.js';
 import { resultsView, renderResults } from './results.js';
-import { linePlot, histogramPlot } from './plots.js';
+import { linePlot, histogramPlot, branchPlot } from './plots.js';
 import { drawLegend } from './colormap.js';
 import { importFile, parseMesh } from './importer.js';
 import { Jobs } from './jobs.js';
@@ -286,71 +286,12 @@ function showBranch(report) {
   const stable = (s) => Boolean(s.converged && s.stability && s.stability.stable);
   const end = branch.branch_end ? ' (end of the branch)' : '';
   const pv = steps.map((s) => ({ x: s.volume, y: s.stability ? s.stability.pressure : s.pressure, stable: stable(s) }));
-  branchPanel(canvas, pv, `branch: pressure against volume${end}`);
+  branchPlot(canvas, pv, `branch: pressure against volume${end}`);
   const parameter = report.sweep ? `the ${report.sweep.control}` : 'the step';
   const av = steps.map((s, k) => ({ x: Number.isFinite(s.parameter) ? s.parameter : (Number.isInteger(s.step) ? s.step : k), y: s.area, stable: stable(s) }));
-  branchPanel(areaCanvas, av, `branch: area against ${parameter}${end}`);
+  branchPlot(areaCanvas, av, `branch: area against ${parameter}${end}`);
 }
 
-/** One branch panel: points {x, y, stable} in order, joined by lines. */
-function branchPanel(canvas, all, title) {
-  canvas.hidden = false;
-  const pts = all.filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y));
-  const dpr = window.devicePixelRatio || 1;
-  const w = canvas.clientWidth || 300, h = canvas.clientHeight || 120;
-  canvas.width = Math.round(w * dpr);
-  canvas.height = Math.round(h * dpr);
-  const ctx = canvas.getContext('2d');
-  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  ctx.clearRect(0, 0, w, h);
-  ctx.font = '10px sans-serif';
-  ctx.fillStyle = '#333';
-  ctx.textBaseline = 'top';
-  ctx.fillText(title, 8, 1);
-  const pad = { l: 40, r: 6, t: 14, b: 14 };
-  ctx.strokeStyle = '#bbb';
-  ctx.strokeRect(pad.l, pad.t, w - pad.l - pad.r, h - pad.t - pad.b);
-  canvas.dataset.points = String(pts.length);
-  canvas.dataset.stable = String(pts.filter((p) => p.stable).length);
-  canvas.dataset.unstable = String(pts.filter((p) => !p.stable).length);
-  if (!pts.length) return;
-  let x0 = Math.min(...pts.map((p) => p.x)), x1 = Math.max(...pts.map((p) => p.x));
-  let y0 = Math.min(...pts.map((p) => p.y)), y1 = Math.max(...pts.map((p) => p.y));
-  if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
-  if (y1 - y0 < 1e-12) { y0 -= 0.5; y1 += 0.5; }
-  const X = (v) => pad.l + ((v - x0) / (x1 - x0)) * (w - pad.l - pad.r);
-  const Y = (v) => h - pad.b - ((v - y0) / (y1 - y0)) * (h - pad.t - pad.b);
-  for (let i = 1; i < pts.length; ++i) {
-    const both = pts[i - 1].stable && pts[i].stable;
-    ctx.strokeStyle = both ? '#1f5fa8' : '#d0302a';
-    ctx.setLineDash(both ? [] : [4, 3]);
-    ctx.beginPath();
-    ctx.moveTo(X(pts[i - 1].x), Y(pts[i - 1].y));
-    ctx.lineTo(X(pts[i].x), Y(pts[i].y));
-    ctx.stroke();
-  }
-  ctx.setLineDash([]);
-  for (const p of pts) {
-    ctx.beginPath();
-    ctx.arc(X(p.x), Y(p.y), 3, 0, 2 * Math.PI);
-    if (p.stable) {
-      ctx.fillStyle = '#1f5fa8';
-      ctx.fill();
-    } else {
-      ctx.strokeStyle = '#d0302a';
-      ctx.stroke();
-    }
-  }
-  ctx.fillStyle = '#555';
-  ctx.textAlign = 'right';
-  ctx.fillText(y1.toPrecision(4), pad.l - 3, pad.t);
-  ctx.textBaseline = 'bottom';
-  ctx.fillText(y0.toPrecision(4), pad.l - 3, h - pad.b);
-  ctx.textBaseline = 'top';
-  ctx.fillText(x1.toPrecision(4), w - pad.r, h - pad.b + 2);
-  ctx.textAlign = 'left';
-  ctx.fillText(x0.toPrecision(4), pad.l, h - pad.b + 2);
-}
 
 /**
  * Reaction arrows: each boundary's resultant force (report.forces.boundaries, in document

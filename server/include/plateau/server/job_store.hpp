@@ -168,4 +168,8 @@ std::string redact_dsn(const std::string& dsn);
 std::string error_text(const std::optional<protocol::ErrorMessage>& error);
 std::optional<protocol::ErrorMessage> parse_error_text(const std::string& text);
 
+/// Every job state (protocol::to_string) with a count of 0: what count_by_state starts from, so
+/// that a state with no jobs still shows.
+std::map<std::string, int> zero_state_counts();
+
 }  // namespace plateau::server
